@@ -1,0 +1,107 @@
+"""The one place where Taichi is initialised.
+
+``ti.init`` may run only once per process: a second call destroys every Taichi field that exists,
+so every scene bank, grid and buffer would silently become garbage. :func:`init` therefore
+initialises once, treats a repeated call with the same arch as a no-op, and refuses a different one.
+Every class that owns Taichi fields calls :func:`ensure_initialized` in its constructor instead of
+``ti.init``.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+
+import taichi as ti
+
+ARCH_CHOICES = ("auto", "cpu", "cuda", "vulkan")
+ARCH_ENV_VAR = "NBVTAI_ARCH"
+
+_ARCHS = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
+_state: dict[str, object] = {"arch": None}
+
+
+class BackendError(RuntimeError):
+    """Raised when Taichi would be initialised twice with different arches, or an arch is unknown."""
+
+
+def _supported(name: str) -> bool:
+    if name == "cpu":
+        return True
+    from taichi.lang.misc import is_arch_supported
+
+    try:
+        return bool(is_arch_supported(_ARCHS[name]))
+    except Exception:  # a broken driver reads as "not supported", never as a crash
+        return False
+
+
+def resolve_arch(arch: str = "auto") -> str:
+    """Return the concrete arch that :func:`init` would choose for ``arch``, without initialising.
+
+    ``auto`` is replaced by ``$NBVTAI_ARCH`` when that is set; otherwise it tries CUDA, then Vulkan,
+    then falls back to the CPU.
+    """
+    arch = arch.lower()
+    if arch == "auto":
+        arch = os.environ.get(ARCH_ENV_VAR, "auto").strip().lower() or "auto"
+    if arch not in ARCH_CHOICES:
+        source = f" (from ${ARCH_ENV_VAR})" if os.environ.get(ARCH_ENV_VAR) else ""
+        raise BackendError(f"unknown Taichi arch {arch!r}{source}; choose one of {', '.join(ARCH_CHOICES)}")
+    if arch != "auto":
+        return arch
+    for candidate in ("cuda", "vulkan"):
+        if _supported(candidate):
+            return candidate
+    return "cpu"
+
+
+def init(
+    arch: str = "auto",
+    offline_cache_path: str | None = None,
+    debug: bool = False,
+    verbose: bool = False,
+) -> str:
+    """Initialise Taichi once for this process and return the arch in use (``"cpu"``, ``"cuda"``...).
+
+    Args:
+        arch: ``"auto"``, ``"cpu"``, ``"cuda"`` or ``"vulkan"``. ``$NBVTAI_ARCH`` overrides ``"auto"``.
+        offline_cache_path: folder for Taichi's offline kernel cache (default: Taichi's own, in the
+            home folder); compiled kernels are reused across processes from there.
+        debug: Taichi's debug mode (bounds checks in kernels; slow).
+        verbose: print which arch was chosen.
+
+    A second call that resolves to the arch already in use returns at once; one that resolves to a
+    different arch raises :class:`BackendError`, because re-initialising would destroy every field.
+    """
+    wanted = resolve_arch(arch)
+    current = _state["arch"]
+    if current is not None:
+        if wanted != current:
+            raise BackendError(
+                f"Taichi is already initialised on {current!r} in this process; cannot switch to {wanted!r} "
+                "(re-initialising destroys every Taichi field). Choose the arch before creating any scene."
+            )
+        return str(current)
+    kwargs: dict[str, object] = {"offline_cache": True, "debug": debug, "log_level": ti.WARN}
+    if offline_cache_path is not None:
+        kwargs["offline_cache_file_path"] = str(offline_cache_path)
+    if wanted != "cpu" and not _supported(wanted):
+        raise BackendError(f"Taichi arch {wanted!r} is not available on this machine")
+    ti.init(arch=_ARCHS[wanted], **kwargs)
+    _state["arch"] = wanted
+    if verbose or arch == "auto":
+        print(f"nbvtai: Taichi runs on {wanted}", file=sys.stderr)
+    return wanted
+
+
+def ensure_initialized() -> str:
+    """Initialise with ``auto`` unless :func:`init` already ran; return the arch in use."""
+    if _state["arch"] is None:
+        return init("auto")
+    return str(_state["arch"])
+
+
+def current_arch() -> str | None:
+    """The arch Taichi was initialised with by :func:`init`, or None before that."""
+    return None if _state["arch"] is None else str(_state["arch"])

@@ -1,0 +1,319 @@
+"""Typed settings for every part of nbvtai, loaded strictly from YAML.
+
+Every field has a one-line docstring (the string literal under it) that gives its unit. Loading is
+strict: an unknown key or a value of the wrong type is a :class:`ConfigError` that names the key and
+the file, never a silent default. Defaults are the paper's (see ``shared/reference``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, TypeVar
+
+import yaml
+
+
+class ConfigError(ValueError):
+    """A setting that is unknown, of the wrong type, or out of range; the message names key and file."""
+
+
+@dataclass
+class CameraConfig:
+    """The drone's pinhole camera (DESIGN.md: square pixels, horizontal FOV, principal point centred)."""
+
+    depth_width: int = 400
+    """Depth image width in pixels (the paper's camera is 400 x 400)."""
+    depth_height: int = 400
+    """Depth image height in pixels."""
+    fov_deg: float = 90.0
+    """Horizontal field of view in degrees."""
+    gray_size: int = 64
+    """Side of the square grayscale view in pixels, rendered at this resolution."""
+    near_m: float = 0.001
+    """Near clipping distance along the ray in metres."""
+    far_m: float = 50.0
+    """Far clipping distance in metres; depth beyond it reads as no hit (0)."""
+
+
+@dataclass
+class OccupancyConfig:
+    """Log-odds occupancy grid (supplement, Table 1)."""
+
+    shape: tuple[int, int, int] = (20, 20, 20)
+    """Voxels along x, y, z."""
+    bounds: Literal["scene", "workspace"] = "scene"
+    """'scene': the building's bounding box plus margin (GenNBV); 'workspace': the action bounds."""
+    margin_m: float = 0.5
+    """Margin added around the scene's bounding box in metres (x, y on both sides, z on top)."""
+    l_free: float = -0.01
+    """Log-odds added to every voxel a ray passes through (log p(z|v=0) of the supplement)."""
+    l_occ: float = 0.2
+    """Log-odds added to the voxel of the hit point (C' x 0.01 with C' = 20)."""
+    l_min: float = -2.0
+    """Lower clamp of the log-odds."""
+    l_max: float = 3.5
+    """Upper clamp of the log-odds."""
+    occupied_threshold: float = 0.5
+    """A voxel with log-odds above this is occupied."""
+    free_threshold: float = 0.0
+    """A voxel with log-odds below this is free; between the thresholds it is unknown."""
+    integrate_ground: bool = False
+    """Also integrate rays that hit the ground plane (the paper integrates building hits only)."""
+    carve_misses: bool = False
+    """Also carve free space along rays that hit nothing, up to the far distance."""
+
+
+@dataclass
+class CoverageConfig:
+    """Coverage of the ground-truth surface voxels."""
+
+    voxel_size_m: float = 0.1
+    """Edge of a coverage voxel in metres; see DESIGN.md on matching it to the depth resolution."""
+    completion_ratio: float = 0.99
+    """Coverage ratio at which an episode is complete."""
+
+
+@dataclass
+class ActionConfig:
+    """The 5-D absolute pose action (x, y, z, pitch, yaw)."""
+
+    kind: Literal["continuous", "multidiscrete"] = "continuous"
+    """'continuous': Box [-1, 1]^5 mapped to the bounds (paper); 'multidiscrete': the released grid."""
+    x_m: tuple[float, float] = (-12.0, 12.0)
+    """Bounds of x in metres."""
+    y_m: tuple[float, float] = (-12.0, 12.0)
+    """Bounds of y in metres."""
+    z_m: tuple[float, float] = (0.1, 12.0)
+    """Bounds of z (height) in metres."""
+    pitch_deg: tuple[float, float] = (-90.0, 90.0)
+    """Bounds of pitch in degrees; +90 looks straight down."""
+    yaw_deg: tuple[float, float] = (-180.0, 180.0)
+    """Bounds of yaw in degrees (counter-clockwise from +x), the upper end excluded."""
+    position_step_m: float = 0.2
+    """Grid step of x, y, z in metres for the multidiscrete action."""
+    pitch_step_deg: float = 15.0
+    """Grid step of pitch in degrees for the multidiscrete action."""
+    yaw_step_deg: float = 30.0
+    """Grid step of yaw in degrees for the multidiscrete action."""
+
+
+@dataclass
+class RewardConfig:
+    """Per-step reward of the released code, plus the paper's collision penalty."""
+
+    coverage_gain_scale: float = 20.0
+    """Reward per unit of coverage-ratio gain (ratio in [0, 1])."""
+    step_penalty_after: int = 30
+    """Steps up to this one carry no step penalty."""
+    first_step_penalty: float = -0.1
+    """Penalty of the first penalised step (step 31 by default)."""
+    step_penalty: float = -0.2
+    """Penalty of every later step."""
+    completion_bonus: float = 1.0
+    """Bonus when coverage reaches the completion ratio."""
+    collision_penalty: float = -1.0
+    """Reward of a colliding move."""
+
+
+@dataclass
+class EpisodeConfig:
+    """How an episode starts and ends."""
+
+    max_steps: int = 100
+    """Views per episode at most (training)."""
+    start_pose: tuple[float, float, float, float, float] = (0.0, 0.0, 10.1, 90.0, 0.0)
+    """First view: x, y, z in metres, pitch and yaw in degrees (default: looking straight down)."""
+    random_start: bool = False
+    """Start each episode from a random collision-free pose instead of start_pose."""
+    gray_history: int = 5
+    """Grayscale views kept in the observation (M)."""
+    include_depth: bool = False
+    """Add the last depth image to the observation."""
+    depth_obs_size: int = 64
+    """Side in pixels of the depth observation, when included."""
+
+
+@dataclass
+class CollisionConfig:
+    """The drone as a sphere moving along straight segments."""
+
+    drone_radius_m: float = 0.3
+    """Radius of the drone's sphere in metres."""
+    on_collision: Literal["terminate", "refuse"] = "terminate"
+    """'terminate' ends the episode; 'refuse' keeps the drone at its previous pose."""
+    sdf_cell_m: float = 0.25
+    """Cell size of the precomputed distance field in metres."""
+
+
+@dataclass
+class EnvConfig:
+    """Everything the batched environment needs."""
+
+    arch: Literal["auto", "cpu", "cuda", "vulkan"] = "auto"
+    """Taichi arch for the simulator."""
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    """Camera."""
+    occupancy: OccupancyConfig = field(default_factory=OccupancyConfig)
+    """Occupancy grid."""
+    coverage: CoverageConfig = field(default_factory=CoverageConfig)
+    """Coverage."""
+    action: ActionConfig = field(default_factory=ActionConfig)
+    """Action space."""
+    reward: RewardConfig = field(default_factory=RewardConfig)
+    """Reward."""
+    episode: EpisodeConfig = field(default_factory=EpisodeConfig)
+    """Episode."""
+    collision: CollisionConfig = field(default_factory=CollisionConfig)
+    """Collision."""
+
+
+T = TypeVar("T")
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
+
+
+def _convert(value: Any, tp: Any, key: str, source: str) -> Any:
+    """Check ``value`` against the annotation ``tp`` and convert it (lists to tuples, dicts to dataclasses)."""
+
+    def fail(expected: str) -> ConfigError:
+        return ConfigError(f"{source}: key '{key}' expects {expected}, got {value!r} ({type(value).__name__})")
+
+    origin = typing.get_origin(tp)
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if not isinstance(value, dict):
+            raise fail(f"a mapping ({tp.__name__})")
+        return _build(tp, value, source, prefix=key + ".")
+    if origin is Literal:
+        choices = typing.get_args(tp)
+        if value not in choices:
+            raise fail("one of " + ", ".join(repr(c) for c in choices))
+        return value
+    if origin in (typing.Union, types.UnionType):
+        args = typing.get_args(tp)
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _convert(value, arg, key, source)
+            except ConfigError as error:
+                errors.append(error)
+        raise fail(" or ".join(_type_name(a) for a in args))
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, list | tuple):
+            raise fail(f"a list of {len(args)} values")
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0], f"{key}[{i}]", source) for i, v in enumerate(value))
+        if len(value) != len(args):
+            raise fail(f"a list of {len(args)} values")
+        return tuple(_convert(v, a, f"{key}[{i}]", source) for i, (v, a) in enumerate(zip(value, args)))
+    if origin is list:
+        (arg,) = typing.get_args(tp)
+        if not isinstance(value, list | tuple):
+            raise fail("a list")
+        return [_convert(v, arg, f"{key}[{i}]", source) for i, v in enumerate(value)]
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise fail("a mapping")
+        return dict(value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise fail("true or false")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise fail("an integer")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise fail("a number")
+        if not math.isfinite(float(value)):
+            raise fail("a finite number")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise fail("a string")
+        return value
+    if tp is Any:
+        return value
+    raise ConfigError(f"{source}: key '{key}' has an unsupported type {tp!r}")
+
+
+def _build(cls: type[T], data: dict[str, Any], source: str, prefix: str = "") -> T:
+    hints = typing.get_type_hints(cls)
+    names = {f.name for f in dataclasses.fields(cls)}
+    kwargs = {}
+    for key, value in data.items():
+        if key not in names:
+            known = ", ".join(sorted(names))
+            raise ConfigError(f"{source}: unknown key '{prefix}{key}' (known keys: {known})")
+        kwargs[key] = _convert(value, hints[key], prefix + key, source)
+    return cls(**kwargs)
+
+
+def from_dict(cls: type[T], data: dict[str, Any] | None, source: str = "<dict>") -> T:
+    """Build the dataclass ``cls`` from a nested dict, strictly (unknown keys and wrong types raise)."""
+    if data is None:
+        return cls()
+    if not isinstance(data, dict):
+        raise ConfigError(f"{source}: expects a mapping at the top level, got {type(data).__name__}")
+    return _build(cls, data, source)
+
+
+def load_config(path: str | Path, cls: type[T] = EnvConfig) -> T:  # type: ignore[assignment]
+    """Load a YAML file into the dataclass ``cls`` (default :class:`EnvConfig`), strictly.
+
+    Raises:
+        ConfigError: the file is missing or not valid YAML, or a key is unknown or of the wrong type;
+            the message names the file and the key.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as error:
+        raise ConfigError(f"{path}: cannot read config ({error.strerror or error})") from error
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path}: not valid YAML ({error})") from error
+    return from_dict(cls, data, source=str(path))
+
+
+def merge(config: T, overrides: dict[str, Any], source: str = "<overrides>") -> T:
+    """Return a copy of ``config`` with nested ``overrides`` applied strictly."""
+    data = to_dict(config)
+
+    def deep_update(base: dict[str, Any], new: dict[str, Any]) -> None:
+        for key, value in new.items():
+            if isinstance(value, dict) and isinstance(base.get(key), dict):
+                deep_update(base[key], value)
+            else:
+                base[key] = value
+
+    deep_update(data, overrides)
+    return from_dict(type(config), data, source=source)
+
+
+def to_dict(config: Any) -> dict[str, Any]:
+    """A plain nested dict (tuples as lists) of a config dataclass, ready for YAML or JSON."""
+
+    def plain(value: Any) -> Any:
+        if dataclasses.is_dataclass(value):
+            return {f.name: plain(getattr(value, f.name)) for f in dataclasses.fields(value)}
+        if isinstance(value, tuple | list):
+            return [plain(v) for v in value]
+        return value
+
+    return plain(config)

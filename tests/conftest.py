@@ -1,0 +1,26 @@
+"""Shared fixtures: Taichi on the CPU, initialised once per test session."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import pytest
+
+# The tests run on the CPU whatever the machine has, so that CI (no GPU) and a workstation agree.
+os.environ.setdefault("NBVTAI_ARCH", "cpu")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def taichi_cpu() -> str:
+    """Initialise Taichi on the CPU once, with the offline kernel cache in a temporary folder.
+
+    The folder is stable across runs (under the system's temporary directory), so a second run of
+    the suite reuses compiled kernels instead of paying the compile cost again.
+    """
+    from nbvtai import backend
+
+    cache = Path(os.environ.get("NBVTAI_TEST_TI_CACHE", Path(tempfile.gettempdir()) / "nbvtai-test-ti-cache"))
+    cache.mkdir(parents=True, exist_ok=True)
+    return backend.init("cpu", offline_cache_path=str(cache))
