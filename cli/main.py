@@ -65,5 +65,8 @@ def info(
     console.print(table)
 
 
+# Commands defined in their own modules register themselves on `app` when imported (one line each).
+
+
 if __name__ == "__main__":
     app()

@@ -1,0 +1,28 @@
+"""Device-side (Taichi) camera model: the twins of ``nbvtai.geometry.camera`` for use inside kernels.
+
+See that module for the conventions (DESIGN.md). ``pixel_direction`` returns the unnormalised ray
+direction with unit component along the optical axis, so ``origin + z_depth * d`` is the hit point.
+"""
+
+from __future__ import annotations
+
+import taichi as ti
+
+
+@ti.func
+def camera_basis(pitch: ti.f32, yaw: ti.f32):
+    """Forward, right and up unit vectors (ti.math.vec3 each) of a camera with this pitch and yaw (radians)."""
+    cp, sp = ti.cos(pitch), ti.sin(pitch)
+    cy, sy = ti.cos(yaw), ti.sin(yaw)
+    forward = ti.math.vec3(cp * cy, cp * sy, -sp)
+    right = ti.math.vec3(sy, -cy, 0.0)
+    up = ti.math.cross(right, forward)
+    return forward, right, up
+
+
+@ti.func
+def pixel_direction(forward, right, up, i: ti.f32, j: ti.f32, width: ti.f32, height: ti.f32, fx: ti.f32):
+    """Direction through pixel (row ``i``, column ``j``) of a ``width`` x ``height`` image; focal ``fx`` px."""
+    a = (j + 0.5 - width * 0.5) / fx
+    b = (i + 0.5 - height * 0.5) / fx
+    return forward + a * right - b * up
