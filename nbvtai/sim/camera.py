@@ -1,10 +1,10 @@
 """Device-side (Taichi) camera model: the twins of ``nbvtai.geometry.camera`` for use inside kernels.
 
+No ``from __future__ import annotations`` in Taichi files: Taichi reads the annotations as types.
+
 See that module for the conventions (DESIGN.md). ``pixel_direction`` returns the unnormalised ray
 direction with unit component along the optical axis, so ``origin + z_depth * d`` is the hit point.
 """
-
-from __future__ import annotations
 
 import taichi as ti
 
