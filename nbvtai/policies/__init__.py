@@ -1,0 +1,1 @@
+"""Policies: GenNBV's network for PPO, and the baseline planners."""

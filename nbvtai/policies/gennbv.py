@@ -1,0 +1,124 @@
+"""GenNBV's multi-source state embedding as a Stable-Baselines3 features extractor.
+
+Supplement (network): the geometric source f^G (the occupancy grid: two Conv3d layers with stride 2,
+BatchNorm and ReLU, flattened, Linear -> 256), the semantic source f^S (the last M grayscale views:
+two Conv2d layers, flattened, Linear -> 256) and the action history (sin/cos encoded poses,
+Linear -> 256) are concatenated and mixed by Linear -> 256. Any source can be switched off, so the
+paper's ablation (grid / pose / grayscale, alone and in pairs) can be rerun.
+"""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium
+import torch
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from torch import nn
+
+GRID_COORDINATE_SCALE = 0.1
+"""Voxel-centre coordinates (metres, about +-12) are scaled to about +-1 before the convolutions."""
+
+
+class GenNBVExtractor(BaseFeaturesExtractor):
+    """Features of an NBV observation dict (``grid``, ``gray``, ``poses``, ``step``).
+
+    Args:
+        observation_space: the env's Dict space (one drone).
+        use_grid: include f^G, the occupancy-grid branch.
+        use_gray: include f^S, the grayscale-views branch.
+        use_poses: include the action-history branch.
+        embed_dim: width of every branch and of the mixed state (256 in the paper).
+        grid_channels: channels of the two Conv3d layers.
+        gray_channels: channels of the two Conv2d layers.
+    """
+
+    def __init__(
+        self,
+        observation_space: gymnasium.spaces.Dict,
+        use_grid: bool = True,
+        use_gray: bool = True,
+        use_poses: bool = True,
+        embed_dim: int = 256,
+        grid_channels: tuple[int, int] = (16, 32),
+        gray_channels: tuple[int, int] = (16, 32),
+    ):
+        if not (use_grid or use_gray or use_poses):
+            raise ValueError("GenNBVExtractor: switch on at least one of use_grid, use_gray, use_poses")
+        super().__init__(observation_space, features_dim=embed_dim)
+        self.use_grid, self.use_gray, self.use_poses = use_grid, use_gray, use_poses
+        spaces = observation_space.spaces
+        branches = 0
+        if use_grid:
+            x, y, z, c = spaces["grid"].shape
+            self.grid_net = nn.Sequential(
+                nn.Conv3d(c, grid_channels[0], kernel_size=3, stride=2, padding=1),
+                nn.BatchNorm3d(grid_channels[0]),
+                nn.ReLU(),
+                nn.Conv3d(grid_channels[0], grid_channels[1], kernel_size=3, stride=2, padding=1),
+                nn.BatchNorm3d(grid_channels[1]),
+                nn.ReLU(),
+                nn.Flatten(),
+            )
+            with torch.no_grad():
+                flat = self.grid_net(torch.zeros(2, c, x, y, z)).shape[1]
+            self.grid_head = nn.Sequential(nn.Linear(flat, embed_dim), nn.ReLU())
+            branches += 1
+        if use_gray:
+            m, h, w = spaces["gray"].shape
+            self.gray_net = nn.Sequential(
+                nn.Conv2d(m, gray_channels[0], kernel_size=5, stride=2, padding=2),
+                nn.ReLU(),
+                nn.Conv2d(gray_channels[0], gray_channels[1], kernel_size=3, stride=2, padding=1),
+                nn.ReLU(),
+                nn.Flatten(),
+            )
+            with torch.no_grad():
+                flat = self.gray_net(torch.zeros(1, m, h, w)).shape[1]
+            self.gray_head = nn.Sequential(nn.Linear(flat, embed_dim), nn.ReLU())
+            branches += 1
+        if use_poses:
+            steps, dims = spaces["poses"].shape
+            # sin/cos of each normalised pose value (x pi) plus the normalised step count.
+            self.pose_head = nn.Sequential(nn.Linear(steps * dims * 2 + 1, embed_dim), nn.ReLU())
+            branches += 1
+        self.mix = nn.Sequential(nn.Linear(branches * embed_dim, embed_dim), nn.ReLU())
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        parts = []
+        if self.use_grid:
+            grid = observations["grid"].float()
+            coords = grid[..., :3] * GRID_COORDINATE_SCALE
+            grid = torch.cat([coords, grid[..., 3:]], dim=-1).permute(0, 4, 1, 2, 3)
+            parts.append(self.grid_head(self.grid_net(grid)))
+        if self.use_gray:
+            # SB3 already scales uint8 image spaces to [0, 1] (normalize_images=True).
+            parts.append(self.gray_head(self.gray_net(observations["gray"].float())))
+        if self.use_poses:
+            angles = observations["poses"].float().flatten(1) * math.pi
+            step = observations["step"].float().reshape(angles.shape[0], -1)[:, :1]
+            parts.append(self.pose_head(torch.cat([torch.sin(angles), torch.cos(angles), step], dim=1)))
+        return self.mix(torch.cat(parts, dim=1))
+
+
+def policy_kwargs(
+    use_grid: bool = True,
+    use_gray: bool = True,
+    use_poses: bool = True,
+    embed_dim: int = 256,
+    head_layers: tuple[int, ...] = (256, 256, 256),
+) -> dict:
+    """``policy_kwargs`` for SB3's ``PPO("MultiInputPolicy", ...)`` with the GenNBV extractor and heads.
+
+    ``head_layers`` is the paper's 3-layer MLP for the policy and the value heads (separate networks).
+    """
+    return {
+        "features_extractor_class": GenNBVExtractor,
+        "features_extractor_kwargs": {
+            "use_grid": use_grid,
+            "use_gray": use_gray,
+            "use_poses": use_poses,
+            "embed_dim": embed_dim,
+        },
+        "net_arch": {"pi": list(head_layers), "vf": list(head_layers)},
+    }
