@@ -1,0 +1,491 @@
+"""Probabilistic occupancy grids in log-odds, one per environment, updated along every camera ray.
+
+Model (Thrun, Burgard & Fox, *Probabilistic Robotics*, ch. 9; GenNBV supplement, Sec. 1.1): each voxel
+holds the log-odds L of being occupied, starting at 0 (p = 0.5, unknown). Every integrated ray is an
+inverse sensor model applied along its path: **each voxel the ray passes before its end voxel gets
+``l_free`` once for that ray, and the end voxel (the one holding the hit point) gets ``l_occ``**. So a
+voxel passed by k rays of one frame gets k * l_free from that frame, one term per ray, as the
+supplement's "adding a constant one time when a single camera ray passes through this voxel" says.
+
+Traversal is Amanatides & Woo's 3D DDA ("A fast voxel traversal algorithm for ray tracing", 1987):
+a 6-connected walk through every voxel the segment from the camera to the hit point touches, in order.
+Two details make it robust and exactly reproducible by a numpy reference (``tests/test_occupancy.py``):
+
+- The walk is counted, not open-ended: the start voxel ``s`` (where the segment enters the grid) and
+  the end voxel ``e`` are computed first and exactly ``|e - s|_1`` steps are taken, each along the axis
+  whose next voxel face comes first (ties go to x, then y, then z) among the axes that have not yet
+  reached ``e``. The walk therefore always ends in ``e`` and can never run away on rounding.
+- Rays that start outside the grid enter where they cross its boundary (slab clipping). Hit points
+  outside the grid are dropped: no voxel gets ``l_occ`` for them, but the voxels the ray crossed
+  inside the grid still get ``l_free``, because the measurement does say that space is empty (this is
+  also what OctoMap's ray insertion does with end points beyond its bounds). A hit within 1e-4 voxel of
+  the grid's boundary counts as inside, because the ground plane z = 0 lies exactly on the bottom face.
+- Misses (``carve_misses``) are walked to ``miss_range_m`` along the ray and give ``l_free`` only.
+
+Determinism: floating-point atomic adds depend on thread order, so the ray kernel only counts, with
+integer atomics, how many rays passed each voxel and how many ended in it; a second per-voxel kernel
+then applies ``L <- clamp(L + n_free * l_free + n_occ * l_occ, l_min, l_max)``. The same frame gives
+the same grid bit for bit whatever the thread schedule. Clamping happens once per integrated frame,
+after all of its rays (clamping per ray would make the result depend on the order of the rays).
+
+Several drones of one environment (the A axis of a frame) share that environment's grid.
+
+Voxel v of a grid with bounds [lo, hi] and shape S covers lo + v * (hi - lo) / S up to
+lo + (v + 1) * (hi - lo) / S (metres).
+"""
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import taichi as ti
+
+from nbvtai import backend
+from nbvtai.config import OccupancyConfig
+from nbvtai.sim.frame import HIT_BUILDING, HIT_GROUND, check_frame, pixel_ray
+
+BOUNDARY_TOLERANCE_VOXELS = 1e-4
+"""A hit this close to the grid's boundary (in voxels) counts as inside; the ground z = 0 lies on it."""
+DIRTY_BLOCK = 8
+"""Edge in voxels of the blocks whose 'touched this frame' flag lets the update skip untouched space."""
+_NO_CROSSING = 3.0e38
+"""Stand-in for 'this axis needs no more steps' in the DDA (any real crossing parameter is smaller)."""
+
+
+@ti.func
+def _segment_setup(go, ge, size, end_is_hit: ti.i32):
+    """Clip the segment ``go -> ge`` (grid units, voxel = 1) to the box [0, size]; set up the DDA.
+
+    Returns ``(valid, start voxel, end voxel, end gets l_occ, tmax, tdelta, inverse direction)``.
+    ``tmax[k]`` is the segment parameter t in [0, 1] at which the walk next crosses a face along axis k.
+    """
+    d = ge - go
+    inv = ti.math.vec3(0.0)
+    t0 = 0.0
+    t1 = 1.0
+    for k in ti.static(range(3)):
+        if d[k] != 0.0:
+            inv[k] = 1.0 / d[k]
+            ta = (0.0 - go[k]) * inv[k]
+            tb = (size[k] - go[k]) * inv[k]
+            t0 = ti.max(t0, ti.min(ta, tb))
+            t1 = ti.min(t1, ti.max(ta, tb))
+        elif go[k] < 0.0 or go[k] > size[k]:
+            t1 = -1.0
+    tol = BOUNDARY_TOLERANCE_VOXELS
+    end_inside = (ge[0] >= -tol and ge[1] >= -tol and ge[2] >= -tol and ge[0] <= size[0] + tol) and (
+        ge[1] <= size[1] + tol and ge[2] <= size[2] + tol
+    )
+    valid = end_inside or t0 <= t1
+    upper = ti.cast(size, ti.i32) - 1
+    p0 = go
+    if t0 > t1:  # only reachable with end_inside: a grazing ray whose end lies within the tolerance
+        p0 = ge
+    elif t0 > 0.0:
+        p0 = go + t0 * d
+    start = ti.math.clamp(ti.cast(ti.floor(p0), ti.i32), 0, upper)
+    p1 = ge
+    if not end_inside:
+        p1 = go + t1 * d
+    end = ti.math.clamp(ti.cast(ti.floor(p1), ti.i32), 0, upper)
+    tmax = ti.math.vec3(_NO_CROSSING)
+    tdelta = ti.abs(inv)
+    for k in ti.static(range(3)):
+        if end[k] > start[k]:
+            tmax[k] = (ti.f32(start[k] + 1) - go[k]) * inv[k]
+        elif end[k] < start[k]:
+            tmax[k] = (ti.f32(start[k]) - go[k]) * inv[k]
+    occupied_end = ti.i32((end_is_hit != 0) and end_inside)
+    return valid, start, end, occupied_end, tmax, tdelta
+
+
+@ti.func
+def _next_axis(v, end, tmax) -> ti.i32:
+    """Axis of the next DDA step: the earliest face crossing among axes not yet at ``end`` (ties: x, y, z)."""
+    ax = v[0] != end[0]
+    ay = v[1] != end[1]
+    az = v[2] != end[2]
+    axis = 2
+    if ax and (not ay or tmax[0] <= tmax[1]) and (not az or tmax[0] <= tmax[2]):
+        axis = 0
+    elif ay and (not az or tmax[1] <= tmax[2]):
+        axis = 1
+    return axis
+
+
+@ti.data_oriented
+class OccupancyGrid:
+    """Log-odds occupancy grids for ``num_envs`` environments, updated from batched depth frames.
+
+    Args:
+        num_envs: N, the number of environments (one grid each; all drones of an env share it).
+        shape: voxels along x, y, z (default the paper's 20 x 20 x 20; tested up to 128^3).
+        bounds: (N, 2, 3) min and max corner of each env's grid in metres (or (2, 3) for all envs).
+        l_free: log-odds added once per ray to each voxel it passes before its end voxel.
+        l_occ: log-odds added once per ray to the voxel holding its hit point (C' x 0.01 = 0.2).
+        l_min, l_max: clamp of the log-odds, applied after each integrated frame.
+        occupied_threshold: a voxel with L above this is occupied (state 1).
+        free_threshold: a voxel with L below this is free (state -1); otherwise unknown (state 0).
+        integrate_ground: also integrate rays that hit the ground (the paper integrates building hits only).
+        carve_misses: also carve free space along rays that hit nothing, up to ``miss_range_m``.
+        miss_range_m: Euclidean length in metres of a carved miss (the camera's far distance).
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        shape: Sequence[int] = (20, 20, 20),
+        bounds: Any = None,
+        l_free: float = -0.01,
+        l_occ: float = 0.2,
+        l_min: float = -2.0,
+        l_max: float = 3.5,
+        occupied_threshold: float = 0.5,
+        free_threshold: float = 0.0,
+        integrate_ground: bool = False,
+        carve_misses: bool = False,
+        miss_range_m: float = 50.0,
+    ) -> None:
+        backend.ensure_initialized()
+        if int(num_envs) < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        shape = tuple(int(s) for s in shape)
+        if len(shape) != 3 or min(shape) < 1:
+            raise ValueError(f"shape must be three positive voxel counts, got {shape}")
+        if not l_min <= 0.0 <= l_max:
+            raise ValueError(f"l_min <= 0 <= l_max is required (the prior is 0), got [{l_min}, {l_max}]")
+        if free_threshold > occupied_threshold:
+            raise ValueError(f"free_threshold {free_threshold} exceeds occupied_threshold {occupied_threshold}")
+        if not miss_range_m > 0.0:
+            raise ValueError(f"miss_range_m must be positive, got {miss_range_m}")
+        if bounds is None:
+            raise ValueError("bounds is required: (N, 2, 3) min and max corner of each grid in metres")
+        self.num_envs = int(num_envs)
+        self.shape: tuple[int, int, int] = shape  # type: ignore[assignment]
+        self.l_free = float(l_free)
+        self.l_occ = float(l_occ)
+        self.l_min = float(l_min)
+        self.l_max = float(l_max)
+        self.occupied_threshold = float(occupied_threshold)
+        self.free_threshold = float(free_threshold)
+        self.integrate_ground = bool(integrate_ground)
+        self.carve_misses = bool(carve_misses)
+        self.miss_range_m = float(miss_range_m)
+
+        grid_shape = (self.num_envs, *shape)
+        self._log_odds = ti.field(ti.f32, shape=grid_shape)
+        # Integer ray counts of the frame being integrated (zero between frames): see the module docstring.
+        self._free_count = ti.field(ti.i32, shape=grid_shape)
+        self._occupied_count = ti.field(ti.i32, shape=grid_shape)
+        # Blocks a ray touched this frame: the per-voxel update visits only those (a 128^3 grid is mostly
+        # untouched by one frame, and a full sweep would cost as much as the rays themselves).
+        blocks = tuple(-(-s // DIRTY_BLOCK) for s in shape)
+        self._dirty = ti.field(ti.i32, shape=(self.num_envs, *blocks))
+        self._lower = ti.Vector.field(3, ti.f32, shape=self.num_envs)
+        self._voxels_per_m = ti.Vector.field(3, ti.f32, shape=self.num_envs)
+        self._voxel_size = ti.Vector.field(3, ti.f32, shape=self.num_envs)
+        self._bounds = np.zeros((self.num_envs, 2, 3), dtype=np.float64)
+        self._set_bounds(np.arange(self.num_envs), self._check_bounds(bounds, self.num_envs, "bounds"))
+
+    @classmethod
+    def from_config(
+        cls, num_envs: int, config: OccupancyConfig, bounds: Any, miss_range_m: float = 50.0
+    ) -> "OccupancyGrid":
+        """Build a grid from an :class:`OccupancyConfig` (bounds are computed by the caller, see its ``bounds``)."""
+        return cls(
+            num_envs,
+            shape=config.shape,
+            bounds=bounds,
+            l_free=config.l_free,
+            l_occ=config.l_occ,
+            l_min=config.l_min,
+            l_max=config.l_max,
+            occupied_threshold=config.occupied_threshold,
+            free_threshold=config.free_threshold,
+            integrate_ground=config.integrate_ground,
+            carve_misses=config.carve_misses,
+            miss_range_m=miss_range_m,
+        )
+
+    # ----------------------------------------------------------------------------------- host API
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(N, 2, 3) float64 copy of each grid's min and max corner in metres."""
+        return self._bounds.copy()
+
+    @property
+    def voxel_size(self) -> np.ndarray:
+        """(N, 3) float64 edge lengths of the voxels of each env in metres."""
+        return (self._bounds[:, 1] - self._bounds[:, 0]) / np.asarray(self.shape, dtype=np.float64)
+
+    def reset(self, env_idx: Any, bounds: Any = None) -> None:
+        """Clear the grids of ``env_idx`` to unknown (L = 0); optionally give them new bounds.
+
+        Args:
+            env_idx: indices of the envs to reset (ints in [0, N)).
+            bounds: None to keep the bounds, or (len(env_idx), 2, 3) (or (2, 3)) new corners in metres.
+        """
+        env_idx = self._check_env_idx(env_idx)
+        if env_idx.size == 0:
+            return
+        if bounds is not None:
+            self._set_bounds(env_idx, self._check_bounds(bounds, env_idx.size, "bounds"))
+        self._clear_kernel(env_idx)
+
+    def integrate(self, frame: dict, poses: Any) -> None:
+        """Integrate one rendered frame of every env and drone into the grids (one ray launch, one voxel launch).
+
+        Args:
+            frame: the renderer's dict; reads ``depth`` (N, A, H, W) metres, ``hit_kind`` and ``fov_deg``.
+            poses: (N, A, 5) poses the frame was rendered from (metres, radians).
+
+        Raises:
+            ValueError: NaN or negative depth, NaN poses, or shapes that do not match this grid's N.
+        """
+        checked = check_frame(frame, poses, self.num_envs)
+        self._count_rays_kernel(
+            checked.depth,
+            checked.hit_kind,
+            checked.cameras,
+            checked.focal_px,
+            int(self.integrate_ground),
+            int(self.carve_misses),
+            self.miss_range_m,
+        )
+        self._apply_counts_kernel(self.l_free, self.l_occ, self.l_min, self.l_max)
+
+    def log_odds(self) -> np.ndarray:
+        """(N, X, Y, Z) float32 copy of the log-odds."""
+        return self._log_odds.to_numpy()
+
+    def states(self) -> np.ndarray:
+        """(N, X, Y, Z) int8: 1 occupied (L > occupied_threshold), -1 free (L < free_threshold), 0 unknown."""
+        out = np.empty((self.num_envs, *self.shape), dtype=np.int8)
+        self._states_kernel(out, self.occupied_threshold, self.free_threshold)
+        return out
+
+    def observation(self, probability: bool = False, out: np.ndarray | None = None) -> np.ndarray:
+        """The paper's (N, X, Y, Z, 4) float32 tensor: voxel centre x, y, z in metres and the state.
+
+        Args:
+            probability: put the occupancy probability 1 / (1 + exp(-L)) in channel 3 instead of the
+                state (-1 free, 0 unknown, 1 occupied).
+            out: optional preallocated C-contiguous (N, X, Y, Z, 4) float32 array to fill and return.
+        """
+        expected = (self.num_envs, *self.shape, 4)
+        if out is None:
+            out = np.empty(expected, dtype=np.float32)
+        elif out.shape != expected or out.dtype != np.float32 or not out.flags.c_contiguous:
+            raise ValueError(f"out must be a C-contiguous float32 array of shape {expected}")
+        self._observation_kernel(out, int(probability), self.occupied_threshold, self.free_threshold)
+        return out
+
+    def trace(self, env: int, origins: Any, ends: Any, end_is_hit: bool = True) -> list[tuple[np.ndarray, bool]]:
+        """The voxel walk of each segment ``origins[r] -> ends[r]`` (metres) in grid ``env``, without updating it.
+
+        Runs the same traversal as :meth:`integrate`. Returns, per segment, the (K, 3) int32 voxel
+        indices in walk order (empty if the segment misses the grid) and whether the last one would
+        get ``l_occ`` (an in-grid hit) rather than ``l_free``. Meant for tests and debugging.
+        """
+        origins = np.ascontiguousarray(origins, dtype=np.float32).reshape(-1, 3)
+        ends = np.ascontiguousarray(ends, dtype=np.float32).reshape(-1, 3)
+        if origins.shape != ends.shape:
+            raise ValueError(f"origins {origins.shape} and ends {ends.shape} must have the same shape")
+        if not 0 <= int(env) < self.num_envs:
+            raise ValueError(f"env must lie in [0, {self.num_envs}), got {env}")
+        max_len = sum(self.shape)
+        voxels = np.zeros((origins.shape[0], max_len, 3), dtype=np.int32)
+        info = np.zeros((origins.shape[0], 2), dtype=np.int32)
+        if origins.shape[0]:
+            self._trace_kernel(int(env), origins, ends, int(end_is_hit), voxels, info)
+        return [(voxels[r, : info[r, 0]].copy(), bool(info[r, 1])) for r in range(origins.shape[0])]
+
+    # ----------------------------------------------------------------------------------- checks
+
+    def _check_env_idx(self, env_idx: Any) -> np.ndarray:
+        env_idx = np.atleast_1d(np.asarray(env_idx))
+        if env_idx.ndim != 1 or (env_idx.size and not np.issubdtype(env_idx.dtype, np.integer)):
+            raise ValueError(f"env_idx must be a 1-D sequence of ints, got {env_idx!r}")
+        if env_idx.size and (env_idx.min() < 0 or env_idx.max() >= self.num_envs):
+            raise ValueError(f"env_idx must lie in [0, {self.num_envs}), got {env_idx.tolist()}")
+        return np.ascontiguousarray(env_idx, dtype=np.int32)
+
+    @staticmethod
+    def _check_bounds(bounds: Any, count: int, name: str) -> np.ndarray:
+        bounds = np.asarray(bounds, dtype=np.float64)
+        if bounds.shape == (2, 3):
+            bounds = np.broadcast_to(bounds, (count, 2, 3))
+        if bounds.shape != (count, 2, 3):
+            raise ValueError(f"{name} must have shape ({count}, 2, 3) (min and max corner), got {bounds.shape}")
+        if not np.all(np.isfinite(bounds)):
+            raise ValueError(f"{name} contains NaN or infinity")
+        if not np.all(bounds[:, 1] > bounds[:, 0]):
+            raise ValueError(f"{name}: every max corner must exceed its min corner on every axis")
+        return bounds
+
+    def _set_bounds(self, env_idx: np.ndarray, bounds: np.ndarray) -> None:
+        self._bounds[env_idx] = bounds
+        lower = self._lower.to_numpy()
+        per_m = self._voxels_per_m.to_numpy()
+        size = self._voxel_size.to_numpy()
+        extent = bounds[:, 1] - bounds[:, 0]
+        lower[env_idx] = bounds[:, 0]
+        per_m[env_idx] = np.asarray(self.shape, dtype=np.float64) / extent
+        size[env_idx] = extent / np.asarray(self.shape, dtype=np.float64)
+        self._lower.from_numpy(lower.astype(np.float32))
+        self._voxels_per_m.from_numpy(per_m.astype(np.float32))
+        self._voxel_size.from_numpy(size.astype(np.float32))
+
+    # ----------------------------------------------------------------------------------- kernels
+
+    @ti.func
+    def _to_grid(self, e: ti.i32, p):
+        """World point (metres) to grid units of env ``e`` (voxel v spans [v, v + 1))."""
+        return (p - self._lower[e]) * self._voxels_per_m[e]
+
+    @ti.func
+    def _mark_dirty(self, e: ti.i32, v):
+        b = v // DIRTY_BLOCK
+        # Read first: the flag is usually set already, and a plain read keeps the cache line shared.
+        if self._dirty[e, b[0], b[1], b[2]] == 0:
+            self._dirty[e, b[0], b[1], b[2]] = 1
+
+    @ti.func
+    def _walk(self, e: ti.i32, po, pe, end_is_hit: ti.i32, record: ti.template(), r: ti.i32, voxels: ti.template()):
+        """Walk ``po -> pe`` (metres) in env ``e``: count it into the grid, or (``record``) write its voxels."""
+        size = ti.math.vec3(self.shape[0], self.shape[1], self.shape[2])
+        go = self._to_grid(e, po)
+        ge = self._to_grid(e, pe)
+        valid, start, end, occupied_end, tmax, tdelta = _segment_setup(go, ge, size, end_is_hit)
+        length = 0
+        if valid:
+            v = start
+            steps = ti.abs(end[0] - start[0]) + ti.abs(end[1] - start[1]) + ti.abs(end[2] - start[2])
+            for _ in range(steps):
+                if ti.static(record):
+                    voxels[r, length, 0], voxels[r, length, 1], voxels[r, length, 2] = v[0], v[1], v[2]
+                else:
+                    self._mark_dirty(e, v)
+                    ti.atomic_add(self._free_count[e, v[0], v[1], v[2]], 1)
+                length += 1
+                axis = _next_axis(v, end, tmax)
+                # Unrolled on purpose: a constant index keeps v and tmax in registers.
+                if axis == 0:
+                    v[0] += 1 if end[0] > v[0] else -1
+                    tmax[0] += tdelta[0]
+                elif axis == 1:
+                    v[1] += 1 if end[1] > v[1] else -1
+                    tmax[1] += tdelta[1]
+                else:
+                    v[2] += 1 if end[2] > v[2] else -1
+                    tmax[2] += tdelta[2]
+            if ti.static(record):
+                voxels[r, length, 0], voxels[r, length, 1], voxels[r, length, 2] = v[0], v[1], v[2]
+            elif occupied_end:
+                self._mark_dirty(e, v)
+                ti.atomic_add(self._occupied_count[e, v[0], v[1], v[2]], 1)
+            else:
+                self._mark_dirty(e, v)
+                ti.atomic_add(self._free_count[e, v[0], v[1], v[2]], 1)
+            length += 1
+        return length, occupied_end
+
+    @ti.kernel
+    def _count_rays_kernel(
+        self,
+        depth: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
+        cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        fx: ti.f32,
+        integrate_ground: ti.i32,
+        carve_misses: ti.i32,
+        miss_range_m: ti.f32,
+    ):
+        num_envs, num_drones, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
+        # One launch over all envs x drones x pixels: the outermost loop is the parallel one.
+        for e, a, i, j in ti.ndrange(num_envs, num_drones, height, width):
+            t = depth[e, a, i, j]
+            kind = ti.i32(hit_kind[e, a, i, j])
+            hit = t > 0.0 and (kind == HIT_BUILDING or (kind == HIT_GROUND and integrate_ground != 0))
+            miss = t == 0.0 and carve_misses != 0
+            if hit or miss:
+                origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
+                end = origin + t * direction
+                if miss:
+                    end = origin + (miss_range_m / direction.norm()) * direction
+                self._walk(e, origin, end, ti.i32(hit), False, 0, self._free_count)
+
+    @ti.kernel
+    def _trace_kernel(
+        self,
+        e: ti.i32,
+        origins: ti.types.ndarray(dtype=ti.f32, ndim=2),
+        ends: ti.types.ndarray(dtype=ti.f32, ndim=2),
+        end_is_hit: ti.i32,
+        voxels: ti.types.ndarray(dtype=ti.i32, ndim=3),
+        info: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    ):
+        for r in range(origins.shape[0]):
+            po = ti.math.vec3(origins[r, 0], origins[r, 1], origins[r, 2])
+            pe = ti.math.vec3(ends[r, 0], ends[r, 1], ends[r, 2])
+            length, occupied_end = self._walk(e, po, pe, end_is_hit, True, r, voxels)
+            info[r, 0] = length
+            info[r, 1] = occupied_end
+
+    @ti.kernel
+    def _apply_counts_kernel(self, l_free: ti.f32, l_occ: ti.f32, l_min: ti.f32, l_max: ti.f32):
+        # Parallel over (env, block); each touched block's voxels are updated serially by one thread.
+        for e, bx, by, bz in self._dirty:
+            if self._dirty[e, bx, by, bz] != 0:
+                self._dirty[e, bx, by, bz] = 0
+                x0, y0, z0 = bx * DIRTY_BLOCK, by * DIRTY_BLOCK, bz * DIRTY_BLOCK
+                x1 = ti.min(x0 + DIRTY_BLOCK, self.shape[0])
+                y1 = ti.min(y0 + DIRTY_BLOCK, self.shape[1])
+                z1 = ti.min(z0 + DIRTY_BLOCK, self.shape[2])
+                for x in range(x0, x1):
+                    for y in range(y0, y1):
+                        for z in range(z0, z1):
+                            n_free = self._free_count[e, x, y, z]
+                            n_occupied = self._occupied_count[e, x, y, z]
+                            if n_free != 0 or n_occupied != 0:
+                                delta = ti.f32(n_free) * l_free + ti.f32(n_occupied) * l_occ
+                                value = self._log_odds[e, x, y, z] + delta
+                                self._log_odds[e, x, y, z] = ti.math.clamp(value, l_min, l_max)
+                                self._free_count[e, x, y, z] = 0
+                                self._occupied_count[e, x, y, z] = 0
+
+    @ti.kernel
+    def _clear_kernel(self, env_idx: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+        for r, x, y, z in ti.ndrange(env_idx.shape[0], self.shape[0], self.shape[1], self.shape[2]):
+            self._log_odds[env_idx[r], x, y, z] = 0.0
+
+    @ti.kernel
+    def _states_kernel(self, out: ti.types.ndarray(dtype=ti.i8, ndim=4), occupied: ti.f32, free: ti.f32):
+        for e, x, y, z in self._log_odds:
+            value = self._log_odds[e, x, y, z]
+            state = 0
+            if value > occupied:
+                state = 1
+            elif value < free:
+                state = -1
+            out[e, x, y, z] = ti.i8(state)
+
+    @ti.kernel
+    def _observation_kernel(
+        self, out: ti.types.ndarray(dtype=ti.f32, ndim=5), probability: ti.i32, occupied: ti.f32, free: ti.f32
+    ):
+        for e, x, y, z in self._log_odds:
+            centre = self._lower[e] + (ti.math.vec3(x, y, z) + 0.5) * self._voxel_size[e]
+            value = self._log_odds[e, x, y, z]
+            channel = 0.0
+            if probability != 0:
+                channel = 1.0 / (1.0 + ti.exp(-value))
+            elif value > occupied:
+                channel = 1.0
+            elif value < free:
+                channel = -1.0
+            out[e, x, y, z, 0] = centre[0]
+            out[e, x, y, z, 1] = centre[1]
+            out[e, x, y, z, 2] = centre[2]
+            out[e, x, y, z, 3] = channel
