@@ -1,0 +1,461 @@
+"""Batched BVH ray casting: depth, hit kind, triangle id and grayscale for every view in one launch.
+
+:class:`Renderer` renders poses of shape (N envs, A drones, 5) against a :class:`SceneBank`; env n
+sees scene ``scene_ids[n]``. One kernel launch covers every pixel of every view, of both images: the
+depth image (W x H, with hit kind and triangle id) and the grayscale view (G x G, its own resolution,
+not a downsampled depth image). Conventions (DESIGN.md): ray ``d = f + a r - b u`` has unit component
+along the optical axis, so the ray parameter of a hit *is* its z-depth; ``near`` and ``far`` bound
+that z-depth.
+
+Traversal (per ray, one thread): a stack-based walk of the depth-first BVH. Both children's boxes are
+tested at the parent with the slab test on a precomputed inverse direction; the nearer child is
+visited first and the farther one pushed with its entry distance, which is compared with the best hit
+when popped, so subtrees behind a found hit are skipped. The ground plane z = 0 is intersected
+analytically *before* the walk and its distance starts the best hit, so the walk never descends into
+anything below the ground.
+"""
+
+# No `from __future__ import annotations`: Taichi reads kernel annotations as objects, not strings.
+import math
+from collections import OrderedDict
+
+import numpy as np
+import taichi as ti
+
+from nbvtai import backend
+from nbvtai.geometry.bvh import MAX_DEPTH
+from nbvtai.sim.camera import camera_basis, pixel_direction
+from nbvtai.sim.scene_bank import SceneBank
+
+HIT_SKY = 0
+"""hit_kind of a pixel that hits nothing within near and far."""
+HIT_GROUND = 1
+"""hit_kind of a pixel that hits the ground plane z = 0."""
+HIT_BUILDING = 2
+"""hit_kind of a pixel that hits a triangle of the scene."""
+GROUND_GRAY = 128
+"""Grayscale value of the ground (a fixed mid grey)."""
+AMBIENT = 0.3
+"""Ambient share of the grayscale shading: gray = albedo x (AMBIENT + (1 - AMBIENT) |cos|)."""
+
+_STACK_SIZE = MAX_DEPTH + 4
+"""Traversal stack entries: one pushed far child per level at most, and the build bounds the depth."""
+_BARYCENTRIC_SLACK = 1e-6
+"""Barycentric tolerance: rays through a shared edge hit one of its triangles despite float32 rounding."""
+_BOX_SLACK = 1.0 + 2.0 * 1.19e-7 * 3
+"""Scale on a box's exit distance that keeps float32 slab tests conservative (Ize 2013, robust BVH)."""
+_GROUND_TIE = 1.0 + 1e-6
+"""Relative slack past the ground distance within which a building face still beats the ground plane."""
+_BUFFER_SHAPES_KEPT = 4
+"""Output buffers are kept for this many distinct batch shapes (least recently used dropped)."""
+
+
+def _check_array(value: np.ndarray, name: str, ndim: int, last: int | None = None) -> np.ndarray:
+    array = np.asarray(value)
+    if array.ndim != ndim or (last is not None and array.shape[-1] != last) or array.size == 0:
+        want = f"{ndim}-D" + (f" with last dimension {last}" if last is not None else "")
+        raise ValueError(f"{name}: expected a non-empty {want} array, got shape {array.shape}")
+    return array
+
+
+@ti.data_oriented
+class Renderer:
+    """Depth, hit kind, triangle id and grayscale images of many views of a :class:`SceneBank`.
+
+    Args:
+        bank: the scenes.
+        width, height: depth image size in pixels.
+        fov_deg: horizontal field of view in degrees (both images).
+        gray_size: side in pixels of the square grayscale view; 0 renders none.
+        near, far: z-depth range in metres; hits outside it read as no hit (depth 0, hit kind sky).
+    """
+
+    def __init__(
+        self,
+        bank: SceneBank,
+        width: int = 400,
+        height: int = 400,
+        fov_deg: float = 90.0,
+        gray_size: int = 64,
+        near: float = 0.001,
+        far: float = 50.0,
+    ) -> None:
+        backend.ensure_initialized()
+        if not isinstance(bank, SceneBank):
+            raise ValueError(f"bank: expected a SceneBank, got {type(bank).__name__}")
+        if int(width) < 1 or int(height) < 1:
+            raise ValueError(f"width, height: must be at least 1 pixel, got {width} x {height}")
+        if int(gray_size) < 0:
+            raise ValueError(f"gray_size: must be >= 0, got {gray_size}")
+        if not 0.0 < float(fov_deg) < 180.0:
+            raise ValueError(f"fov_deg: must lie in (0, 180) degrees, got {fov_deg}")
+        if not (math.isfinite(near) and math.isfinite(far) and 0.0 <= near < far):
+            raise ValueError(f"near, far: need 0 <= near < far (metres), got {near} and {far}")
+        self.bank = bank
+        self.width, self.height, self.gray_size = int(width), int(height), int(gray_size)
+        self.fov_deg = float(fov_deg)
+        self.near, self.far = float(near), float(far)
+        tan_half = math.tan(math.radians(self.fov_deg) / 2.0)
+        self.focal_px = (self.width / 2.0) / tan_half
+        self.gray_focal_px = (max(self.gray_size, 1) / 2.0) / tan_half
+        self._buffers: OrderedDict[tuple, dict[str, ti.Ndarray]] = OrderedDict()
+        self._last: dict[str, ti.Ndarray] | None = None
+
+    # ------------------------------------------------------------------ device code
+
+    @ti.func
+    def _slab(self, node, origin_scaled, inv_direction, t_min, t_max):
+        """Entry and exit distance of the ray through the box of ``node`` (entry > exit: missed)."""
+        t_lo = self.bank.node_min[node] * inv_direction - origin_scaled
+        t_hi = self.bank.node_max[node] * inv_direction - origin_scaled
+        near = ti.min(t_lo, t_hi)
+        far = ti.max(t_lo, t_hi)
+        entry = ti.max(ti.max(near[0], near[1]), ti.max(near[2], t_min))
+        exit_ = ti.min(ti.min(far[0], far[1]), far[2]) * _BOX_SLACK
+        exit_ = ti.min(exit_, t_max)
+        return entry, exit_
+
+    @ti.func
+    def _intersect_triangle(self, tri, origin, direction):
+        """Ray parameter of the hit with leaf-order triangle ``tri`` (Moller & Trumbore 1997); inf if none."""
+        t = ti.math.inf
+        e1 = self.bank.tri_e1[tri]
+        e2 = self.bank.tri_e2[tri]
+        p = ti.math.cross(direction, e2)
+        det = ti.math.dot(e1, p)
+        if ti.abs(det) > 1e-30:
+            inv_det = 1.0 / det
+            s = origin - self.bank.tri_v0[tri]
+            u = ti.math.dot(s, p) * inv_det
+            if u >= -_BARYCENTRIC_SLACK and u <= 1.0 + _BARYCENTRIC_SLACK:
+                q = ti.math.cross(s, e1)
+                v = ti.math.dot(direction, q) * inv_det
+                if v >= -_BARYCENTRIC_SLACK and u + v <= 1.0 + _BARYCENTRIC_SLACK:
+                    t = ti.math.dot(e2, q) * inv_det
+        return t
+
+    @ti.func
+    def _trace(self, scene, origin, direction, t_min, t_max):
+        """Closest triangle hit of one ray in ``scene`` with t in [t_min, t_max): (t, leaf-order id or -1)."""
+        inv_direction = ti.math.vec3(0.0)
+        for c in ti.static(range(3)):
+            # A zero component would make 0 * inf = NaN in the slab test; a tiny one keeps it ordered.
+            d = direction[c]
+            if ti.abs(d) < 1e-20:
+                d = 1e-20 if d >= 0.0 else -1e-20
+            inv_direction[c] = 1.0 / d
+        origin_scaled = origin * inv_direction
+        best_t = t_max
+        best_tri = -1
+        stack_node = ti.Vector([0] * _STACK_SIZE, dt=ti.i32)
+        stack_entry = ti.Vector([0.0] * _STACK_SIZE, dt=ti.f32)
+        top = 0
+        node = self.bank.scene_root[scene]
+        entry, exit_ = self._slab(node, origin_scaled, inv_direction, t_min, best_t)
+        if entry > exit_:
+            node = -1
+        while node >= 0:
+            count = self.bank.node_count[node]
+            pop = False
+            if count > 0:
+                first = self.bank.node_first[node]
+                for k in range(count):
+                    t = self._intersect_triangle(first + k, origin, direction)
+                    if t >= t_min and t < best_t:
+                        best_t = t
+                        best_tri = first + k
+                pop = True
+            else:
+                left = node + 1
+                right = self.bank.node_first[node]
+                left_entry, left_exit = self._slab(left, origin_scaled, inv_direction, t_min, best_t)
+                right_entry, right_exit = self._slab(right, origin_scaled, inv_direction, t_min, best_t)
+                hit_left = left_entry <= left_exit
+                hit_right = right_entry <= right_exit
+                if hit_left and hit_right:
+                    # Nearer child first; the farther one waits on the stack with its entry distance.
+                    if left_entry <= right_entry:
+                        node = left
+                        stack_node[top] = right
+                        stack_entry[top] = right_entry
+                    else:
+                        node = right
+                        stack_node[top] = left
+                        stack_entry[top] = left_entry
+                    top += 1
+                elif hit_left:
+                    node = left
+                elif hit_right:
+                    node = right
+                else:
+                    pop = True
+            if pop:
+                node = -1
+                while top > 0 and node < 0:
+                    top -= 1
+                    if stack_entry[top] < best_t:
+                        node = stack_node[top]
+        return best_t, best_tri
+
+    @ti.func
+    def _shade(self, tri, direction) -> ti.f32:
+        """Grayscale in [0, 255] of a hit on leaf-order triangle ``tri``: albedo x (ambient + diffuse).
+
+        The light sits at the camera, so the diffuse term is |cos| of the angle between the ray and the
+        face normal (two-sided: meshes from the wild do not agree on winding).
+        """
+        normal = ti.math.cross(self.bank.tri_e1[tri], self.bank.tri_e2[tri])
+        cosine = ti.abs(ti.math.dot(normal, direction)) / ti.max(normal.norm() * direction.norm(), 1e-30)
+        return 255.0 * self.bank.tri_albedo[tri] * (AMBIENT + (1.0 - AMBIENT) * cosine)
+
+    @ti.func
+    def _cast(self, scene, origin, direction, near, far, ground):
+        """One ray against the ground plane and the scene: (t, hit kind, leaf-order triangle or -1)."""
+        t_max = far
+        kind = HIT_SKY
+        if ground != 0 and direction[2] < 0.0 and origin[2] > 0.0:
+            t_ground = -origin[2] / direction[2]
+            if t_ground >= near and t_ground <= far:
+                t_max = t_ground
+                kind = HIT_GROUND
+        # A building face on the ground (a floor seen from inside) wins the tie with the plane: the
+        # walk runs a hair past the ground distance.
+        t, tri = self._trace(scene, origin, direction, near, t_max * _GROUND_TIE if kind == HIT_GROUND else t_max)
+        if tri >= 0:
+            kind = HIT_BUILDING
+        else:
+            t = t_max
+        if kind == HIT_SKY:
+            t = 0.0
+        return t, kind, tri
+
+    @ti.kernel
+    def _render_kernel(
+        self,
+        poses: ti.types.ndarray(dtype=ti.f32, ndim=3),
+        scene_ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        depth: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
+        triangle_id: ti.types.ndarray(dtype=ti.i32, ndim=4),
+        gray: ti.types.ndarray(dtype=ti.u8, ndim=4),
+        gray_size: ti.i32,
+        focal_px: ti.f32,
+        gray_focal_px: ti.f32,
+        near: ti.f32,
+        far: ti.f32,
+    ):
+        num_drones = poses.shape[1]
+        height, width = depth.shape[2], depth.shape[3]
+        depth_pixels = height * width
+        # Depth pixels and grayscale pixels of every view in one flat parallel loop: one launch.
+        for view, pixel in ti.ndrange(poses.shape[0] * num_drones, depth_pixels + gray_size * gray_size):
+            env = view // num_drones
+            drone = view % num_drones
+            origin = ti.math.vec3(poses[env, drone, 0], poses[env, drone, 1], poses[env, drone, 2])
+            forward, right, up = camera_basis(poses[env, drone, 3], poses[env, drone, 4])
+            scene = scene_ids[env]
+            if pixel < depth_pixels:
+                i = pixel // width
+                j = pixel % width
+                direction = pixel_direction(forward, right, up, i, j, width, height, focal_px)
+                t, kind, tri = self._cast(scene, origin, direction, near, far, 1)
+                depth[env, drone, i, j] = t
+                hit_kind[env, drone, i, j] = ti.u8(kind)
+                original = -1
+                if tri >= 0:
+                    original = self.bank.tri_id[tri]
+                triangle_id[env, drone, i, j] = original
+            else:
+                q = pixel - depth_pixels
+                i = q // gray_size
+                j = q % gray_size
+                direction = pixel_direction(forward, right, up, i, j, gray_size, gray_size, gray_focal_px)
+                t, kind, tri = self._cast(scene, origin, direction, near, far, 1)
+                value = 0.0
+                if kind == HIT_BUILDING:
+                    value = self._shade(tri, direction)
+                elif kind == HIT_GROUND:
+                    value = GROUND_GRAY
+                gray[env, drone, i, j] = ti.u8(ti.min(ti.round(value), 255.0))
+
+    @ti.kernel
+    def _rays_kernel(
+        self,
+        origins: ti.types.ndarray(dtype=ti.f32, ndim=2),
+        directions: ti.types.ndarray(dtype=ti.f32, ndim=2),
+        scene_ids: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        t_hit: ti.types.ndarray(dtype=ti.f32, ndim=1),
+        hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=1),
+        triangle_id: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        near: ti.f32,
+        far: ti.f32,
+        ground: ti.i32,
+    ):
+        for r in range(origins.shape[0]):
+            origin = ti.math.vec3(origins[r, 0], origins[r, 1], origins[r, 2])
+            direction = ti.math.vec3(directions[r, 0], directions[r, 1], directions[r, 2])
+            t, kind, tri = self._cast(scene_ids[r], origin, direction, near, far, ground)
+            t_hit[r] = t
+            hit_kind[r] = ti.u8(kind)
+            original = -1
+            if tri >= 0:
+                original = self.bank.tri_id[tri]
+            triangle_id[r] = original
+
+    # ------------------------------------------------------------------ host API
+
+    def _buffers_for(self, key: tuple, shapes: dict[str, tuple[tuple[int, ...], object]]) -> dict[str, ti.Ndarray]:
+        """Device buffers for one batch shape: made on first use, then reused (kept for a few shapes)."""
+        buffers = self._buffers.get(key)
+        if buffers is None:
+            buffers = {name: ti.ndarray(dtype, shape) for name, (shape, dtype) in shapes.items()}
+            self._buffers[key] = buffers
+            while len(self._buffers) > _BUFFER_SHAPES_KEPT:
+                self._buffers.popitem(last=False)
+        else:
+            self._buffers.move_to_end(key)
+        return buffers
+
+    def _check_scene_ids(self, scene_ids: np.ndarray, count: int, name: str = "scene_ids") -> np.ndarray:
+        ids = np.asarray(scene_ids)
+        if ids.ndim == 0:
+            ids = np.full(count, ids)
+        if ids.shape != (count,):
+            raise ValueError(f"{name}: expected shape ({count},), got {ids.shape}")
+        if not np.issubdtype(ids.dtype, np.integer):
+            raise ValueError(f"{name}: expected integer scene indices, got dtype {ids.dtype}")
+        if ids.size and (ids.min() < 0 or ids.max() >= self.bank.num_scenes):
+            raise ValueError(f"{name}: indices must lie in [0, {self.bank.num_scenes}), got {ids.min()}..{ids.max()}")
+        return ids.astype(np.int32)
+
+    def render(self, poses: np.ndarray, scene_ids: np.ndarray) -> dict[str, object]:
+        """Render every view of a batch in one kernel launch.
+
+        Args:
+            poses: (N, A, 5) float32 poses (x, y, z in metres, pitch, yaw in radians); (A, 5) is read as N = 1.
+            scene_ids: (N,) int, the bank scene that env n sees (a scalar applies to every env).
+
+        Returns:
+            A dict of numpy arrays: ``depth`` (N, A, H, W) float32 z-depth in metres (0: no hit within
+            near and far), ``hit_kind`` (N, A, H, W) uint8 (0 sky, 1 ground, 2 building),
+            ``triangle_id`` (N, A, H, W) int32 (index into the original mesh's triangles, -1 where no
+            building is hit), ``gray`` (N, A, G, G) uint8; plus ``fov_deg`` (float) and ``poses``
+            (the (N, A, 5) float32 poses used).
+
+        Raises:
+            ValueError: poses of the wrong shape or with NaN or infinite values; scene ids out of range.
+        """
+        poses = _check_array(poses, "poses", np.ndim(poses), 5)
+        if poses.ndim == 2:
+            poses = poses[None]
+        if poses.ndim != 3:
+            raise ValueError(f"poses: expected shape (N, A, 5), got {poses.shape}")
+        if not np.all(np.isfinite(poses)):
+            raise ValueError("poses: contain NaN or infinite values")
+        poses = np.ascontiguousarray(poses, dtype=np.float32)
+        num_envs, num_drones = poses.shape[:2]
+        ids = self._check_scene_ids(scene_ids, num_envs)
+        gray_side = max(self.gray_size, 1)  # a Taichi ndarray cannot have a zero-sized axis
+        buffers = self._buffers_for(
+            ("render", num_envs, num_drones),
+            {
+                "poses": ((num_envs, num_drones, 5), ti.f32),
+                "scene_ids": ((num_envs,), ti.i32),
+                "depth": ((num_envs, num_drones, self.height, self.width), ti.f32),
+                "hit_kind": ((num_envs, num_drones, self.height, self.width), ti.u8),
+                "triangle_id": ((num_envs, num_drones, self.height, self.width), ti.i32),
+                "gray": ((num_envs, num_drones, gray_side, gray_side), ti.u8),
+            },
+        )
+        buffers["poses"].from_numpy(poses)
+        buffers["scene_ids"].from_numpy(ids)
+        self._render_kernel(
+            buffers["poses"],
+            buffers["scene_ids"],
+            buffers["depth"],
+            buffers["hit_kind"],
+            buffers["triangle_id"],
+            buffers["gray"],
+            self.gray_size,
+            self.focal_px,
+            self.gray_focal_px,
+            self.near,
+            self.far,
+        )
+        self._last = buffers
+        gray = buffers["gray"].to_numpy()
+        if self.gray_size == 0:
+            gray = np.zeros((num_envs, num_drones, 0, 0), dtype=np.uint8)
+        return {
+            "depth": buffers["depth"].to_numpy(),
+            "hit_kind": buffers["hit_kind"].to_numpy(),
+            "triangle_id": buffers["triangle_id"].to_numpy(),
+            "gray": gray,
+            "fov_deg": self.fov_deg,
+            "poses": poses.copy(),
+        }
+
+    def device_buffers(self) -> dict[str, ti.Ndarray]:
+        """The Taichi ndarrays that the last :meth:`render` wrote (depth, hit_kind, triangle_id, gray, poses).
+
+        Later device stages (occupancy, coverage) can read them without a round trip through the host.
+        They are overwritten by the next render of the same batch shape.
+        """
+        if self._last is None:
+            raise RuntimeError("device_buffers: nothing rendered yet")
+        return dict(self._last)
+
+    def render_rays(
+        self,
+        origins: np.ndarray,
+        directions: np.ndarray,
+        scene_ids: np.ndarray | int = 0,
+        ground: bool = True,
+    ) -> dict[str, np.ndarray]:
+        """Cast arbitrary rays (for tests and benchmarks on exactly the rays another tracer gets).
+
+        Args:
+            origins: (R, 3) ray origins in metres.
+            directions: (R, 3) directions (any nonzero length).
+            scene_ids: (R,) int bank scene of each ray, or one int for all.
+            ground: also intersect the ground plane z = 0.
+
+        Returns:
+            ``t`` (R,) float32 ray parameter of the hit in units of ``|direction|`` (0: none within
+            [near, far]), ``hit_kind`` (R,) uint8, ``triangle_id`` (R,) int32 (original mesh index, -1).
+        """
+        origins = _check_array(origins, "origins", 2, 3)
+        directions = _check_array(directions, "directions", 2, 3)
+        if directions.shape != origins.shape:
+            raise ValueError(f"directions: shape {directions.shape} differs from origins' {origins.shape}")
+        for name, array in (("origins", origins), ("directions", directions)):
+            if not np.all(np.isfinite(array)):
+                raise ValueError(f"{name}: contain NaN or infinite values")
+        count = origins.shape[0]
+        ids = self._check_scene_ids(scene_ids, count)
+        buffers = self._buffers_for(
+            ("rays", count),
+            {
+                "origins": ((count, 3), ti.f32),
+                "directions": ((count, 3), ti.f32),
+                "scene_ids": ((count,), ti.i32),
+                "t": ((count,), ti.f32),
+                "hit_kind": ((count,), ti.u8),
+                "triangle_id": ((count,), ti.i32),
+            },
+        )
+        buffers["origins"].from_numpy(np.ascontiguousarray(origins, dtype=np.float32))
+        buffers["directions"].from_numpy(np.ascontiguousarray(directions, dtype=np.float32))
+        buffers["scene_ids"].from_numpy(ids)
+        self._rays_kernel(
+            buffers["origins"],
+            buffers["directions"],
+            buffers["scene_ids"],
+            buffers["t"],
+            buffers["hit_kind"],
+            buffers["triangle_id"],
+            self.near,
+            self.far,
+            int(bool(ground)),
+        )
+        return {name: buffers[name].to_numpy() for name in ("t", "hit_kind", "triangle_id")}

@@ -1,0 +1,141 @@
+"""The scene bank: K scenes' triangles and BVHs packed into flat Taichi fields with per-scene offsets.
+
+Every environment renders one scene of the bank, chosen by an index (``scene_ids`` of
+:meth:`nbvtai.sim.Renderer.render`), so giving an environment another scene is an index write: no
+field is reallocated and no kernel recompiled.
+
+Device layout, chosen for the traversal in :mod:`nbvtai.sim.raycast`:
+
+- nodes (depth-first, all scenes one after the other): ``node_min``, ``node_max`` (vec3 float32,
+  metres) and ``node_first``, ``node_count`` (int32). ``node_first`` holds *global* indices (the
+  scene's node or triangle offset is added at packing time), so the traversal never adds offsets.
+- triangles in leaf order, pre-gathered for Moller-Trumbore: ``tri_v0``, ``tri_e1 = v1 - v0``,
+  ``tri_e2 = v2 - v0`` (vec3 float32), plus ``tri_albedo`` (float32) and ``tri_id`` (int32, the index
+  into the *original* mesh's triangle array).
+- per scene: ``scene_root`` (int32, global index of the root node).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import taichi as ti
+
+from nbvtai import backend
+from nbvtai.geometry.bvh import BVH, build_bvh
+from nbvtai.geometry.mesh import Mesh
+
+
+@ti.data_oriented
+class SceneBank:
+    """K meshes and their BVHs in flat Taichi fields; scene ``s`` is rendered by index ``s``.
+
+    Args:
+        meshes: the scenes, each with at least one triangle (vertices in metres, z up).
+        bvhs: optional prebuilt BVHs, one per mesh (``build_bvh(mesh.triangle_vertices())``);
+            built here when omitted.
+
+    Attributes:
+        bounds: (K, 2, 3) float32 host array, min and max corner of every scene's triangles, metres.
+        names: scene names, from ``Mesh.name``.
+        num_triangles: (K,) int64 triangles per scene.
+        triangle_offsets, node_offsets: (K,) int64 start of each scene in the flat triangle and node fields.
+    """
+
+    def __init__(self, meshes: Sequence[Mesh], bvhs: Sequence[BVH] | None = None) -> None:
+        backend.ensure_initialized()
+        meshes = list(meshes)
+        if not meshes:
+            raise ValueError("meshes: the scene bank needs at least one mesh")
+        if bvhs is not None and len(bvhs) != len(meshes):
+            raise ValueError(f"bvhs: expected {len(meshes)} BVHs (one per mesh), got {len(bvhs)}")
+        corners_all, albedo_all, ids_all = [], [], []
+        node_min_all, node_max_all, node_first_all, node_count_all = [], [], [], []
+        bounds = np.zeros((len(meshes), 2, 3), dtype=np.float32)
+        triangle_offsets = np.zeros(len(meshes), dtype=np.int64)
+        node_offsets = np.zeros(len(meshes), dtype=np.int64)
+        triangle_offset = node_offset = 0
+        for k, mesh in enumerate(meshes):
+            if mesh.num_triangles == 0:
+                raise ValueError(f"meshes[{k}] ({mesh.name or 'unnamed'}): has no triangles")
+            corners = mesh.triangle_vertices().astype(np.float32)
+            if not np.all(np.isfinite(corners)):
+                raise ValueError(f"meshes[{k}] ({mesh.name or 'unnamed'}): has NaN or infinite vertices")
+            bvh = build_bvh(corners) if bvhs is None else bvhs[k]
+            if bvh.num_triangles != mesh.num_triangles:
+                raise ValueError(f"bvhs[{k}]: built for {bvh.num_triangles} triangles, mesh has {mesh.num_triangles}")
+            order = bvh.triangle_order
+            corners_all.append(corners[order])
+            albedo = np.asarray(mesh.albedo, dtype=np.float32).reshape(-1)
+            if albedo.shape[0] != mesh.num_triangles:
+                raise ValueError(f"meshes[{k}]: albedo has {albedo.shape[0]} values for {mesh.num_triangles} triangles")
+            albedo_all.append(albedo[order])
+            ids_all.append(order.astype(np.int32))
+            leaf = bvh.count > 0
+            node_min_all.append(bvh.bounds_min)
+            node_max_all.append(bvh.bounds_max)
+            node_first_all.append(
+                np.where(leaf, bvh.first.astype(np.int64) + triangle_offset, bvh.first.astype(np.int64) + node_offset)
+            )
+            node_count_all.append(bvh.count)
+            bounds[k, 0] = corners.reshape(-1, 3).min(axis=0)
+            bounds[k, 1] = corners.reshape(-1, 3).max(axis=0)
+            triangle_offsets[k], node_offsets[k] = triangle_offset, node_offset
+            triangle_offset += mesh.num_triangles
+            node_offset += bvh.num_nodes
+        if max(triangle_offset, node_offset) >= 2**31:
+            raise ValueError("meshes: more than 2^31 triangles or nodes in one bank (int32 indices)")
+
+        self.bounds = bounds
+        self.names = [mesh.name for mesh in meshes]
+        self.num_scenes = len(meshes)
+        self.num_triangles = np.array([mesh.num_triangles for mesh in meshes], dtype=np.int64)
+        self.triangle_offsets = triangle_offsets
+        self.node_offsets = node_offsets
+        self.total_triangles = int(triangle_offset)
+        self.total_nodes = int(node_offset)
+
+        corners = np.concatenate(corners_all)
+        self.tri_v0 = ti.Vector.field(3, ti.f32, shape=self.total_triangles)
+        self.tri_e1 = ti.Vector.field(3, ti.f32, shape=self.total_triangles)
+        self.tri_e2 = ti.Vector.field(3, ti.f32, shape=self.total_triangles)
+        self.tri_albedo = ti.field(ti.f32, shape=self.total_triangles)
+        self.tri_id = ti.field(ti.i32, shape=self.total_triangles)
+        self.node_min = ti.Vector.field(3, ti.f32, shape=self.total_nodes)
+        self.node_max = ti.Vector.field(3, ti.f32, shape=self.total_nodes)
+        self.node_first = ti.field(ti.i32, shape=self.total_nodes)
+        self.node_count = ti.field(ti.i32, shape=self.total_nodes)
+        self.scene_root = ti.field(ti.i32, shape=self.num_scenes)
+
+        self.tri_v0.from_numpy(np.ascontiguousarray(corners[:, 0]))
+        self.tri_e1.from_numpy(np.ascontiguousarray(corners[:, 1] - corners[:, 0]))
+        self.tri_e2.from_numpy(np.ascontiguousarray(corners[:, 2] - corners[:, 0]))
+        self.tri_albedo.from_numpy(np.clip(np.concatenate(albedo_all), 0.0, 1.0))
+        self.tri_id.from_numpy(np.concatenate(ids_all))
+        self.node_min.from_numpy(np.concatenate(node_min_all))
+        self.node_max.from_numpy(np.concatenate(node_max_all))
+        self.node_first.from_numpy(np.concatenate(node_first_all).astype(np.int32))
+        self.node_count.from_numpy(np.concatenate(node_count_all).astype(np.int32))
+        self.scene_root.from_numpy(node_offsets.astype(np.int32))
+
+    @property
+    def nbytes(self) -> int:
+        """Device bytes of all the bank's fields."""
+        per_triangle = 3 * 12 + 4 + 4  # v0, e1, e2, albedo, id
+        per_node = 2 * 12 + 4 + 4  # min, max, first, count
+        return int(self.total_triangles * per_triangle + self.total_nodes * per_node + 4 * self.num_scenes)
+
+    @property
+    def bytes_per_triangle(self) -> float:
+        """Device bytes per triangle, nodes included."""
+        return self.nbytes / max(self.total_triangles, 1)
+
+    def __len__(self) -> int:
+        return self.num_scenes
+
+    def __repr__(self) -> str:
+        return (
+            f"SceneBank({self.num_scenes} scenes, {self.total_triangles} triangles, {self.total_nodes} nodes, "
+            f"{self.nbytes / 2**20:.1f} MiB)"
+        )
