@@ -1,0 +1,307 @@
+"""Coverage of the ground-truth surface: which GT voxels some depth point has landed in, per environment.
+
+Ground truth (GenNBV): the Poisson-disk points of each scene's mesh, voxelized at ``voxel_size``
+(0.1 m by default). A GT voxel is observed once a building-hit depth point of any drone of the env falls
+into it; a depth point in a voxel without GT points counts nothing. The coverage ratio is
+CR = observed GT voxels / all GT voxels of the env's scene, and ``update`` returns this frame's gain.
+
+Storage is sparse and portable to every Taichi backend (32-bit integers only):
+
+- per scene, the GT cells relative to the scene's minimum cell, packed into one int32 key
+  ``(lx * dy + ly) * dz + lz`` and sorted; all scenes' keys are concatenated with offsets, and the
+  kernel finds a point's key by binary search (at 0.1 m a 15 x 15 x 8 m building has about 10^5 GT
+  voxels: 0.4 MB of keys);
+- per environment, one observed bit per GT voxel of its scene, in a flat buffer with a stride of the
+  largest scene's voxel count. Marking uses an atomic OR that returns the old word, so each voxel is
+  counted exactly once however many pixels and threads hit it; the counts are integers, and the result
+  does not depend on thread order.
+
+The coverage cell of a point p is ``floor((p - origin) / voxel_size)``; the default origin keeps cell
+faces off round coordinates (see :mod:`nbvtai.geometry.cells`).
+"""
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import taichi as ti
+
+from nbvtai import backend
+from nbvtai.config import CoverageConfig
+from nbvtai.geometry.camera import backproject
+from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M, POINT_DEDUP_M, PointAccumulator, voxel_cells
+from nbvtai.sim.frame import HIT_BUILDING, check_frame, pixel_ray
+
+_MAX_KEY = 2**31 - 1
+
+
+@ti.data_oriented
+class CoverageTracker:
+    """Per-environment coverage of the ground-truth voxels of each env's scene.
+
+    Args:
+        gt_points: one (P_k, 3) array of ground-truth surface points (metres) per scene k.
+        voxel_size: edge of a coverage voxel in metres.
+        origin: (3,) corner of the coverage lattice in metres; default 2.5 mm on each axis, which keeps
+            cell faces 2.5 mm away from every round coordinate (see :mod:`nbvtai.geometry.cells`).
+        num_envs: N; by default taken from the first ``reset`` or ``update`` (and fixed from then on).
+        keep_points: also keep every env's reconstructed points (building hits de-duplicated at
+            ``point_resolution_m``) for the accuracy metric; costs a host back-projection per frame.
+        point_resolution_m: de-duplication cell of the reconstructed points in metres (1 cm).
+    """
+
+    def __init__(
+        self,
+        gt_points: Sequence[Any],
+        voxel_size: float = 0.1,
+        origin: Any = None,
+        num_envs: int | None = None,
+        keep_points: bool = False,
+        point_resolution_m: float = POINT_DEDUP_M,
+    ) -> None:
+        backend.ensure_initialized()
+        if not voxel_size > 0.0:
+            raise ValueError(f"voxel_size must be positive metres, got {voxel_size}")
+        self.voxel_size = float(voxel_size)
+        origin = np.full(3, DEFAULT_COVERAGE_ORIGIN_M) if origin is None else np.asarray(origin, dtype=np.float64)
+        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+            raise ValueError(f"origin must be three finite metres, got {origin!r}")
+        self.origin = origin
+        if isinstance(gt_points, np.ndarray) and gt_points.ndim == 2:
+            raise ValueError("gt_points must be a list with one (P, 3) array per scene, not a single array")
+        if len(gt_points) == 0:
+            raise ValueError("gt_points must hold at least one scene")
+        keys, bases, dims = [], [], []
+        for k, points in enumerate(gt_points):
+            points = np.asarray(points, dtype=np.float64)
+            if points.ndim != 2 or points.shape[1] != 3 or points.shape[0] == 0:
+                raise ValueError(f"gt_points[{k}] must be a non-empty (P, 3) array, got shape {points.shape}")
+            if not np.all(np.isfinite(points)):
+                raise ValueError(f"gt_points[{k}] contains NaN or infinity")
+            cells = voxel_cells(points, self.origin, self.voxel_size)
+            base = cells.min(axis=0)
+            extent = cells.max(axis=0) - base + 1
+            if int(np.prod(extent)) > _MAX_KEY:
+                raise ValueError(f"gt_points[{k}] spans {extent.tolist()} voxels; use a larger voxel_size")
+            local = cells - base
+            keys.append(np.unique((local[:, 0] * extent[1] + local[:, 1]) * extent[2] + local[:, 2]))
+            bases.append(base)
+            dims.append(extent)
+        self.num_scenes = len(keys)
+        self._gt_voxels = np.array([k.size for k in keys], dtype=np.int64)
+        offsets = np.concatenate([[0], np.cumsum(self._gt_voxels)])
+        if offsets[-1] > _MAX_KEY:
+            raise ValueError("too many ground-truth voxels in all scenes together for 32-bit offsets")
+        self._words_per_env = int(-(-self._gt_voxels.max() // 32))
+
+        self._keys = ti.field(ti.i32, shape=int(offsets[-1]))
+        self._keys.from_numpy(np.concatenate(keys).astype(np.int32))
+        self._offsets = ti.field(ti.i32, shape=self.num_scenes + 1)
+        self._offsets.from_numpy(offsets.astype(np.int32))
+        self._base = ti.Vector.field(3, ti.i32, shape=self.num_scenes)
+        self._base.from_numpy(np.stack(bases).astype(np.int32))
+        self._dims = ti.Vector.field(3, ti.i32, shape=self.num_scenes)
+        self._dims.from_numpy(np.stack(dims).astype(np.int32))
+        self._lattice_origin = ti.Vector.field(3, ti.f32, shape=())
+        self._lattice_origin[None] = self.origin.astype(np.float32).tolist()
+
+        self.keep_points = bool(keep_points)
+        self.point_resolution_m = float(point_resolution_m)
+        self.num_envs: int | None = None
+        if num_envs is not None:
+            self._allocate(int(num_envs))
+
+    @classmethod
+    def from_config(cls, gt_points: Sequence[Any], config: CoverageConfig, **kwargs: Any) -> "CoverageTracker":
+        """Build a tracker with the voxel size of a :class:`CoverageConfig` (other arguments as ``__init__``)."""
+        return cls(gt_points, voxel_size=config.voxel_size_m, **kwargs)
+
+    def _allocate(self, num_envs: int) -> None:
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be at least 1, got {num_envs}")
+        self.num_envs = num_envs
+        self._observed = ti.field(ti.i32, shape=num_envs * self._words_per_env)
+        self._observed_count = ti.field(ti.i32, shape=num_envs)
+        self._env_scene = ti.field(ti.i32, shape=num_envs)
+        self._env_scene.fill(-1)
+        self._scene_of_env = np.full(num_envs, -1, dtype=np.int64)
+        self._counts = np.zeros(num_envs, dtype=np.int64)
+        self._accumulators = [PointAccumulator(self.point_resolution_m) for _ in range(num_envs)]
+
+    # ----------------------------------------------------------------------------------- host API
+
+    @property
+    def gt_voxel_counts(self) -> np.ndarray:
+        """(K,) number of ground-truth voxels of each scene."""
+        return self._gt_voxels.copy()
+
+    @property
+    def scene_ids(self) -> np.ndarray:
+        """(N,) scene of each env (-1 where none was assigned yet)."""
+        self._require_envs()
+        return self._scene_of_env.copy()
+
+    def reset(self, env_idx: Any, scene_ids: Any) -> None:
+        """Clear the coverage of ``env_idx`` and assign them the scenes ``scene_ids`` (same length)."""
+        env_idx = np.atleast_1d(np.asarray(env_idx))
+        scene_ids = np.atleast_1d(np.asarray(scene_ids))
+        if env_idx.ndim != 1 or (env_idx.size and not np.issubdtype(env_idx.dtype, np.integer)):
+            raise ValueError(f"env_idx must be a 1-D sequence of ints, got {env_idx!r}")
+        if scene_ids.shape != env_idx.shape:
+            raise ValueError(f"scene_ids has shape {scene_ids.shape}; it needs one scene per env in env_idx")
+        if self.num_envs is None:
+            self._allocate(int(env_idx.max()) + 1 if env_idx.size else 1)
+        if env_idx.size == 0:
+            return
+        if env_idx.min() < 0 or env_idx.max() >= self.num_envs:
+            raise ValueError(f"env_idx must lie in [0, {self.num_envs}), got {env_idx.tolist()}")
+        self._check_scene_ids(scene_ids)
+        self._scene_of_env[env_idx] = scene_ids
+        self._counts[env_idx] = 0
+        for e in env_idx:
+            self._accumulators[e].clear()
+        self._reset_kernel(
+            np.ascontiguousarray(env_idx, dtype=np.int32), np.ascontiguousarray(scene_ids, dtype=np.int32)
+        )
+
+    def update(self, frame: dict, poses: Any, scene_ids: Any = None) -> np.ndarray:
+        """Mark the GT voxels that this frame's building hits land in; return the (N,) gain in coverage ratio.
+
+        Args:
+            frame: the renderer's dict; reads ``depth`` (N, A, H, W) metres, ``hit_kind`` and ``fov_deg``.
+            poses: (N, A, 5) poses the frame was rendered from (metres, radians).
+            scene_ids: (N,) scene of each env, or None for those given to :meth:`reset`. An env that
+                was never reset is assigned its scene here; one that was reset to another scene is an error.
+
+        Returns:
+            (N,) float64 coverage-ratio gain of this frame (observed GT voxels new in it / all GT voxels).
+        """
+        checked = check_frame(frame, poses, self.num_envs)
+        num_envs = checked.depth.shape[0]
+        if self.num_envs is None:
+            self._allocate(num_envs)
+        if scene_ids is not None:
+            scene_ids = np.asarray(scene_ids)
+            if scene_ids.shape != (num_envs,):
+                raise ValueError(f"scene_ids must have shape ({num_envs},), got {scene_ids.shape}")
+            self._check_scene_ids(scene_ids)
+            unassigned = self._scene_of_env < 0
+            if np.any(unassigned):
+                self.reset(np.flatnonzero(unassigned), scene_ids[unassigned])
+            differ = self._scene_of_env != scene_ids
+            if np.any(differ):
+                raise ValueError(
+                    f"scene_ids differ from those given to reset for envs {np.flatnonzero(differ).tolist()}; "
+                    "reset those envs for their new scene first"
+                )
+        elif np.any(self._scene_of_env < 0):
+            raise ValueError("scene_ids is required: some envs have no scene yet (reset them or pass scene_ids)")
+        before = self._counts.copy()
+        self._update_kernel(checked.depth, checked.hit_kind, checked.cameras, checked.focal_px)
+        self._counts = self._observed_count.to_numpy().astype(np.int64)
+        if self.keep_points:
+            self._keep_points(checked)
+        return (self._counts - before) / self._gt_voxels[self._scene_of_env]
+
+    def ratio(self) -> np.ndarray:
+        """(N,) float64 coverage ratio so far (0 for an env without a scene)."""
+        self._require_envs()
+        ratio = np.zeros(self.num_envs, dtype=np.float64)
+        assigned = self._scene_of_env >= 0
+        ratio[assigned] = self._counts[assigned] / self._gt_voxels[self._scene_of_env[assigned]]
+        return ratio
+
+    def observed_voxels(self) -> np.ndarray:
+        """(N,) int64 number of observed GT voxels of each env."""
+        self._require_envs()
+        return self._counts.copy()
+
+    def reconstructed_points(self, env: int) -> np.ndarray:
+        """(K, 3) float32 building-hit points env ``env`` has seen since its reset, one per 1 cm cell.
+
+        Requires ``keep_points=True``. This is the reconstruction the accuracy metric compares with GT.
+        """
+        if not self.keep_points:
+            raise ValueError("reconstructed_points needs a tracker built with keep_points=True")
+        self._require_envs()
+        if not 0 <= int(env) < self.num_envs:
+            raise ValueError(f"env must lie in [0, {self.num_envs}), got {env}")
+        return self._accumulators[int(env)].points()
+
+    # ----------------------------------------------------------------------------------- helpers
+
+    def _require_envs(self) -> None:
+        if self.num_envs is None:
+            raise ValueError("no envs yet: call reset or update first (or pass num_envs)")
+
+    def _check_scene_ids(self, scene_ids: np.ndarray) -> None:
+        if scene_ids.size and (
+            not np.issubdtype(scene_ids.dtype, np.integer) or scene_ids.min() < 0 or scene_ids.max() >= self.num_scenes
+        ):
+            raise ValueError(f"scene_ids must be ints in [0, {self.num_scenes}), got {scene_ids.tolist()}")
+
+    def _keep_points(self, checked: Any) -> None:
+        building = (checked.hit_kind == HIT_BUILDING) & (checked.depth > 0.0)
+        for e in np.flatnonzero(building.reshape(building.shape[0], -1).any(axis=1)):
+            points = backproject(checked.depth[e], checked.poses[e], checked.fov_deg)
+            self._accumulators[e].add(points[building[e]])
+
+    # ----------------------------------------------------------------------------------- kernels
+
+    @ti.kernel
+    def _reset_kernel(
+        self, env_idx: ti.types.ndarray(dtype=ti.i32, ndim=1), scene_ids: ti.types.ndarray(dtype=ti.i32, ndim=1)
+    ):
+        for r, w in ti.ndrange(env_idx.shape[0], self._words_per_env):
+            self._observed[env_idx[r] * self._words_per_env + w] = 0
+        for r in range(env_idx.shape[0]):
+            self._observed_count[env_idx[r]] = 0
+            self._env_scene[env_idx[r]] = scene_ids[r]
+
+    @ti.func
+    def _find_key(self, scene: ti.i32, key: ti.i32) -> ti.i32:
+        """Index in the scene's GT voxels of ``key`` (binary search over its sorted keys), or -1."""
+        first = self._offsets[scene]
+        lo = first
+        hi = self._offsets[scene + 1]
+        end = hi
+        while lo < hi:
+            mid = lo + (hi - lo) // 2
+            if self._keys[mid] < key:
+                lo = mid + 1
+            else:
+                hi = mid
+        found = -1
+        if lo < end and self._keys[lo] == key:
+            found = lo - first
+        return found
+
+    @ti.kernel
+    def _update_kernel(
+        self,
+        depth: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
+        cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        fx: ti.f32,
+    ):
+        num_envs, num_drones, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
+        for e, a, i, j in ti.ndrange(num_envs, num_drones, height, width):
+            t = depth[e, a, i, j]
+            scene = self._env_scene[e]
+            if t > 0.0 and ti.i32(hit_kind[e, a, i, j]) == HIT_BUILDING and scene >= 0:
+                origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
+                point = origin + t * direction
+                cell = ti.cast(ti.floor((point - self._lattice_origin[None]) / self.voxel_size), ti.i32)
+                local = cell - self._base[scene]
+                dims = self._dims[scene]
+                if (local >= 0).all() and (local < dims).all():
+                    index = self._find_key(scene, (local[0] * dims[1] + local[1]) * dims[2] + local[2])
+                    if index >= 0:
+                        word = e * self._words_per_env + (index >> 5)
+                        bit = ti.i32(1) << (index & 31)
+                        # Plain read first: most hits land in voxels already observed, and skipping the
+                        # atomic there keeps the word's cache line shared between threads.
+                        if self._observed[word] & bit == 0:
+                            old = ti.atomic_or(self._observed[word], bit)
+                            if old & bit == 0:
+                                ti.atomic_add(self._observed_count[e], 1)
