@@ -1,0 +1,212 @@
+"""Evaluation metrics of an NBV episode (host side, numpy; Open3D's KD-tree for nearest neighbours).
+
+GenNBV's protocol (``shared/reference/gennbv-facts.md``): the coverage-ratio curve CR_1..CR_T over
+the first T views (view 1 is the fixed first view), AUC = mean of CR_1..CR_T, FCR = CR_T, and accuracy
+= Chamfer distance between the reconstructed points and the GT points. Two Chamfer variants, named for
+what they are:
+
+- ``chamfer_l1_m``: (mean_r min_g |r - g| + mean_g min_r |g - r|) / 2, in metres; the mean Euclidean
+  distance, averaged over both directions.
+- ``chamfer_squared_m2``: mean_r min_g |r - g|^2 + mean_g min_r |g - r|^2, in square metres: the sum of
+  both directions of squared distances, which is what PyTorch3D's ``chamfer_distance`` returns with its
+  defaults and what the paper's code reports.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+def _padded_curve(curve: Sequence[float], num_views: int) -> np.ndarray:
+    curve = np.asarray(curve, dtype=np.float64).ravel()
+    if num_views < 1:
+        raise ValueError(f"num_views must be at least 1, got {num_views}")
+    if curve.size == 0:
+        raise ValueError("the coverage curve is empty: it needs CR after the first view at least")
+    if curve.size >= num_views:
+        return curve[:num_views]
+    # An episode that ended early (99 % reached) keeps its last coverage for the remaining views.
+    return np.concatenate([curve, np.full(num_views - curve.size, curve[-1])])
+
+
+def coverage_auc(curve: Sequence[float], num_views: int) -> float:
+    """Mean of CR_1..CR_T (T = ``num_views``); a shorter curve is padded with its last value."""
+    return float(_padded_curve(curve, num_views).mean())
+
+
+def final_coverage(curve: Sequence[float], num_views: int) -> float:
+    """CR_T, the coverage ratio after ``num_views`` views (the last value of a shorter curve)."""
+    return float(_padded_curve(curve, num_views)[-1])
+
+
+def nearest_distances(source: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """(P,) float64 Euclidean distance (metres) from each source point to its nearest target point."""
+    source = np.asarray(source, dtype=np.float64).reshape(-1, 3)
+    target = np.asarray(target, dtype=np.float64).reshape(-1, 3)
+    if source.shape[0] == 0:
+        return np.empty(0, dtype=np.float64)
+    if target.shape[0] == 0:
+        raise ValueError("nearest_distances needs at least one target point")
+    import open3d as o3d  # imported here: it takes a second, and only accuracy needs it
+
+    source_cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(source))
+    target_cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(target))
+    return np.asarray(source_cloud.compute_point_cloud_distance(target_cloud), dtype=np.float64)
+
+
+@dataclass
+class Chamfer:
+    """Chamfer distances between a reconstruction R and the ground truth G."""
+
+    accuracy_m: float
+    """mean_r min_g |r - g|: how far reconstructed points lie from the GT surface, metres."""
+    completeness_m: float
+    """mean_g min_r |g - r|: how far GT points lie from the reconstruction, metres."""
+    chamfer_l1_m: float
+    """(accuracy_m + completeness_m) / 2, metres."""
+    chamfer_squared_m2: float
+    """mean_r min_g |r - g|^2 + mean_g min_r |g - r|^2, square metres (PyTorch3D / the paper's code)."""
+
+
+def chamfer(reconstructed: np.ndarray, gt_points: np.ndarray) -> Chamfer:
+    """Chamfer distances between reconstructed points and GT points, both (P, 3) metres.
+
+    An empty reconstruction gives NaN everywhere, with a warning, not an error.
+    """
+    reconstructed = np.asarray(reconstructed, dtype=np.float64).reshape(-1, 3)
+    gt_points = np.asarray(gt_points, dtype=np.float64).reshape(-1, 3)
+    if gt_points.shape[0] == 0:
+        raise ValueError("chamfer needs at least one ground-truth point")
+    if reconstructed.shape[0] == 0:
+        warnings.warn("empty reconstruction: accuracy is NaN", RuntimeWarning, stacklevel=2)
+        return Chamfer(math.nan, math.nan, math.nan, math.nan)
+    forward = nearest_distances(reconstructed, gt_points)
+    backward = nearest_distances(gt_points, reconstructed)
+    return Chamfer(
+        accuracy_m=float(forward.mean()),
+        completeness_m=float(backward.mean()),
+        chamfer_l1_m=float((forward.mean() + backward.mean()) / 2.0),
+        chamfer_squared_m2=float(np.mean(forward**2) + np.mean(backward**2)),
+    )
+
+
+def path_length(poses: np.ndarray) -> float:
+    """Total distance flown in metres along straight segments between consecutive poses.
+
+    ``poses``: (T, 5) or (T, 3) for one drone, or (T, A, 5) for A drones (their lengths are summed).
+    """
+    poses = np.asarray(poses, dtype=np.float64)
+    if poses.ndim < 2 or poses.shape[-1] < 3:
+        raise ValueError(f"poses must have shape (T, ..., 3 or 5), got {poses.shape}")
+    if poses.shape[0] < 2:
+        return 0.0
+    return float(np.linalg.norm(np.diff(poses[..., :3], axis=0), axis=-1).sum())
+
+
+def collision_count(collided: Sequence[bool] | np.ndarray) -> int:
+    """Number of steps (or drone steps) flagged as collisions."""
+    return int(np.count_nonzero(np.asarray(collided, dtype=bool)))
+
+
+@dataclass
+class EpisodeMetrics:
+    """The metrics of one evaluation episode (one scene, one seed)."""
+
+    auc: float
+    """Mean coverage ratio over the first T views, in [0, 1]."""
+    final_coverage: float
+    """Coverage ratio after T views, in [0, 1]."""
+    chamfer_l1_m: float
+    """Symmetric mean Euclidean Chamfer distance in metres (NaN for an empty reconstruction)."""
+    chamfer_squared_m2: float
+    """Sum of both directional mean squared distances in square metres (the paper's code)."""
+    path_length_m: float
+    """Distance flown in metres."""
+    collisions: int
+    """Number of collisions."""
+    num_views: int
+    """T, the views the AUC and FCR were taken over."""
+    scene: str = ""
+    """Scene name."""
+    seed: int | None = None
+    """Seed of the episode."""
+    coverage_curve: list[float] = field(default_factory=list)
+    """CR after each view of the episode (as recorded, not padded)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """A JSON-ready dict."""
+        return asdict(self)
+
+
+def episode_metrics(
+    coverage_curve: Sequence[float],
+    num_views: int,
+    poses: np.ndarray,
+    collided: Sequence[bool] | np.ndarray = (),
+    reconstructed: np.ndarray | None = None,
+    gt_points: np.ndarray | None = None,
+    scene: str = "",
+    seed: int | None = None,
+) -> EpisodeMetrics:
+    """All metrics of one episode.
+
+    Args:
+        coverage_curve: CR after each view (view 1 first).
+        num_views: T for AUC and FCR (30 for houses, 20 for objects).
+        poses: the poses flown, (T, 5) or (T, A, 5).
+        collided: per-step collision flags.
+        reconstructed: (K, 3) reconstructed points (e.g. ``CoverageTracker.reconstructed_points``);
+            with ``gt_points``, gives the Chamfer distances (NaN when either is missing).
+        gt_points: (P, 3) ground-truth points of the scene.
+    """
+    distances = Chamfer(math.nan, math.nan, math.nan, math.nan)
+    if reconstructed is not None and gt_points is not None:
+        distances = chamfer(reconstructed, gt_points)
+    return EpisodeMetrics(
+        auc=coverage_auc(coverage_curve, num_views),
+        final_coverage=final_coverage(coverage_curve, num_views),
+        chamfer_l1_m=distances.chamfer_l1_m,
+        chamfer_squared_m2=distances.chamfer_squared_m2,
+        path_length_m=path_length(poses),
+        collisions=collision_count(collided),
+        num_views=int(num_views),
+        scene=scene,
+        seed=seed,
+        coverage_curve=[float(c) for c in np.asarray(coverage_curve, dtype=np.float64).ravel()],
+    )
+
+
+SUMMARY_FIELDS = ("auc", "final_coverage", "chamfer_l1_m", "chamfer_squared_m2", "path_length_m", "collisions")
+"""The per-episode numbers that :func:`summarize` aggregates."""
+
+
+def summarize(episodes: Sequence[EpisodeMetrics]) -> dict[str, dict[str, float]]:
+    """Mean and standard deviation of each metric over episodes (all scenes and seeds).
+
+    Returns ``{metric: {"mean", "std", "count", "seed_std"}}``: ``std`` is the population standard
+    deviation over episodes; ``seed_std`` the standard deviation over seeds of the per-seed means (NaN
+    with fewer than two seeds); NaN values (empty reconstructions) are left out and ``count`` says how
+    many episodes each number rests on.
+    """
+    if len(episodes) == 0:
+        raise ValueError("summarize needs at least one episode")
+    seeds = np.array([-1 if e.seed is None else e.seed for e in episodes])
+    summary: dict[str, dict[str, float]] = {}
+    for name in SUMMARY_FIELDS:
+        values = np.array([float(getattr(e, name)) for e in episodes])
+        valid = ~np.isnan(values)
+        entry = {"mean": math.nan, "std": math.nan, "count": float(valid.sum()), "seed_std": math.nan}
+        if valid.any():
+            entry["mean"] = float(values[valid].mean())
+            entry["std"] = float(values[valid].std())
+            per_seed = [values[valid & (seeds == s)].mean() for s in np.unique(seeds[valid])]
+            if len(per_seed) >= 2:
+                entry["seed_std"] = float(np.std(per_seed))
+        summary[name] = entry
+    return summary
