@@ -1,0 +1,124 @@
+"""``nbv render``: render one view of a mesh file or a preprocessed scene folder to .npz (and .png)."""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import typer
+
+from cli.main import app, console
+
+
+def _write_npz(path: Path, arrays: dict[str, np.ndarray]) -> None:
+    """Write ``arrays`` to ``path`` atomically: a temporary name in the same folder, then a rename."""
+    tmp = path.with_name(path.name + ".tmp.npz")
+    try:
+        np.savez_compressed(tmp, **arrays)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def _write_png(path: Path, depth: np.ndarray, gray: np.ndarray, far_m: float) -> None:
+    """Depth (colour-mapped, metres) beside the grayscale view, atomically."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, (left, right) = plt.subplots(1, 2, figsize=(10, 4.6), constrained_layout=True)
+    shown = np.ma.masked_equal(depth, 0.0)  # no hit: drawn in the background colour
+    image = left.imshow(shown, cmap="turbo", vmin=0.0, vmax=min(float(depth.max()) or far_m, far_m))
+    left.set_title("depth (m)")
+    figure.colorbar(image, ax=left, shrink=0.85)
+    right.imshow(gray, cmap="gray", vmin=0, vmax=255)
+    right.set_title("grayscale")
+    for axis in (left, right):
+        axis.set_xticks([])
+        axis.set_yticks([])
+    tmp = path.with_name(path.name + ".tmp.png")
+    try:
+        figure.savefig(tmp, dpi=100)
+        os.replace(tmp, path)
+    finally:
+        plt.close(figure)
+        tmp.unlink(missing_ok=True)
+
+
+@app.command()
+def render(
+    source: Path = typer.Argument(
+        ..., help="A mesh file (OBJ, PLY, STL, OFF, GLB, npz) or a scene folder with mesh.npz."
+    ),
+    pose: tuple[float, float, float, float, float] = typer.Option(
+        ..., "--pose", help="Camera pose X Y Z (metres) PITCH YAW (degrees; pitch 90 looks straight down)."
+    ),
+    out: Path = typer.Option(..., "--out", help="Output .npz with depth, hit_kind and gray."),
+    png: Path | None = typer.Option(None, "--png", help="Also write a picture: depth beside grayscale."),
+    width: int = typer.Option(400, help="Image width in pixels."),
+    height: int = typer.Option(400, help="Image height in pixels."),
+    fov: float = typer.Option(90.0, "--fov", help="Horizontal field of view in degrees."),
+    normalize: bool = typer.Option(True, help="Rescale a raw mesh as `nbv preprocess` does (15 x 15 x 8 m)."),
+    up_axis: str = typer.Option("z", help="Up axis of a raw mesh file: x, y or z."),
+    arch: str = typer.Option("auto", help="Taichi arch: auto, cpu, cuda or vulkan."),
+) -> None:
+    """Render one view: z-depth (m), hit kind (0 sky, 1 ground, 2 building) and grayscale, same resolution."""
+    from nbvtai import backend
+    from nbvtai.geometry.mesh import MeshError, load_mesh
+    from nbvtai.sim import Renderer, SceneBank
+
+    def fail(message: str) -> None:
+        console.print(f"[red]error:[/red] {message}", soft_wrap=True)
+        raise typer.Exit(1)
+
+    x, y, z, pitch_deg, yaw_deg = pose
+    if not all(math.isfinite(v) for v in pose):
+        fail(f"--pose: values must be finite, got {pose}")
+    if width < 1 or height < 1 or not 0.0 < fov < 180.0:
+        fail(f"--width/--height/--fov: need positive sizes and 0 < fov < 180, got {width} x {height}, {fov}")
+    if up_axis not in ("x", "y", "z"):
+        fail(f"--up-axis: must be x, y or z, got {up_axis!r}")
+    if out.suffix != ".npz":
+        fail(f"{out}: the output must end in .npz")
+    if not out.parent.is_dir():
+        fail(f"{out}: the folder {out.parent} does not exist")
+    if png is not None and not png.parent.is_dir():
+        fail(f"{png}: the folder {png.parent} does not exist")
+    try:
+        if source.is_dir():
+            scene_mesh = source / "mesh.npz"
+            if not scene_mesh.is_file():
+                fail(f"{source}: a scene folder needs mesh.npz (from `nbv preprocess`)")
+            mesh = load_mesh(scene_mesh, normalize=False)  # preprocessed scenes are in the world frame already
+        else:
+            mesh = load_mesh(source, up_axis=up_axis, normalize=normalize)
+    except MeshError as error:
+        fail(str(error))
+    try:
+        backend.init(arch)
+    except backend.BackendError as error:
+        fail(str(error))
+    # One square render of side max(W, H) at the depth image's focal length, cropped to H x W, gives
+    # the grayscale view at the same resolution as the depth image (the renderer's views are square).
+    side = max(width, height)
+    focal_px = (width / 2.0) / math.tan(math.radians(fov) / 2.0)
+    square_fov = math.degrees(2.0 * math.atan((side / 2.0) / focal_px))
+    renderer = Renderer(SceneBank([mesh]), width=side, height=side, fov_deg=square_fov, gray_size=side)
+    poses = np.array([[[x, y, z, math.radians(pitch_deg), math.radians(yaw_deg)]]], dtype=np.float32)
+    frame = renderer.render(poses, [0])
+    top, left = (side - height) // 2, (side - width) // 2  # exact when W and H have the same parity
+    crop = (slice(top, top + height), slice(left, left + width))
+    depth, hits, gray = (frame[name][0, 0][crop] for name in ("depth", "hit_kind", "gray"))
+    try:
+        _write_npz(out, {"depth": depth, "hit_kind": hits, "gray": gray, "pose": poses[0, 0]})
+        if png is not None:
+            _write_png(png, depth, gray, renderer.far)
+    except OSError as error:
+        fail(f"{error.filename or out}: cannot write ({error.strerror or error})")
+    console.print(
+        f"rendered {mesh.name} ({mesh.num_triangles} triangles): {width} x {height}, "
+        f"building {np.mean(hits == 2):.1%}, ground {np.mean(hits == 1):.1%}, sky {np.mean(hits == 0):.1%} -> {out}"
+    )
