@@ -1,0 +1,137 @@
+"""Ray casting throughput of nbvtai's Taichi BVH renderer next to Open3D's RaycastingScene (Embree).
+
+Prints, in one run, million rays per second of both on the same camera rays and their ratio, for
+(a) 16 cameras x 128 x 128, (b) 4 x 400 x 400 and (c) 256 x 64 x 64, on a building of boxes (a few
+thousand triangles) and a ~100k-triangle sphere, both at building size; then the BVH build time of a
+~1M-triangle mesh and the scene bank's bytes.
+
+    python benchmarks/raycast.py [--arch cpu] [--repeats 5]
+
+nbvtai's figure is the whole ``Renderer.render`` call (rays made on the device, depth + hit kind +
+triangle id, copied out to numpy, no grayscale); Embree's is ``cast_rays`` on precomputed rays. Both
+include the ground-free scene only for Embree; nbvtai also intersects the ground plane.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import open3d as o3d
+
+from nbvtai import backend
+from nbvtai.geometry.bvh import build_bvh
+from nbvtai.geometry.camera import look_at_pose, pixel_directions
+from nbvtai.geometry.mesh import Mesh, normalize
+
+CASES = (("a", 16, 128), ("b", 4, 400), ("c", 256, 64))
+"""(name, cameras, image side in pixels)."""
+
+
+def _box(lo, hi, subdivisions: int) -> o3d.geometry.TriangleMesh:
+    box = o3d.geometry.TriangleMesh.create_box(*(np.subtract(hi, lo)))
+    box.translate(lo)
+    return box.subdivide_midpoint(subdivisions)
+
+
+def building_mesh() -> Mesh:
+    """Walls, a gable roof and a porch, subdivided to a few thousand triangles."""
+    parts = [_box((-6, -5, 0), (6, 5, 5), 3), _box((6, -2, 0), (8.5, 2, 2.5), 3), _box((-3, -5.5, 0), (-1, -5, 2.2), 2)]
+    roof = o3d.geometry.TriangleMesh(
+        o3d.utility.Vector3dVector(
+            [[-6.5, -5.5, 5], [6.5, -5.5, 5], [6.5, 5.5, 5], [-6.5, 5.5, 5], [-6.5, 0, 8], [6.5, 0, 8]]
+        ),
+        o3d.utility.Vector3iVector(
+            [[0, 1, 5], [0, 5, 4], [3, 4, 5], [3, 5, 2], [0, 4, 3], [1, 2, 5], [0, 3, 2], [0, 2, 1]]
+        ),
+    )
+    parts.append(roof.subdivide_midpoint(3))
+    merged = parts[0]
+    for part in parts[1:]:
+        merged += part
+    return _to_mesh(merged, "building")
+
+
+def _to_mesh(mesh: o3d.geometry.TriangleMesh, name: str) -> Mesh:
+    triangles = np.asarray(mesh.triangles, dtype=np.int32)
+    raw = Mesh(np.asarray(mesh.vertices, np.float32), triangles, np.full(len(triangles), 0.7, np.float32), name=name)
+    return normalize(raw)
+
+
+def sphere_mesh(resolution: int) -> Mesh:
+    """A UV sphere of about 4 r^2 triangles, squashed to building size."""
+    return _to_mesh(o3d.geometry.TriangleMesh.create_sphere(1.0, resolution=resolution), f"sphere{resolution}")
+
+
+def ring_poses(cameras: int, seed: int = 0) -> np.ndarray:
+    """Cameras on rings 10-14 m from the centre at 1-11 m height, looking at the building's middle."""
+    rng = np.random.default_rng(seed)
+    angle = rng.uniform(0, 2 * np.pi, cameras)
+    radius = rng.uniform(10, 14, cameras)
+    height = rng.uniform(1, 11, cameras)
+    positions = np.stack([radius * np.cos(angle), radius * np.sin(angle), height], axis=1)
+    return look_at_pose(positions, np.array([0.0, 0.0, 3.0]))
+
+
+def _best_of(function, repeats: int) -> float:
+    times = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        function()
+        times.append(time.perf_counter() - start)
+    return min(times)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--arch", default="auto", help="Taichi arch (auto, cpu, cuda, vulkan)")
+    parser.add_argument("--repeats", type=int, default=5, help="timed runs per case; the best is printed")
+    parser.add_argument("--build-triangles", type=int, default=1_000_000, help="triangles of the BVH build test")
+    args = parser.parse_args()
+    arch = backend.init(args.arch)
+    from nbvtai.sim import Renderer, SceneBank
+
+    print(f"nbvtai on {arch}; Open3D {o3d.__version__} RaycastingScene (Embree) on the CPU")
+    for mesh in (building_mesh(), sphere_mesh(158)):
+        bank = SceneBank([mesh])
+        embree = o3d.t.geometry.RaycastingScene()
+        embree.add_triangles(o3d.core.Tensor(mesh.vertices), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+        print(f"\n{mesh.name}: {mesh.num_triangles} triangles, {bank.total_nodes} BVH nodes")
+        print(f"{'case':<24}{'nbvtai Mrays/s':>16}{'Embree Mrays/s':>16}{'ratio':>8}")
+        for name, cameras, side in CASES:
+            renderer = Renderer(bank, width=side, height=side, fov_deg=90.0, gray_size=0)
+            poses = ring_poses(cameras)
+            directions = pixel_directions(poses, side, side, 90.0).reshape(-1, 3)
+            origins = np.broadcast_to(poses[:, None, None, :3], (cameras, side, side, 3)).reshape(-1, 3)
+            rays = o3d.core.Tensor(np.concatenate([origins, directions], axis=1).astype(np.float32))
+            ids = np.zeros(1, dtype=np.int64)
+            renderer.render(poses[None], ids)  # compile and allocate before timing
+            embree.cast_rays(rays)
+            count = cameras * side * side
+            ours = count / _best_of(lambda r=renderer, p=poses, i=ids: r.render(p[None], i), args.repeats) / 1e6
+            theirs = count / _best_of(lambda s=embree, r=rays: s.cast_rays(r), args.repeats) / 1e6
+            label = f"({name}) {cameras} x {side}x{side}"
+            print(f"{label:<24}{ours:>16.1f}{theirs:>16.1f}{ours / theirs:>7.2f}x")
+
+    # BVH build: a UV sphere of about the requested number of triangles.
+    resolution = int(np.sqrt(args.build_triangles / 4)) + 1  # a UV sphere has about 4 r^2 triangles
+    big = o3d.geometry.TriangleMesh.create_sphere(1.0, resolution=resolution)
+    corners = np.asarray(big.vertices, np.float32)[np.asarray(big.triangles)]
+    start = time.perf_counter()
+    bvh = build_bvh(corners)
+    elapsed = time.perf_counter() - start
+    print(f"\nBVH build: {len(corners)} triangles in {elapsed:.2f} s ({bvh.num_nodes} nodes, depth {bvh.depth})")
+
+    # Scene bank memory: 256 scenes of ~5k triangles (the building, repeated).
+    house = building_mesh()
+    house_bank = SceneBank([house])
+    per_triangle = house_bank.bytes_per_triangle
+    print(
+        f"scene bank: {per_triangle:.1f} bytes per triangle (nodes included); "
+        f"256 scenes x 5k triangles = {per_triangle * 256 * 5000 / 1e6:.0f} MB"
+    )
+
+
+if __name__ == "__main__":
+    main()
