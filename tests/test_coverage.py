@@ -187,3 +187,36 @@ def test_bad_input():
         cov.update(frame, poses, scene_ids=[3])
     with pytest.raises(ValueError, match="poses"):
         cov.update(frame, poses[:, :, :4], scene_ids=[0])
+
+
+def test_renderer_frame_feeds_occupancy_and_coverage():
+    import open3d as o3d
+
+    from nbvtai.geometry import Mesh
+    from nbvtai.sim import OccupancyGrid, Renderer, SceneBank
+
+    box = o3d.geometry.TriangleMesh.create_box(4.0, 4.0, 3.0).translate((-2.0, -2.0, 0.0))
+    triangles = np.asarray(box.triangles, np.int32)
+    mesh = Mesh(np.asarray(box.vertices, F32), triangles, np.full(len(triangles), 0.5, F32), name="box")
+    renderer = Renderer(SceneBank([mesh]), width=96, height=96, fov_deg=90.0, gray_size=0)
+    angles = np.linspace(0, 2 * np.pi, 4, endpoint=False)
+    positions = np.stack([7 * np.cos(angles), 7 * np.sin(angles), np.full(4, 2.5)], axis=-1)
+    poses = look_at_pose(positions, np.array([0.0, 0.0, 1.5]))[None].astype(F32)  # 1 env, 4 drones
+    frame = renderer.render(poses, np.array([0]))
+    rng = np.random.default_rng(12)
+    gt = np.concatenate([rng.uniform([-2, -2, 0], [2, 2, 3], (5000, 3)) for _ in range(4)])
+    gt[:5000, 0], gt[5000:10000, 0], gt[10000:15000, 1], gt[15000:, 1] = -2, 2, -2, 2  # the walls; the roof is
+    # out of sight from z = 2.5
+    cov = CoverageTracker([gt], voxel_size=0.2, keep_points=True)
+    gain = cov.update(frame, poses, scene_ids=[0])
+    assert gain[0] > 0.8
+    assert np.abs(np.abs(cov.reconstructed_points(0)[:, :2]).max(axis=1) - 2.0).max() < 1e-3  # on the walls
+    grid = OccupancyGrid(1, (10, 10, 8), bounds=np.array([[-2.5, -2.5, 0.0], [2.5, 2.5, 4.0]]))
+    grid.integrate(frame, poses)
+    states = grid.states()[0]
+    centres = grid.observation()[0, ..., :3]
+    occupied = centres[states == 1]
+    assert len(occupied) > 40 and (states == -1).sum() > 40
+    assert np.abs(np.abs(occupied[:, :2]).max(axis=1) - 2.0).max() <= 0.75  # on the walls' voxels
+    assert states[4:6, 4:6].max() <= 0  # the box's inside is never reached
+    assert (grid.log_odds()[0, 4:6, 4:6] == 0).all()
