@@ -44,6 +44,8 @@ _BARYCENTRIC_SLACK = 1e-6
 """Barycentric tolerance: rays through a shared edge hit one of its triangles despite float32 rounding."""
 _BOX_SLACK = 1.0 + 2.0 * 1.19e-7 * 3
 """Scale on a box's exit distance that keeps float32 slab tests conservative (Ize 2013, robust BVH)."""
+_TILE = 8
+"""Side in pixels of the square tiles in which a thread walks the depth image."""
 _GROUND_TIE = 1.0 + 1e-6
 """Relative slack past the ground distance within which a building face still beats the ground plane."""
 _BUFFER_SHAPES_KEPT = 4
@@ -106,8 +108,11 @@ class Renderer:
     @ti.func
     def _slab(self, node, origin_scaled, inv_direction, t_min, t_max):
         """Entry and exit distance of the ray through the box of ``node`` (entry > exit: missed)."""
-        t_lo = self.bank.node_min[node] * inv_direction - origin_scaled
-        t_hi = self.bank.node_max[node] * inv_direction - origin_scaled
+        record = self.bank.nodes[node]
+        box_min = ti.math.vec3(record[0], record[1], record[2])
+        box_max = ti.math.vec3(record[3], record[4], record[5])
+        t_lo = box_min * inv_direction - origin_scaled
+        t_hi = box_max * inv_direction - origin_scaled
         near = ti.min(t_lo, t_hi)
         far = ti.max(t_lo, t_hi)
         entry = ti.max(ti.max(near[0], near[1]), ti.max(near[2], t_min))
@@ -119,13 +124,14 @@ class Renderer:
     def _intersect_triangle(self, tri, origin, direction):
         """Ray parameter of the hit with leaf-order triangle ``tri`` (Moller & Trumbore 1997); inf if none."""
         t = ti.math.inf
-        e1 = self.bank.tri_e1[tri]
-        e2 = self.bank.tri_e2[tri]
+        record = self.bank.triangles[tri]
+        e1 = ti.math.vec3(record[3], record[4], record[5])
+        e2 = ti.math.vec3(record[6], record[7], record[8])
         p = ti.math.cross(direction, e2)
         det = ti.math.dot(e1, p)
         if ti.abs(det) > 1e-30:
             inv_det = 1.0 / det
-            s = origin - self.bank.tri_v0[tri]
+            s = origin - ti.math.vec3(record[0], record[1], record[2])
             u = ti.math.dot(s, p) * inv_det
             if u >= -_BARYCENTRIC_SLACK and u <= 1.0 + _BARYCENTRIC_SLACK:
                 q = ti.math.cross(s, e1)
@@ -155,10 +161,10 @@ class Renderer:
         if entry > exit_:
             node = -1
         while node >= 0:
-            count = self.bank.node_count[node]
+            count = ti.bit_cast(self.bank.nodes[node][7], ti.i32)
             pop = False
             if count > 0:
-                first = self.bank.node_first[node]
+                first = ti.bit_cast(self.bank.nodes[node][6], ti.i32)
                 for k in range(count):
                     t = self._intersect_triangle(first + k, origin, direction)
                     if t >= t_min and t < best_t:
@@ -167,7 +173,7 @@ class Renderer:
                 pop = True
             else:
                 left = node + 1
-                right = self.bank.node_first[node]
+                right = ti.bit_cast(self.bank.nodes[node][6], ti.i32)
                 left_entry, left_exit = self._slab(left, origin_scaled, inv_direction, t_min, best_t)
                 right_entry, right_exit = self._slab(right, origin_scaled, inv_direction, t_min, best_t)
                 hit_left = left_entry <= left_exit
@@ -204,7 +210,10 @@ class Renderer:
         The light sits at the camera, so the diffuse term is |cos| of the angle between the ray and the
         face normal (two-sided: meshes from the wild do not agree on winding).
         """
-        normal = ti.math.cross(self.bank.tri_e1[tri], self.bank.tri_e2[tri])
+        record = self.bank.triangles[tri]
+        normal = ti.math.cross(
+            ti.math.vec3(record[3], record[4], record[5]), ti.math.vec3(record[6], record[7], record[8])
+        )
         cosine = ti.abs(ti.math.dot(normal, direction)) / ti.max(normal.norm() * direction.norm(), 1e-30)
         return 255.0 * self.bank.tri_albedo[tri] * (AMBIENT + (1.0 - AMBIENT) * cosine)
 
@@ -246,27 +255,33 @@ class Renderer:
     ):
         num_drones = poses.shape[1]
         height, width = depth.shape[2], depth.shape[3]
-        depth_pixels = height * width
+        # Depth pixels are visited in square tiles (row-major inside a tile): neighbouring loop
+        # iterations, which run on one thread, then trace neighbouring rays through the same nodes.
+        tiles_across = (width + _TILE - 1) // _TILE
+        depth_slots = tiles_across * ((height + _TILE - 1) // _TILE) * _TILE * _TILE
         # Depth pixels and grayscale pixels of every view in one flat parallel loop: one launch.
-        for view, pixel in ti.ndrange(poses.shape[0] * num_drones, depth_pixels + gray_size * gray_size):
+        for view, pixel in ti.ndrange(poses.shape[0] * num_drones, depth_slots + gray_size * gray_size):
             env = view // num_drones
             drone = view % num_drones
             origin = ti.math.vec3(poses[env, drone, 0], poses[env, drone, 1], poses[env, drone, 2])
             forward, right, up = camera_basis(poses[env, drone, 3], poses[env, drone, 4])
             scene = scene_ids[env]
-            if pixel < depth_pixels:
-                i = pixel // width
-                j = pixel % width
-                direction = pixel_direction(forward, right, up, i, j, width, height, focal_px)
-                t, kind, tri = self._cast(scene, origin, direction, near, far, 1)
-                depth[env, drone, i, j] = t
-                hit_kind[env, drone, i, j] = ti.u8(kind)
-                original = -1
-                if tri >= 0:
-                    original = self.bank.tri_id[tri]
-                triangle_id[env, drone, i, j] = original
+            if pixel < depth_slots:
+                tile = pixel // (_TILE * _TILE)
+                within = pixel % (_TILE * _TILE)
+                i = (tile // tiles_across) * _TILE + within // _TILE
+                j = (tile % tiles_across) * _TILE + within % _TILE
+                if i < height and j < width:
+                    direction = pixel_direction(forward, right, up, i, j, width, height, focal_px)
+                    t, kind, tri = self._cast(scene, origin, direction, near, far, 1)
+                    depth[env, drone, i, j] = t
+                    hit_kind[env, drone, i, j] = ti.u8(kind)
+                    original = -1
+                    if tri >= 0:
+                        original = self.bank.tri_id[tri]
+                    triangle_id[env, drone, i, j] = original
             else:
-                q = pixel - depth_pixels
+                q = pixel - depth_slots
                 i = q // gray_size
                 j = q % gray_size
                 direction = pixel_direction(forward, right, up, i, j, gray_size, gray_size, gray_focal_px)

@@ -6,12 +6,12 @@ field is reallocated and no kernel recompiled.
 
 Device layout, chosen for the traversal in :mod:`nbvtai.sim.raycast`:
 
-- nodes (depth-first, all scenes one after the other): ``node_min``, ``node_max`` (vec3 float32,
-  metres) and ``node_first``, ``node_count`` (int32). ``node_first`` holds *global* indices (the
+- ``nodes`` (M, 8) float32, depth-first, all scenes one after the other: box min xyz, max xyz
+  (metres), then ``first`` and ``count`` as int32 bit patterns. ``first`` holds *global* indices (the
   scene's node or triangle offset is added at packing time), so the traversal never adds offsets.
-- triangles in leaf order, pre-gathered for Moller-Trumbore: ``tri_v0``, ``tri_e1 = v1 - v0``,
-  ``tri_e2 = v2 - v0`` (vec3 float32), plus ``tri_albedo`` (float32) and ``tri_id`` (int32, the index
-  into the *original* mesh's triangle array).
+- ``triangles`` (T, 9) float32 in leaf order, pre-gathered for Moller-Trumbore: v0, e1 = v1 - v0,
+  e2 = v2 - v0; plus ``tri_albedo`` (float32) and ``tri_id`` (int32, the index into the *original*
+  mesh's triangle array).
 - per scene: ``scene_root`` (int32, global index of the root node).
 """
 
@@ -97,26 +97,26 @@ class SceneBank:
         self.total_nodes = int(node_offset)
 
         corners = np.concatenate(corners_all)
-        self.tri_v0 = ti.Vector.field(3, ti.f32, shape=self.total_triangles)
-        self.tri_e1 = ti.Vector.field(3, ti.f32, shape=self.total_triangles)
-        self.tri_e2 = ti.Vector.field(3, ti.f32, shape=self.total_triangles)
+        # One 32-byte record per node (two per cache line): min xyz, max xyz, then the int32 fields
+        # first and count stored bit for bit in the float32 slots (read back with ti.bit_cast).
+        nodes = np.empty((self.total_nodes, 8), dtype=np.float32)
+        nodes[:, 0:3] = np.concatenate(node_min_all)
+        nodes[:, 3:6] = np.concatenate(node_max_all)
+        nodes[:, 6] = np.concatenate(node_first_all).astype(np.int32).view(np.float32)
+        nodes[:, 7] = np.concatenate(node_count_all).astype(np.int32).view(np.float32)
+        # One 36-byte record per leaf-order triangle: v0, e1 = v1 - v0, e2 = v2 - v0 (Moller-Trumbore).
+        triangles = np.concatenate(
+            [corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]], axis=1
+        )
+        self.nodes = ti.Vector.field(8, ti.f32, shape=self.total_nodes)
+        self.triangles = ti.Vector.field(9, ti.f32, shape=self.total_triangles)
         self.tri_albedo = ti.field(ti.f32, shape=self.total_triangles)
         self.tri_id = ti.field(ti.i32, shape=self.total_triangles)
-        self.node_min = ti.Vector.field(3, ti.f32, shape=self.total_nodes)
-        self.node_max = ti.Vector.field(3, ti.f32, shape=self.total_nodes)
-        self.node_first = ti.field(ti.i32, shape=self.total_nodes)
-        self.node_count = ti.field(ti.i32, shape=self.total_nodes)
         self.scene_root = ti.field(ti.i32, shape=self.num_scenes)
-
-        self.tri_v0.from_numpy(np.ascontiguousarray(corners[:, 0]))
-        self.tri_e1.from_numpy(np.ascontiguousarray(corners[:, 1] - corners[:, 0]))
-        self.tri_e2.from_numpy(np.ascontiguousarray(corners[:, 2] - corners[:, 0]))
+        self.nodes.from_numpy(nodes)
+        self.triangles.from_numpy(np.ascontiguousarray(triangles, dtype=np.float32))
         self.tri_albedo.from_numpy(np.clip(np.concatenate(albedo_all), 0.0, 1.0))
         self.tri_id.from_numpy(np.concatenate(ids_all))
-        self.node_min.from_numpy(np.concatenate(node_min_all))
-        self.node_max.from_numpy(np.concatenate(node_max_all))
-        self.node_first.from_numpy(np.concatenate(node_first_all).astype(np.int32))
-        self.node_count.from_numpy(np.concatenate(node_count_all).astype(np.int32))
         self.scene_root.from_numpy(node_offsets.astype(np.int32))
 
     @property
