@@ -30,7 +30,7 @@ from nbvtai import backend
 from nbvtai.config import CoverageConfig
 from nbvtai.geometry.camera import backproject
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M, POINT_DEDUP_M, PointAccumulator, voxel_cells
-from nbvtai.sim.frame import HIT_BUILDING, check_frame, pixel_ray
+from nbvtai.sim.frame import HIT_BUILDING, check_frame, env_mask_array, pixel_ray
 
 _MAX_KEY = 2**31 - 1
 
@@ -164,7 +164,7 @@ class CoverageTracker:
             np.ascontiguousarray(env_idx, dtype=np.int32), np.ascontiguousarray(scene_ids, dtype=np.int32)
         )
 
-    def update(self, frame: dict, poses: Any, scene_ids: Any = None) -> np.ndarray:
+    def update(self, frame: dict, poses: Any, scene_ids: Any = None, env_mask: Any = None) -> np.ndarray:
         """Mark the GT voxels that this frame's building hits land in; return the (N,) gain in coverage ratio.
 
         Args:
@@ -172,6 +172,7 @@ class CoverageTracker:
             poses: (N, A, 5) poses the frame was rendered from (metres, radians).
             scene_ids: (N,) scene of each env, or None for those given to :meth:`reset`. An env that
                 was never reset is assigned its scene here; one that was reset to another scene is an error.
+            env_mask: (N,) bool, count only these envs' views (default: all), e.g. after a partial reset.
 
         Returns:
             (N,) float64 coverage-ratio gain of this frame (observed GT voxels new in it / all GT voxels).
@@ -197,10 +198,11 @@ class CoverageTracker:
         elif np.any(self._scene_of_env < 0):
             raise ValueError("scene_ids is required: some envs have no scene yet (reset them or pass scene_ids)")
         before = self._counts.copy()
-        self._update_kernel(checked.depth, checked.hit_kind, checked.cameras, checked.focal_px)
+        mask = env_mask_array(env_mask, num_envs)
+        self._update_kernel(mask, checked.depth, checked.hit_kind, checked.cameras, checked.focal_px)
         self._counts = self._observed_count.to_numpy().astype(np.int64)
         if self.keep_points:
-            self._keep_points(checked)
+            self._keep_points(checked, mask)
         return (self._counts - before) / self._gt_voxels[self._scene_of_env]
 
     def ratio(self) -> np.ndarray:
@@ -240,8 +242,8 @@ class CoverageTracker:
         ):
             raise ValueError(f"scene_ids must be ints in [0, {self.num_scenes}), got {scene_ids.tolist()}")
 
-    def _keep_points(self, checked: Any) -> None:
-        building = (checked.hit_kind == HIT_BUILDING) & (checked.depth > 0.0)
+    def _keep_points(self, checked: Any, mask: np.ndarray) -> None:
+        building = (checked.hit_kind == HIT_BUILDING) & (checked.depth > 0.0) & (mask[:, None, None, None] != 0)
         for e in np.flatnonzero(building.reshape(building.shape[0], -1).any(axis=1)):
             points = backproject(checked.depth[e], checked.poses[e], checked.fov_deg)
             self._accumulators[e].add(points[building[e]])
@@ -279,6 +281,7 @@ class CoverageTracker:
     @ti.kernel
     def _update_kernel(
         self,
+        env_mask: ti.types.ndarray(dtype=ti.u8, ndim=1),
         depth: ti.types.ndarray(dtype=ti.f32, ndim=4),
         hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
         cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
@@ -288,7 +291,7 @@ class CoverageTracker:
         for e, a, i, j in ti.ndrange(num_envs, num_drones, height, width):
             t = depth[e, a, i, j]
             scene = self._env_scene[e]
-            if t > 0.0 and ti.i32(hit_kind[e, a, i, j]) == HIT_BUILDING and scene >= 0:
+            if env_mask[e] != 0 and t > 0.0 and ti.i32(hit_kind[e, a, i, j]) == HIT_BUILDING and scene >= 0:
                 origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
                 point = origin + t * direction
                 cell = ti.cast(ti.floor((point - self._lattice_origin[None]) / self.voxel_size), ti.i32)

@@ -116,3 +116,13 @@ def pixel_ray(
     up = ti.math.vec3(cameras[e, a, 3, 0], cameras[e, a, 3, 1], cameras[e, a, 3, 2])
     direction = pixel_direction(forward, right, up, ti.f32(i), ti.f32(j), ti.f32(width), ti.f32(height), fx)
     return origin, direction
+
+
+def env_mask_array(env_mask: Any, num_envs: int) -> np.ndarray:
+    """(N,) uint8 mask of the envs whose views count; all of them when ``env_mask`` is None."""
+    if env_mask is None:
+        return np.ones(num_envs, np.uint8)
+    mask = np.asarray(env_mask)
+    if mask.shape != (num_envs,):
+        raise ValueError(f"env_mask must have shape ({num_envs},), got {mask.shape}")
+    return np.ascontiguousarray(mask.astype(np.uint8))

@@ -42,7 +42,7 @@ import taichi as ti
 
 from nbvtai import backend
 from nbvtai.config import OccupancyConfig
-from nbvtai.sim.frame import HIT_BUILDING, HIT_GROUND, check_frame, pixel_ray
+from nbvtai.sim.frame import HIT_BUILDING, HIT_GROUND, check_frame, env_mask_array, pixel_ray
 
 BOUNDARY_TOLERANCE_VOXELS = 1e-4
 """A hit this close to the grid's boundary (in voxels) counts as inside; the ground z = 0 lies on it."""
@@ -233,18 +233,20 @@ class OccupancyGrid:
             self._set_bounds(env_idx, self._check_bounds(bounds, env_idx.size, "bounds"))
         self._clear_kernel(env_idx)
 
-    def integrate(self, frame: dict, poses: Any) -> None:
+    def integrate(self, frame: dict, poses: Any, env_mask: Any = None) -> None:
         """Integrate one rendered frame of every env and drone into the grids (one ray launch, one voxel launch).
 
         Args:
             frame: the renderer's dict; reads ``depth`` (N, A, H, W) metres, ``hit_kind`` and ``fov_deg``.
             poses: (N, A, 5) poses the frame was rendered from (metres, radians).
+            env_mask: (N,) bool, integrate only these envs' views (default: all), e.g. after a partial reset.
 
         Raises:
             ValueError: NaN or negative depth, NaN poses, or shapes that do not match this grid's N.
         """
         checked = check_frame(frame, poses, self.num_envs)
         self._count_rays_kernel(
+            env_mask_array(env_mask, checked.depth.shape[0]),
             checked.depth,
             checked.hit_kind,
             checked.cameras,
@@ -394,6 +396,7 @@ class OccupancyGrid:
     @ti.kernel
     def _count_rays_kernel(
         self,
+        env_mask: ti.types.ndarray(dtype=ti.u8, ndim=1),
         depth: ti.types.ndarray(dtype=ti.f32, ndim=4),
         hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
         cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
@@ -409,7 +412,7 @@ class OccupancyGrid:
             kind = ti.i32(hit_kind[e, a, i, j])
             hit = t > 0.0 and (kind == HIT_BUILDING or (kind == HIT_GROUND and integrate_ground != 0))
             miss = t == 0.0 and carve_misses != 0
-            if hit or miss:
+            if env_mask[e] != 0 and (hit or miss):
                 origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
                 end = origin + t * direction
                 if miss:
@@ -489,3 +492,4 @@ class OccupancyGrid:
             out[e, x, y, z, 1] = centre[1]
             out[e, x, y, z, 2] = centre[2]
             out[e, x, y, z, 3] = channel
+
