@@ -317,3 +317,83 @@ def to_dict(config: Any) -> dict[str, Any]:
         return value
 
     return plain(config)
+
+
+@dataclass
+class PPOConfig:
+    """Stable-Baselines3 PPO settings; defaults are the released code's."""
+
+    n_steps: int = 128
+    """Steps per sub-environment per rollout."""
+    batch_size: int = 128
+    """Minibatch size in samples."""
+    n_epochs: int = 5
+    """Optimisation epochs per rollout."""
+    learning_rate: float = 1e-4
+    """Adam learning rate."""
+    gamma: float = 0.99
+    """Discount factor per step."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    clip_range: float = 0.2
+    """PPO clipping of the probability ratio."""
+    vf_coef: float = 0.8
+    """Weight of the value loss."""
+    ent_coef: float = 0.01
+    """Weight of the entropy bonus."""
+    max_grad_norm: float = 1.0
+    """Gradient clipping norm."""
+    target_kl: float | None = 0.05
+    """Stop an update early when the KL divergence exceeds this (None: never)."""
+
+
+@dataclass
+class PolicyConfig:
+    """GenNBV network: which sources it sees and how wide it is."""
+
+    use_grid: bool = True
+    """Occupancy-grid branch f^G."""
+    use_gray: bool = True
+    """Grayscale-views branch f^S."""
+    use_poses: bool = True
+    """Action-history branch."""
+    embed_dim: int = 256
+    """Width of every branch and of the mixed state."""
+    head_layers: tuple[int, ...] = (256, 256, 256)
+    """Hidden layers of the policy and value heads (a 3-layer MLP in the paper)."""
+
+
+@dataclass
+class TrainConfig:
+    """A training run: data, environment, PPO, network, budget and bookkeeping."""
+
+    dataset: str = "data/default"
+    """Dataset folder written by ``nbv preprocess`` (relative paths from the working directory)."""
+    train_split: str = "train"
+    """Split the training envs draw scenes from."""
+    eval_split: str = "test"
+    """Split of the periodic evaluation."""
+    num_envs: int = 256
+    """Scenes simulated at once (SB3 sees num_envs x num_drones sub-environments)."""
+    num_drones: int = 1
+    """Drones per scene."""
+    total_timesteps: int = 32_768_000
+    """Training budget in env steps (summed over sub-environments)."""
+    seed: int = 0
+    """Seed of the envs, the policy initialisation and PPO's sampling."""
+    device: str = "auto"
+    """Torch device for the network ('auto', 'cpu', 'cuda'); independent of env.arch."""
+    checkpoint_every: int = 100_000
+    """Write a checkpoint every this many env steps (at the end of a rollout)."""
+    eval_every: int = 0
+    """Evaluate on eval_split every this many env steps (0: only at the end)."""
+    eval_views: int = 30
+    """Views per evaluation episode (T)."""
+    eval_scenes: int = 0
+    """Evaluate on the first this many scenes of eval_split (0: all)."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """Environment settings."""
+    ppo: PPOConfig = field(default_factory=PPOConfig)
+    """PPO settings."""
+    policy: PolicyConfig = field(default_factory=PolicyConfig)
+    """Network settings."""
