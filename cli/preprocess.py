@@ -1,0 +1,97 @@
+"""``nbv preprocess``: mesh files, procedural houses or a recipe -> a dataset folder (see nbvtai.data)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.table import Table
+
+from cli.main import app, console
+
+
+def _size(text: str) -> tuple[float, float, float]:
+    parts = [float(v) for v in text.replace("x", ",").split(",") if v.strip()]
+    if len(parts) != 3 or min(parts) <= 0:
+        raise typer.BadParameter(f"--size expects X,Y,Z in metres, got {text!r}")
+    return parts[0], parts[1], parts[2]
+
+
+def _summary(report) -> None:
+    table = Table(title=f"preprocess: {report.out_dir}")
+    for column in ("done", "skipped", "failed", "time"):
+        table.add_column(column, justify="right")
+    table.add_row(
+        str(report.count("done")), str(report.count("skipped")), str(report.count("failed")), f"{report.seconds:.1f} s"
+    )
+    console.print(table)
+    if report.failed:
+        failed = Table(title="failed inputs", show_lines=False)
+        failed.add_column("scene")
+        failed.add_column("reason")
+        for result in report.failed:
+            failed.add_row(result.name, result.reason)
+        console.print(failed)
+
+
+@app.command()
+def preprocess(
+    inputs: list[str] = typer.Argument(None, help="Mesh files (OBJ, PLY, STL, OFF, GLB/GLTF), folders or globs."),
+    out: Path = typer.Option(..., "--out", "-o", help="Dataset folder to write (created if missing)."),
+    recipe: Path | None = typer.Option(None, help="Build the dataset a recipe describes (e.g. datasets/default.yaml)."),
+    procedural: str | None = typer.Option(None, help="Add procedural buildings: 'houses'."),
+    count: int = typer.Option(0, help="Number of procedural buildings (the --split test share from unseen families)."),
+    up_axis: str = typer.Option("z", help="Up axis of the input files: z, y or x."),
+    size: str = typer.Option("15,15,8", help="Target box X,Y,Z in metres; meshes are scaled uniformly to fit it."),
+    points: int = typer.Option(100_000, help="Ground-truth points per scene."),
+    voxel: float = typer.Option(0.1, help="Ground-truth voxel size in metres."),
+    sdf_cell: float = typer.Option(0.25, help="Distance-field cell size in metres."),
+    sampler: str = typer.Option("poisson", help="GT sampler: poisson (Open3D, the paper's) or blue-noise (fast)."),
+    split: str = typer.Option("train=0.8,test=0.2", help="Split fractions by name hash; train/ and test/ folders win."),
+    seed: int = typer.Option(0, help="Seed of the split, the sampler and the generator."),
+    workers: int = typer.Option(1, help="Scenes processed in parallel processes."),
+    strict: bool = typer.Option(False, help="Stop at the first bad mesh."),
+    preview: Path | None = typer.Option(None, help="Also write a thumbnail grid PNG of the dataset's scenes."),
+    progress: bool = typer.Option(True, help="Show a progress bar."),
+) -> None:
+    """Preprocess meshes into a dataset: rescale, GT points and voxels, distance field, splits, manifest."""
+    from nbvtai import data
+
+    if up_axis not in ("x", "y", "z"):
+        raise typer.BadParameter(f"--up-axis must be x, y or z, got {up_axis!r}")
+    if procedural not in (None, "houses"):
+        raise typer.BadParameter(f"--procedural must be 'houses', got {procedural!r}")
+    if procedural and count <= 0:
+        raise typer.BadParameter("--procedural houses needs --count N (N > 0)")
+    try:
+        if recipe is not None:
+            report = data.build_recipe(recipe, out, workers=workers, strict=strict, progress=progress)
+        else:
+            report = data.preprocess(
+                inputs or [],
+                out,
+                up_axis=up_axis,
+                size=_size(size),
+                points=points,
+                voxel=voxel,
+                sdf_cell=sdf_cell,
+                split=split,
+                seed=seed,
+                workers=workers,
+                strict=strict,
+                sampler=sampler,
+                progress=progress,
+                procedural_count=count if procedural else 0,
+            )
+    except data.PreprocessError as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(1) from error
+    except (data.DatasetError, ValueError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(2) from error
+    _summary(report)
+    if preview is not None:
+        from nbvtai.preview import write_preview
+
+        path = write_preview(out, preview)
+        console.print(f"preview: {path}")

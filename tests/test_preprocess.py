@@ -1,0 +1,226 @@
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cli.main import app
+from nbvtai.data import (
+    Dataset,
+    DatasetError,
+    PreprocessError,
+    PreprocessParams,
+    file_jobs,
+    hash_split,
+    parse_split,
+    preprocess,
+    procedural_jobs,
+    run_jobs,
+)
+from nbvtai.geometry.procedural import TEST_FAMILIES, TRAIN_FAMILIES, generate_building, house_specs
+from nbvtai.geometry.sampling import surface_distance
+
+FAST = dict(points=2000, sampler="blue-noise", sdf_cell=1.0, progress=False)
+
+
+def _write_obj(path: Path, family: str = "cottage", seed: int = 0, up_axis: str = "z") -> None:
+    mesh = generate_building(house_specs(1, seed=seed, families=[family])[0])
+    v = mesh.vertices * 0.1  # a model in decimetres: the pipeline rescales it anyway
+    if up_axis == "y":
+        v = np.stack([v[:, 0], v[:, 2], -v[:, 1]], axis=1)
+    lines = [f"v {x:.6f} {y:.6f} {z:.6f}" for x, y, z in v]
+    lines += [f"f {a + 1} {b + 1} {c + 1}" for a, b, c in mesh.triangles]
+    path.write_text("\n".join(lines) + "\n")
+
+
+@pytest.fixture(scope="module")
+def mesh_folder(tmp_path_factory) -> Path:
+    root = tmp_path_factory.mktemp("meshes")
+    (root / "train").mkdir()
+    (root / "test").mkdir()
+    _write_obj(root / "train" / "a.obj", "cottage", 0)
+    _write_obj(root / "train" / "b.obj", "modern", 1, up_axis="y")
+    _write_obj(root / "test" / "c.obj", "manor", 2)
+    (root / "train" / "broken.obj").write_text("v 0 0 0\nv 0 0 0\nv 0 0 0\nf 1 2 3\n")
+    return root
+
+
+@pytest.fixture(scope="module")
+def built(mesh_folder, tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("dataset")
+    preprocess([mesh_folder], out, up_axis="z", **FAST)
+    return out
+
+
+def test_preprocess_splits_from_folders_and_reports_bad_meshes(built):
+    manifest = json.loads((built / "manifest.json").read_text())
+    assert manifest["splits"] == {"test": ["c"], "train": ["a", "b"]}
+    assert [f["name"] for f in manifest["failed"]] == ["broken"]
+    assert "broken.obj" in manifest["failed"][0]["reason"]
+    assert manifest["format_version"] == 1 and manifest["parameters"]["points"] == 2000
+
+
+def test_preprocess_rescaled_bounds_fit_the_box_and_touch_it(built):
+    data = Dataset(built)
+    for name in data.scenes():
+        lo, hi = data.load_mesh(name).bounds()
+        extent = hi - lo
+        assert np.all(extent <= np.array([15.0, 15.0, 8.0]) + 1e-3)
+        assert np.any(np.isclose(extent, [15.0, 15.0, 8.0], atol=1e-3))
+        assert abs(lo[2]) < 1e-4 and abs(lo[0] + hi[0]) < 1e-3 and abs(lo[1] + hi[1]) < 1e-3
+
+
+def test_preprocess_gt_points_lie_on_the_surface_and_voxels_match(built):
+    data = Dataset(built)
+    for name in data.scenes():
+        mesh, points = data.load_mesh(name), data.gt_points(name)
+        assert points.shape == (2000, 3)
+        assert surface_distance(mesh, points).max() < 1e-3
+        keys, origin, voxel = data.gt_voxels(name)
+        reference = np.unique(np.floor((points.astype(np.float64) - origin) / voxel).astype(np.int64), axis=0)
+        np.testing.assert_array_equal(keys, reference)
+        values, sdf_origin, cell = data.sdf(name)
+        assert values.dtype == np.float32 and cell == 1.0 and values.min() >= 0.0
+        meta = data.meta(name)
+        assert 0.0 < meta["left_out_area_fraction"] < 0.5
+        assert meta["counts"]["gt_points"] == 2000 and len(meta["content_hash"]) == 64
+
+
+def test_preprocess_rerun_skips_complete_scenes_and_redoes_broken_ones(built, mesh_folder):
+    (built / "a" / "sdf.npz").unlink()  # a damaged scene
+    report = preprocess([mesh_folder], built, **FAST)
+    assert {r.name: r.status for r in report.results} == {
+        "a": "done",
+        "b": "skipped",
+        "c": "skipped",
+        "broken": "failed",
+    }
+    # Other parameters make every scene stale.
+    other = built.parent / (built.name + "_copy")
+    os.system(f"cp -r {built} {other}")
+    report = preprocess([mesh_folder], other, **{**FAST, "points": 1500})
+    assert report.count("done") == 3
+
+
+def test_preprocess_all_inputs_failing_is_an_error(tmp_path):
+    bad = tmp_path / "bad.obj"
+    bad.write_text("not a mesh\n")
+    with pytest.raises(PreprocessError, match="every input failed"):
+        preprocess([bad], tmp_path / "out", **FAST)
+    assert json.loads((tmp_path / "out" / "manifest.json").read_text())["failed"][0]["name"] == "bad"
+
+
+def test_preprocess_strict_stops_at_the_first_failure(mesh_folder, tmp_path):
+    with pytest.raises(PreprocessError, match="strict"):
+        preprocess([mesh_folder / "train" / "broken.obj", mesh_folder / "test"], tmp_path, strict=True, **FAST)
+
+
+def test_preprocess_hash_split_is_deterministic():
+    fractions = parse_split("train=0.8,test=0.2")
+    names = [f"scene{i}" for i in range(400)]
+    splits = [hash_split(n, fractions, seed=0) for n in names]
+    assert splits == [hash_split(n, fractions, seed=0) for n in names]
+    assert 0.7 < splits.count("train") / 400 < 0.9
+    assert splits != [hash_split(n, fractions, seed=1) for n in names]
+    with pytest.raises(ValueError):
+        parse_split("train=x")
+
+
+def test_preprocess_procedural_splits_use_unseen_families(tmp_path):
+    jobs = procedural_jobs(6, 3, seed=0)
+    train = {j.spec.family for j in jobs if j.split == "train"}
+    test = {j.spec.family for j in jobs if j.split == "test"}
+    assert train <= set(TRAIN_FAMILIES) and test <= set(TEST_FAMILIES) and not train & test
+
+
+def test_preprocess_parallel_workers(tmp_path):
+    params = PreprocessParams(points=1000, sampler="blue-noise", sdf_cell_m=1.0)
+    report = run_jobs(procedural_jobs(2, 1, seed=4), tmp_path, params, workers=2, progress=False)
+    assert report.count("done") == 3
+    data = Dataset(tmp_path)
+    assert len(data.scenes("train")) == 2 and len(data.scenes("test")) == 1
+
+
+def test_dataset_reader_errors(tmp_path, built):
+    with pytest.raises(DatasetError, match="no such dataset folder"):
+        Dataset(tmp_path / "missing")
+    with pytest.raises(DatasetError, match="manifest"):
+        Dataset(tmp_path)
+    with pytest.raises(DatasetError, match="empty or missing"):
+        Dataset(built).scenes("val")
+    with pytest.raises(DatasetError, match="no scene"):
+        Dataset(built).gt_points("nope")
+
+
+def test_preprocess_file_jobs_names_and_globs(mesh_folder):
+    jobs = file_jobs([str(mesh_folder / "**" / "*.obj")], split="train=1.0")
+    assert sorted(j.name for j in jobs) == ["a", "b", "broken", "c"]
+    with pytest.raises(DatasetError):
+        file_jobs([str(mesh_folder / "nothing_here.obj")])
+
+
+def test_cli_preprocess_procedural_smoke(tmp_path):
+    out = tmp_path / "houses"
+    args = ["preprocess", "--procedural", "houses", "--count", "3", "--out", str(out), "--points", "1000"]
+    args += ["--sampler", "blue-noise", "--sdf-cell", "1.0", "--no-progress"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "done" in result.output
+    data = Dataset(out)
+    assert len(data.scenes()) == 3 and set(data.splits) == {"train", "test"}
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0 and "3 │" in result.output  # three skipped
+
+
+def test_cli_preprocess_bad_input_exit_code(tmp_path):
+    bad = tmp_path / "bad.stl"
+    bad.write_text("solid nothing\nendsolid\n")
+    result = CliRunner().invoke(app, ["preprocess", str(bad), "--out", str(tmp_path / "o"), "--no-progress"])
+    assert result.exit_code == 1
+    assert "every input failed" in result.output
+
+
+def test_cli_preprocess_recipe_smoke(tmp_path):
+    recipe = tmp_path / "r.yaml"
+    recipe.write_text(
+        "procedural: {kind: houses, train: 2, test: 1}\npoints: 800\nsdf_cell_m: 1.0\nsampler: blue-noise\n"
+    )
+    result = CliRunner().invoke(
+        app, ["preprocess", "--recipe", str(recipe), "--out", str(tmp_path / "d"), "--no-progress"]
+    )
+    assert result.exit_code == 0, result.output
+    assert Dataset(tmp_path / "d").manifest["recipe"]["path"] == str(recipe)
+    recipe.write_text("procedural: {kind: houses, train: 1}\npointz: 5\n")
+    result = CliRunner().invoke(app, ["preprocess", "--recipe", str(recipe), "--out", str(tmp_path / "e")])
+    assert result.exit_code == 2 and "unknown recipe keys" in result.output
+
+
+def test_preprocess_interrupted_run_then_rerun_is_complete(tmp_path):
+    """Kill `nbv preprocess` mid-way, rerun it: every scene is complete and loads."""
+    out = tmp_path / "killed"
+    args = [str(Path(sys.executable).parent / "nbv")]
+    args += ["preprocess", "--procedural", "houses", "--count", "6", "--out", str(out), "--points", "3000"]
+    args += ["--sampler", "poisson", "--sdf-cell", "0.5", "--no-progress"]
+    process = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 60
+    while time.time() < deadline and len(list(out.glob("*/meta.json"))) < 2:
+        time.sleep(0.05)
+    process.kill()
+    process.wait()
+    assert not (out / "manifest.json").exists()
+    finished_before = len(list(out.glob("*/meta.json")))
+    assert 0 < finished_before < 6
+    result = CliRunner().invoke(app, args[1:])
+    assert result.exit_code == 0, result.output
+    data = Dataset(out)
+    assert len(data.scenes()) == 6
+    for name in data.scenes():
+        assert data.gt_points(name).shape == (3000, 3)
+        assert data.load_mesh(name).num_triangles > 0
+        assert data.sdf(name)[0].shape == (52, 52, 28)
+    assert not list(out.glob("*/.*tmp*")) and not list(out.glob("*/*.tmp.npz"))
