@@ -1,0 +1,522 @@
+"""The batched next-best-view environment: N scenes x A drones stepped together.
+
+:class:`BatchedNBVEnv` owns the simulator (scene bank, renderer, occupancy grids, coverage tracker,
+collision checker) and runs every stage as one kernel launch over all environments. It speaks
+PettingZoo's vocabulary with one batch dimension added: ``step`` takes an (N, A, 5) array or a dict
+``{agent: (N, 5)}`` and returns the five dicts of a ParallelEnv, keyed by agent, every value batched
+over the N scenes. The adapters in ``pettingzoo.py``, ``sb3.py`` and ``gymnasium.py`` are thin faces
+over it.
+
+Episode (GenNBV): the first view is fixed at ``episode.start_pose`` (default (0, 0, 10.1) looking
+straight down) and is taken at reset, so view 1 exists before the first action. Each step moves every
+drone to its new absolute pose (a straight segment, checked for collisions) and takes one view. An
+episode terminates at the completion coverage ratio (99 %) or on a collision, and is truncated after
+``episode.max_steps`` views. Several drones of one scene share its occupancy grid and coverage.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from nbvtai.config import EnvConfig, load_config, merge
+from nbvtai.data import Dataset
+from nbvtai.sim.collision import CollisionChecker
+from nbvtai.sim.coverage import CoverageTracker
+from nbvtai.sim.occupancy import OccupancyGrid
+from nbvtai.sim.raycast import Renderer
+from nbvtai.sim.scene_bank import SceneBank
+
+GRID_LIMIT_M = 100.0
+"""Bound of the grid observation's coordinates in the observation space (metres; far beyond any workspace)."""
+
+# Keyword overrides a user would expect on the constructor, mapped to their place in EnvConfig.
+_OVERRIDES: dict[str, tuple[str, ...]] = {
+    "depth_size": ("camera.depth_width", "camera.depth_height"),
+    "depth_width": ("camera.depth_width",),
+    "depth_height": ("camera.depth_height",),
+    "fov_deg": ("camera.fov_deg",),
+    "gray_size": ("camera.gray_size",),
+    "grid_shape": ("occupancy.shape",),
+    "voxel_size_m": ("coverage.voxel_size_m",),
+    "max_steps": ("episode.max_steps",),
+    "gray_history": ("episode.gray_history",),
+    "include_depth": ("episode.include_depth",),
+    "random_start": ("episode.random_start",),
+    "action_kind": ("action.kind",),
+    "drone_radius_m": ("collision.drone_radius_m",),
+    "on_collision": ("collision.on_collision",),
+    "arch": ("arch",),
+}
+
+
+def resolve_config(config: str | Path | EnvConfig | None = None, **overrides: Any) -> EnvConfig:
+    """An :class:`EnvConfig` from a YAML path, a config object or None (defaults), plus keyword overrides.
+
+    Overrides are the names in ``_OVERRIDES`` (e.g. ``depth_size=128`` sets both depth dimensions);
+    an unknown name is a TypeError.
+    """
+    if config is None:
+        resolved = EnvConfig()
+    elif isinstance(config, EnvConfig):
+        resolved = config
+    elif isinstance(config, str | Path):
+        resolved = load_config(config, EnvConfig)
+    else:
+        raise TypeError(f"config must be a YAML path, an EnvConfig or None, got {type(config).__name__}")
+    nested: dict[str, Any] = {}
+    for name, value in overrides.items():
+        if name not in _OVERRIDES:
+            raise TypeError(f"unknown environment option {name!r}; known: {', '.join(sorted(_OVERRIDES))}")
+        if isinstance(value, tuple):
+            value = list(value)
+        for dotted in _OVERRIDES[name]:
+            *path, leaf = dotted.split(".")
+            node = nested
+            for part in path:
+                node = node.setdefault(part, {})
+            node[leaf] = value
+    return merge(resolved, nested, source="keyword overrides") if nested else resolved
+
+
+class PoseSpace:
+    """Bounds of the 5-D absolute pose and the maps between actions and poses (radians inside)."""
+
+    def __init__(self, config: EnvConfig):
+        a = config.action
+        self.low = np.array(
+            [a.x_m[0], a.y_m[0], a.z_m[0], math.radians(a.pitch_deg[0]), math.radians(a.yaw_deg[0])], np.float64
+        )
+        self.high = np.array(
+            [a.x_m[1], a.y_m[1], a.z_m[1], math.radians(a.pitch_deg[1]), math.radians(a.yaw_deg[1])], np.float64
+        )
+        if not np.all(self.high > self.low):
+            raise ValueError("action bounds: every upper bound must exceed its lower bound")
+        self.kind = a.kind
+        steps = np.array(
+            [
+                a.position_step_m,
+                a.position_step_m,
+                a.position_step_m,
+                math.radians(a.pitch_step_deg),
+                math.radians(a.yaw_step_deg),
+            ]
+        )
+        self.step = steps
+        # Yaw is periodic: its upper end is the lower end again, so the grid excludes it.
+        counts = np.floor((self.high - self.low) / steps + 1e-6).astype(np.int64) + 1
+        counts[4] = max(1, int(round((self.high[4] - self.low[4]) / steps[4])))
+        self.nvec = counts
+
+    def action_space(self) -> spaces.Space:
+        if self.kind == "continuous":
+            return spaces.Box(-1.0, 1.0, shape=(5,), dtype=np.float32)
+        return spaces.MultiDiscrete(self.nvec.astype(np.int64))
+
+    def to_pose(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Map actions (..., 5) to poses (..., 5) float32 (radians); also return which were clipped."""
+        actions = np.asarray(actions, dtype=np.float64)
+        if self.kind == "continuous":
+            clipped = np.any((actions < -1.0) | (actions > 1.0), axis=-1)
+            unit = (np.clip(actions, -1.0, 1.0) + 1.0) / 2.0
+            poses = self.low + unit * (self.high - self.low)
+        else:
+            index = np.rint(actions)
+            clipped = np.any((index < 0) | (index > self.nvec - 1), axis=-1)
+            index = np.clip(index, 0, self.nvec - 1)
+            poses = self.low + index * self.step
+        return poses.astype(np.float32), clipped
+
+    def to_action(self, poses: np.ndarray) -> np.ndarray:
+        """The action (..., 5) that reaches ``poses`` (..., 5) in radians; yaw is wrapped into its range first."""
+        poses = np.asarray(poses, dtype=np.float64).copy()
+        span = self.high[4] - self.low[4]
+        poses[..., 4] = self.low[4] + np.mod(poses[..., 4] - self.low[4], span)
+        if self.kind == "continuous":
+            unit = (poses - self.low) / (self.high - self.low)
+            return np.clip(unit * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
+        index = np.rint((poses - self.low) / self.step)
+        index[..., 4] = np.mod(index[..., 4], self.nvec[4])
+        return np.clip(index, 0, self.nvec - 1).astype(np.int64)
+
+    def normalize(self, poses: np.ndarray) -> np.ndarray:
+        """Poses (..., 5) in radians to [-1, 1] over the bounds (the observation's pose history)."""
+        unit = (np.asarray(poses, np.float64) - self.low) / (self.high - self.low)
+        return np.clip(unit * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
+
+
+class BatchedNBVEnv:
+    """N scenes x A drones of next-best-view reconstruction, stepped in one kernel launch per stage.
+
+    Args:
+        dataset: a dataset folder written by ``nbv preprocess`` (or a :class:`nbvtai.data.Dataset`).
+        split: which split's scenes the environments draw from (``"train"``, ``"test"``...).
+        num_envs: N, scenes simulated at once.
+        num_drones: A, drones per scene; they share the scene's occupancy grid and coverage.
+        config: a YAML path, an :class:`EnvConfig`, or None for the paper's defaults.
+        seed: seed of the scene draws and random starts; ``reset(seed=...)`` re-seeds.
+        scenes: restrict the split to these scene names (in this order).
+        **overrides: keyword overrides such as ``depth_size=128``, ``max_steps=30`` (see ``resolve_config``).
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "name": "nbvtai_batched_v0"}
+    render_mode = None
+
+    def __init__(
+        self,
+        dataset: str | Path | Dataset,
+        split: str = "train",
+        num_envs: int = 16,
+        num_drones: int = 1,
+        config: str | Path | EnvConfig | None = None,
+        seed: int | None = 0,
+        scenes: list[str] | None = None,
+        **overrides: Any,
+    ):
+        self.config = resolve_config(config, **overrides)
+        if num_envs < 1 or num_drones < 1:
+            raise ValueError(f"num_envs and num_drones must be at least 1, got {num_envs} and {num_drones}")
+        from nbvtai import backend
+
+        backend.init(self.config.arch)
+        self.dataset = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
+        names = list(scenes) if scenes is not None else list(self.dataset.scenes(split))
+        if not names:
+            raise ValueError(f"{self.dataset.path}: split {split!r} has no scenes")
+        self.split = split
+        self.scene_names = names
+        self.num_envs = int(num_envs)
+        self.num_drones = int(num_drones)
+        self.possible_agents = [f"drone_{a}" for a in range(self.num_drones)]
+        self.agents = list(self.possible_agents)
+        cfg = self.config
+
+        meshes = [self.dataset.load_mesh(name) for name in names]
+        self.scene_bank = SceneBank(meshes)
+        self.scene_bounds = np.stack([m.bounds() for m in meshes]).astype(np.float64)  # (K, 2, 3)
+        self.renderer = Renderer(
+            self.scene_bank,
+            width=cfg.camera.depth_width,
+            height=cfg.camera.depth_height,
+            fov_deg=cfg.camera.fov_deg,
+            gray_size=cfg.camera.gray_size,
+            near=cfg.camera.near_m,
+            far=cfg.camera.far_m,
+        )
+        self.pose_space = PoseSpace(cfg)
+        self._grid_bounds = np.stack([self._occupancy_bounds(k) for k in range(len(names))])
+        self.occupancy = OccupancyGrid(
+            num_envs=self.num_envs,
+            shape=cfg.occupancy.shape,
+            bounds=np.repeat(self._grid_bounds[:1], self.num_envs, axis=0),
+            l_free=cfg.occupancy.l_free,
+            l_occ=cfg.occupancy.l_occ,
+            l_min=cfg.occupancy.l_min,
+            l_max=cfg.occupancy.l_max,
+            occupied_threshold=cfg.occupancy.occupied_threshold,
+            free_threshold=cfg.occupancy.free_threshold,
+            integrate_ground=cfg.occupancy.integrate_ground,
+            carve_misses=cfg.occupancy.carve_misses,
+        )
+        self.coverage = CoverageTracker(
+            [self.dataset.gt_points(name) for name in names], voxel_size=cfg.coverage.voxel_size_m
+        )
+        self.collision = CollisionChecker(
+            [self.dataset.sdf(name) for name in names], radius_m=cfg.collision.drone_radius_m
+        )
+
+        n, a, m, g, t = (
+            self.num_envs,
+            self.num_drones,
+            cfg.episode.gray_history,
+            cfg.camera.gray_size,
+            cfg.episode.max_steps,
+        )
+        self.max_steps = t
+        self.scene_ids = np.zeros(n, np.int32)
+        self.poses = np.zeros((n, a, 5), np.float32)
+        self.pose_history = np.zeros((n, a, t, 5), np.float32)
+        self.step_count = np.zeros(n, np.int64)  # views taken in the current episode (1 after reset)
+        self.gray_stack = np.zeros((n, a, m, g, g), np.uint8)
+        self.depth_obs = np.zeros((n, a, cfg.episode.depth_obs_size, cfg.episode.depth_obs_size), np.float32)
+        self.clipped_count = np.zeros((n, a), np.int64)
+        self.collision_count = np.zeros((n, a), np.int64)
+        self.episode_over = np.zeros(n, bool)
+        self._terminated = np.zeros(n, bool)
+        self._truncated = np.zeros(n, bool)
+        self._rng = np.random.default_rng(seed)
+        self._obs_cache: dict[str, np.ndarray] | None = None
+        self._last_frame: dict[str, Any] | None = None
+
+    # ---------------------------------------------------------------- spaces
+    def observation_space(self, agent: str | None = None) -> spaces.Dict:
+        """The observation space of one drone (unbatched)."""
+        cfg = self.config
+        x, y, z = cfg.occupancy.shape
+        m, g = cfg.episode.gray_history, cfg.camera.gray_size
+        entries: dict[str, spaces.Space] = {
+            # Voxel centres in metres (within the workspace) and the state in [-1, 1].
+            "grid": spaces.Box(-GRID_LIMIT_M, GRID_LIMIT_M, shape=(x, y, z, 4), dtype=np.float32),
+            "gray": spaces.Box(0, 255, shape=(m, g, g), dtype=np.uint8),
+            "poses": spaces.Box(-1.0, 1.0, shape=(self.max_steps, 5), dtype=np.float32),
+            "step": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
+        }
+        if cfg.episode.include_depth:
+            d = cfg.episode.depth_obs_size
+            entries["depth"] = spaces.Box(0.0, cfg.camera.far_m, shape=(d, d), dtype=np.float32)
+        return spaces.Dict(entries)
+
+    def action_space(self, agent: str | None = None) -> spaces.Space:
+        """The action space of one drone: Box [-1, 1]^5 (default) or the released code's MultiDiscrete grid."""
+        return self.pose_space.action_space()
+
+    # ---------------------------------------------------------------- helpers
+    def _occupancy_bounds(self, scene: int) -> np.ndarray:
+        cfg = self.config.occupancy
+        if cfg.bounds == "workspace":
+            low, high = self.pose_space.low[:3], self.pose_space.high[:3]
+            return np.stack([low, high])
+        lo, hi = self.scene_bounds[scene].copy()
+        margin = cfg.margin_m
+        lo[:2] -= margin
+        hi[:2] += margin
+        lo[2] = 0.0
+        hi[2] += margin
+        return np.stack([lo, hi])
+
+    def _start_poses(self, env_idx: np.ndarray) -> np.ndarray:
+        ep = self.config.episode
+        start = np.array(ep.start_pose, np.float64)
+        start[3:] = np.radians(start[3:])
+        poses = np.repeat(np.repeat(start[None, None], len(env_idx), 0), self.num_drones, 1)
+        if ep.random_start:
+            poses = self._random_free_poses(env_idx)
+        return poses.astype(np.float32)
+
+    def _random_free_poses(self, env_idx: np.ndarray, tries: int = 64) -> np.ndarray:
+        """Uniform poses in the bounds whose position is clear of the building (resampled until free)."""
+        count = len(env_idx)
+        poses = np.zeros((count, self.num_drones, 5), np.float64)
+        pending = np.ones((count, self.num_drones), bool)
+        for _ in range(tries):
+            sample = self._rng.uniform(self.pose_space.low, self.pose_space.high, size=(count, self.num_drones, 5))
+            poses = np.where(pending[..., None], sample, poses)
+            positions = poses[..., :3].astype(np.float32)
+            collided, _ = self.collision.check(positions, positions, self.scene_ids[env_idx])
+            pending = collided
+            if not pending.any():
+                break
+        return poses
+
+    def _take_views(self, env_mask: np.ndarray) -> np.ndarray:
+        """Render all envs, integrate the views of ``env_mask`` envs, return their coverage gain (N,)."""
+        frame = self.renderer.render(self.poses, self.scene_ids)
+        self._last_frame = frame
+        gain = self.coverage.update(frame, self.poses, self.scene_ids, env_mask=env_mask)
+        self.occupancy.integrate(frame, self.poses, env_mask=env_mask)
+        gray = frame["gray"]
+        self.gray_stack[env_mask] = np.roll(self.gray_stack[env_mask], -1, axis=2)
+        self.gray_stack[env_mask, :, -1] = gray[env_mask]
+        if self.config.episode.include_depth:
+            self.depth_obs[env_mask] = _resize_depth(frame["depth"][env_mask], self.depth_obs.shape[-1])
+        self._obs_cache = None
+        return gain
+
+    def _record_poses(self, env_mask: np.ndarray) -> None:
+        views = self.step_count[env_mask]
+        idx = np.nonzero(env_mask)[0]
+        slot = np.minimum(views - 1, self.max_steps - 1)
+        self.pose_history[idx, :, slot] = self.poses[idx]
+
+    # ---------------------------------------------------------------- API
+    def reset(
+        self,
+        env_idx: np.ndarray | list[int] | None = None,
+        seed: int | None = None,
+        scene_ids: np.ndarray | list[int] | None = None,
+    ) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, dict[str, np.ndarray]]]:
+        """Start new episodes in the envs ``env_idx`` (all by default) and take their first view.
+
+        Args:
+            env_idx: indices of the envs to reset; the others keep their episodes.
+            seed: re-seeds the generator of scene draws and random starts first.
+            scene_ids: the scene (index into ``scene_names``) for each reset env; drawn at random otherwise.
+
+        Returns:
+            observations and infos, dicts keyed by agent with (N, ...) values for all envs.
+        """
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        idx = np.arange(self.num_envs) if env_idx is None else np.asarray(env_idx, dtype=np.int64).reshape(-1)
+        if idx.size and (idx.min() < 0 or idx.max() >= self.num_envs):
+            raise ValueError(f"env_idx must lie in [0, {self.num_envs}), got {idx.tolist()}")
+        if scene_ids is None:
+            chosen = self._rng.integers(0, len(self.scene_names), size=idx.size)
+        else:
+            chosen = np.asarray(scene_ids, dtype=np.int64).reshape(-1)
+            if chosen.shape != idx.shape or chosen.min() < 0 or chosen.max() >= len(self.scene_names):
+                raise ValueError(f"scene_ids must be {idx.size} indices in [0, {len(self.scene_names)})")
+        self.scene_ids[idx] = chosen
+        self.occupancy.reset(idx, bounds=self._grid_bounds[chosen])
+        self.coverage.reset(idx, self.scene_ids[idx])
+        self.poses[idx] = self._start_poses(idx)
+        self.pose_history[idx] = 0.0
+        self.gray_stack[idx] = 0
+        self.depth_obs[idx] = 0.0
+        self.clipped_count[idx] = 0
+        self.collision_count[idx] = 0
+        self.episode_over[idx] = False
+        self._terminated[idx] = False
+        self._truncated[idx] = False
+        self.step_count[idx] = 1
+        mask = np.zeros(self.num_envs, bool)
+        mask[idx] = True
+        self._record_poses(mask)
+        self._take_views(mask)
+        self.agents = list(self.possible_agents)
+        no_event = np.zeros((self.num_envs, self.num_drones), bool)
+        return self.observations(), self._infos(np.zeros(self.num_envs), no_event, no_event)
+
+    def step(self, actions: np.ndarray | dict[str, np.ndarray]):
+        """Move every drone to its new absolute pose and take one view each.
+
+        Args:
+            actions: (N, A, 5) array, or a dict ``{agent: (N, 5)}``; continuous actions in [-1, 1]
+                (values outside are clipped and counted), multidiscrete actions as grid indices.
+
+        Returns:
+            ``observations, rewards, terminations, truncations, infos``: dicts keyed by agent, every value
+            batched over the N envs. Envs whose episode has ended are frozen (zero reward, the same flags)
+            until they are reset.
+        """
+        acts = self._parse_actions(actions)
+        new_poses, clipped = self.pose_space.to_pose(acts)
+        active = ~self.episode_over
+        new_poses = np.where(active[:, None, None], new_poses, self.poses)
+        clipped &= active[:, None]
+        collided, _ = self.collision.check(self.poses[..., :3], new_poses[..., :3], self.scene_ids)
+        collided &= active[:, None]
+        # A colliding drone does not reach its new pose: it takes no new view (and in 'refuse' mode stays).
+        new_poses = np.where(collided[..., None], self.poses, new_poses)
+        self.poses = new_poses.astype(np.float32)
+        self.clipped_count += clipped
+        self.collision_count += collided
+        self.step_count[active] += 1
+        self._record_poses(active)
+        before = self.coverage.ratio().copy()
+        gain = self._take_views(active)
+        ratio = self.coverage.ratio()
+
+        cfg = self.config
+        rew = cfg.reward
+        env_collided = collided.any(axis=1)
+        steps_taken = self.step_count - 1  # actions in this episode, the first view is not one
+        reward = rew.coverage_gain_scale * gain
+        penalised = steps_taken > rew.step_penalty_after
+        first = steps_taken == rew.step_penalty_after + 1
+        reward = reward + np.where(penalised, np.where(first, rew.first_step_penalty, rew.step_penalty), 0.0)
+        completed = (ratio >= cfg.coverage.completion_ratio) & (before < cfg.coverage.completion_ratio)
+        reward = reward + np.where(completed & ~env_collided, rew.completion_bonus, 0.0)
+        reward = reward + np.where(env_collided, rew.collision_penalty, 0.0)
+        reward = np.where(active, reward, 0.0)
+
+        terminated = ratio >= cfg.coverage.completion_ratio
+        if cfg.collision.on_collision == "terminate":
+            terminated = terminated | env_collided
+        truncated = (self.step_count >= self.max_steps) & ~terminated
+        # Frozen envs (episode over, not reset yet) repeat the flags they ended with.
+        terminated = np.where(active, terminated, self._terminated)
+        truncated = np.where(active, truncated, self._truncated)
+        self._terminated, self._truncated = terminated.copy(), truncated.copy()
+        self.episode_over |= terminated | truncated
+
+        obs = self.observations()
+        rewards = {agent: reward.astype(np.float32) for agent in self.possible_agents}
+        terminations = {agent: terminated.copy() for agent in self.possible_agents}
+        truncations = {agent: truncated.copy() for agent in self.possible_agents}
+        infos = self._infos(gain, collided, clipped)
+        return obs, rewards, terminations, truncations, infos
+
+    def observations(self) -> dict[str, dict[str, np.ndarray]]:
+        """Current observations keyed by agent: dicts of fresh (N, ...) arrays (the grid is the scene's)."""
+        if self._obs_cache is None:
+            self._obs_cache = {"grid": self.occupancy.observation()}
+        grid = self._obs_cache["grid"]
+        history = self.pose_space.normalize(self.pose_history)
+        slots = np.arange(self.max_steps)[None, :] < np.minimum(self.step_count, self.max_steps)[:, None]
+        history = np.where(slots[:, None, :, None], history, 0.0).astype(np.float32)
+        step = (np.minimum(self.step_count, self.max_steps) / self.max_steps).astype(np.float32)[:, None]
+        out = {}
+        for a, agent in enumerate(self.possible_agents):
+            # Callers keep what they are given: every call returns new arrays.
+            entry = {
+                "grid": grid.copy(),
+                "gray": self.gray_stack[:, a].copy(),
+                "poses": history[:, a].copy(),
+                "step": step.copy(),
+            }
+            if self.config.episode.include_depth:
+                entry["depth"] = self.depth_obs[:, a].copy()
+            out[agent] = entry
+        return out
+
+    def _infos(self, gain: np.ndarray, collided: np.ndarray, clipped: np.ndarray) -> dict[str, dict[str, np.ndarray]]:
+        ratio = self.coverage.ratio().astype(np.float32)
+        return {
+            agent: {
+                "coverage_ratio": ratio,
+                "coverage_gain": np.asarray(gain, np.float32),
+                "step": self.step_count.copy(),
+                "collision": collided[:, a].copy(),
+                "action_clipped": clipped[:, a].copy(),
+                "clipped_actions": self.clipped_count[:, a].copy(),
+                "pose": self.poses[:, a].copy(),
+                "scene_id": self.scene_ids.copy(),
+            }
+            for a, agent in enumerate(self.possible_agents)
+        }
+
+    def _parse_actions(self, actions: np.ndarray | dict[str, np.ndarray]) -> np.ndarray:
+        n, a = self.num_envs, self.num_drones
+        if isinstance(actions, dict):
+            missing = [agent for agent in self.possible_agents if agent not in actions]
+            if missing:
+                raise ValueError(f"actions: no action for {', '.join(missing)}")
+            acts = np.stack([np.asarray(actions[agent], np.float64).reshape(n, 5) for agent in self.possible_agents], 1)
+        else:
+            acts = np.asarray(actions, np.float64)
+            if acts.shape != (n, a, 5):
+                raise ValueError(f"actions must have shape ({n}, {a}, 5), got {acts.shape}")
+        bad = ~np.isfinite(acts).all(axis=-1)
+        if bad.any():
+            env, drone = map(int, np.argwhere(bad)[0])
+            raise ValueError(
+                f"actions: NaN or infinite action for env {env}, drone {drone} ({self.possible_agents[drone]})"
+            )
+        return acts
+
+    @property
+    def last_frame(self) -> dict[str, Any] | None:
+        """The renderer's output of the latest views (depth, hit kind, gray...), for inspection."""
+        return self._last_frame
+
+    def hemisphere_radius(self, scene: int, minimum_m: float = 9.0) -> float:
+        """The baselines' hemisphere radius for a scene: max(9 m, footprint half-diagonal + 1 m)."""
+        lo, hi = self.scene_bounds[scene]
+        half_diagonal = 0.5 * float(np.hypot(hi[0] - lo[0], hi[1] - lo[1]))
+        return max(minimum_m, half_diagonal + 1.0)
+
+    def close(self) -> None:
+        """Nothing to release explicitly: Taichi fields live as long as the process."""
+
+
+def _resize_depth(depth: np.ndarray, size: int) -> np.ndarray:
+    """Nearest-neighbour resize of (..., H, W) depth images to (..., size, size)."""
+    h, w = depth.shape[-2:]
+    rows = (np.arange(size) * h // size).astype(np.int64)
+    cols = (np.arange(size) * w // size).astype(np.int64)
+    return depth[..., rows[:, None], cols[None, :]]
