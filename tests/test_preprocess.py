@@ -224,3 +224,15 @@ def test_preprocess_interrupted_run_then_rerun_is_complete(tmp_path):
         assert data.load_mesh(name).num_triangles > 0
         assert data.sdf(name)[0].shape == (52, 52, 28)
     assert not list(out.glob("*/.*tmp*")) and not list(out.glob("*/*.tmp.npz"))
+
+
+def test_preview_writes_a_thumbnail_grid(tmp_path):
+    from nbvtai.preview import write_preview
+
+    params = PreprocessParams(points=500, sampler="blue-noise", sdf_cell_m=1.0)
+    run_jobs(procedural_jobs(2, 1, seed=7), tmp_path / "d", params, progress=False)
+    path = write_preview(tmp_path / "d", tmp_path / "grid.png", size_px=48, columns=2)
+    import matplotlib.image
+
+    image = matplotlib.image.imread(path)
+    assert image.ndim == 3 and image.shape[0] > 100 and image.std() > 0.05
