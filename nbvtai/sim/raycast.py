@@ -7,12 +7,21 @@ not a downsampled depth image). Conventions (DESIGN.md): ray ``d = f + a r - b u
 along the optical axis, so the ray parameter of a hit *is* its z-depth; ``near`` and ``far`` bound
 that z-depth.
 
-Traversal (per ray, one thread): a stack-based walk of the depth-first BVH. Both children's boxes are
-tested at the parent with the slab test on a precomputed inverse direction; the nearer child is
-visited first and the farther one pushed with its entry distance, which is compared with the best hit
-when popped, so subtrees behind a found hit are skipped. The ground plane z = 0 is intersected
-analytically *before* the walk and its distance starts the best hit, so the walk never descends into
-anything below the ground.
+Traversal: one thread renders an 8 x 8 tile of pixels. It first walks the BVH once with the tile's
+frustum (the cone of its rays, from the shared camera origin) and keeps a *cut*: at most
+``_CUT_SIZE`` subtrees that hold every hit of the tile's rays, sorted by a lower bound on their
+z-depth. Each ray then walks only those subtrees, in that order, and stops at the first one that lies
+behind its best hit: tiles of sky or ground cost no per-ray node visit at all, and the top levels of
+the tree are visited once per tile instead of once per ray. Inside a subtree a ray walks with a stack:
+both children's boxes are tested at the parent with the slab test on a precomputed inverse direction;
+the nearer child is visited first and the farther one pushed with its entry distance, which is
+compared with the best hit when popped, so subtrees behind a found hit are skipped. The ground plane
+z = 0 is intersected analytically *before* the walk and its distance starts the best hit, so the walk
+never descends into anything below the ground.
+
+On the CPU the kernel writes the frame straight into fresh numpy arrays (a kernel reads and writes
+numpy memory in place), so ``render`` copies nothing out; elsewhere it renders into preallocated
+device buffers and copies those out.
 """
 
 # No `from __future__ import annotations`: Taichi reads kernel annotations as objects, not strings.
@@ -45,9 +54,14 @@ _BARYCENTRIC_SLACK = 1e-6
 _BOX_SLACK = 1.0 + 2.0 * 1.19e-7 * 3
 """Scale on a box's exit distance that keeps float32 slab tests conservative (Ize 2013, robust BVH)."""
 _TILE = 8
-"""Side in pixels of the square tiles in which a thread walks the depth image."""
+"""Side in pixels of the square tiles of both images; one thread renders a tile, after one frustum walk."""
+_CUT_SIZE = 32
+"""Most subtrees in a tile's frustum cut (the list of BVH nodes that every ray of the tile starts from)."""
+_CUT_SLACK = 1e-5
+"""Relative (and metre) slack taken off a subtree's z-depth lower bound before it may skip the subtree."""
 _GROUND_TIE = 1.0 + 1e-6
 """Relative slack past the ground distance within which a building face still beats the ground plane."""
+_NUMPY_DTYPES = {ti.f32: np.float32, ti.i32: np.int32, ti.u8: np.uint8}
 _BUFFER_SHAPES_KEPT = 4
 """Output buffers are kept for this many distinct batch shapes (least recently used dropped)."""
 
@@ -101,7 +115,7 @@ class Renderer:
         self.focal_px = (self.width / 2.0) / tan_half
         self.gray_focal_px = (max(self.gray_size, 1) / 2.0) / tan_half
         self._buffers: OrderedDict[tuple, dict[str, ti.Ndarray]] = OrderedDict()
-        self._last: dict[str, ti.Ndarray] | None = None
+        self._last: tuple | None = None
 
     # ------------------------------------------------------------------ device code
 
@@ -141,8 +155,8 @@ class Renderer:
         return t
 
     @ti.func
-    def _trace(self, scene, origin, direction, t_min, t_max):
-        """Closest triangle hit of one ray in ``scene`` with t in [t_min, t_max): (t, leaf-order id or -1)."""
+    def _inverse(self, direction):
+        """Componentwise 1 / direction, a zero component replaced by a tiny one of the same sign."""
         inv_direction = ti.math.vec3(0.0)
         for c in ti.static(range(3)):
             # A zero component would make 0 * inf = NaN in the slab test; a tiny one keeps it ordered.
@@ -150,13 +164,25 @@ class Renderer:
             if ti.abs(d) < 1e-20:
                 d = 1e-20 if d >= 0.0 else -1e-20
             inv_direction[c] = 1.0 / d
+        return inv_direction
+
+    @ti.func
+    def _walk(
+        self,
+        start,
+        origin,
+        direction,
+        inv_direction,
+        t_min,
+        best_t,
+        best_tri,
+        stack_node: ti.template(),
+        stack_entry: ti.template(),
+    ):
+        """Closest hit in the subtree of node ``start`` nearer than ``best_t``: updated (best_t, best_tri)."""
         origin_scaled = origin * inv_direction
-        best_t = t_max
-        best_tri = -1
-        stack_node = ti.Vector([0] * _STACK_SIZE, dt=ti.i32)
-        stack_entry = ti.Vector([0.0] * _STACK_SIZE, dt=ti.f32)
         top = 0
-        node = self.bank.scene_root[scene]
+        node = start
         entry, exit_ = self._slab(node, origin_scaled, inv_direction, t_min, best_t)
         if entry > exit_:
             node = -1
@@ -204,6 +230,23 @@ class Renderer:
         return best_t, best_tri
 
     @ti.func
+    def _trace(self, scene, origin, direction, t_min, t_max):
+        """Closest triangle hit of one ray in ``scene`` with t in [t_min, t_max): (t, leaf-order id or -1)."""
+        stack_node = ti.Vector([0] * _STACK_SIZE, dt=ti.i32)
+        stack_entry = ti.Vector([0.0] * _STACK_SIZE, dt=ti.f32)
+        return self._walk(
+            self.bank.scene_root[scene],
+            origin,
+            direction,
+            self._inverse(direction),
+            t_min,
+            t_max,
+            -1,
+            stack_node,
+            stack_entry,
+        )
+
+    @ti.func
     def _shade(self, tri, direction) -> ti.f32:
         """Grayscale in [0, 255] of a hit on leaf-order triangle ``tri``: albedo x (ambient + diffuse).
 
@@ -218,8 +261,12 @@ class Renderer:
         return 255.0 * self.bank.tri_albedo[tri] * (AMBIENT + (1.0 - AMBIENT) * cosine)
 
     @ti.func
-    def _cast(self, scene, origin, direction, near, far, ground):
-        """One ray against the ground plane and the scene: (t, hit kind, leaf-order triangle or -1)."""
+    def _ground(self, origin, direction, near, far, ground):
+        """Where the walk may stop and what a ray that hits no building sees: (t_max, kind, t_walk).
+
+        A building face on the ground (a floor seen from inside) wins the tie with the plane: the walk
+        (``t_walk``) runs a hair past the ground distance.
+        """
         t_max = far
         kind = HIT_SKY
         if ground != 0 and direction[2] < 0.0 and origin[2] > 0.0:
@@ -227,16 +274,150 @@ class Renderer:
             if t_ground >= near and t_ground <= far:
                 t_max = t_ground
                 kind = HIT_GROUND
-        # A building face on the ground (a floor seen from inside) wins the tie with the plane: the
-        # walk runs a hair past the ground distance.
-        t, tri = self._trace(scene, origin, direction, near, t_max * _GROUND_TIE if kind == HIT_GROUND else t_max)
+        return t_max, kind, t_max * _GROUND_TIE if kind == HIT_GROUND else t_max
+
+    @ti.func
+    def _resolve(self, t, tri, t_max, kind):
+        """Final (t, kind) of a ray from its closest triangle hit and its ground or sky fallback."""
         if tri >= 0:
             kind = HIT_BUILDING
         else:
             t = t_max
         if kind == HIT_SKY:
             t = 0.0
+        return t, kind
+
+    @ti.func
+    def _cast(self, scene, origin, direction, near, far, ground):
+        """One ray against the ground plane and the scene: (t, hit kind, leaf-order triangle or -1)."""
+        t_max, kind, t_walk = self._ground(origin, direction, near, far, ground)
+        t, tri = self._trace(scene, origin, direction, near, t_walk)
+        t, kind = self._resolve(t, tri, t_max, kind)
         return t, kind, tri
+
+    @ti.func
+    def _frustum_box(self, node, origin, forward, n0, n1, n2, n3, near, t_far):
+        """Whether the box of ``node`` may hold a hit of a ray of the tile frustum, and a z-depth lower bound.
+
+        The frustum is the cone of the tile's rays (planes through the origin with inward normals
+        n0..n3) cut to z-depths [near, t_far]. A box lies outside a plane when its corner farthest
+        along the normal is behind it; the z-depth bounds are the box's extent along ``forward``.
+        """
+        record = self.bank.nodes[node]
+        lo = ti.math.vec3(record[0], record[1], record[2]) - origin
+        hi = ti.math.vec3(record[3], record[4], record[5]) - origin
+        inside = True
+        for n in ti.static((n0, n1, n2, n3)):
+            reach = ti.max(n * lo, n * hi)
+            if reach[0] + reach[1] + reach[2] < 0.0:
+                inside = False
+        f_lo = forward * lo
+        f_hi = forward * hi
+        low = ti.min(f_lo, f_hi)
+        high = ti.max(f_lo, f_hi)
+        lower = low[0] + low[1] + low[2]
+        upper = high[0] + high[1] + high[2]
+        slack = _CUT_SLACK * (ti.abs(lower) + ti.abs(upper) + 1.0)
+        lower -= slack
+        if upper + slack < near or lower > t_far:
+            inside = False
+        return inside, lower
+
+    @ti.func
+    def _frustum_cut(
+        self,
+        root,
+        origin,
+        forward,
+        n0,
+        n1,
+        n2,
+        n3,
+        near,
+        t_far,
+        cut_node: ti.template(),
+        cut_bound: ti.template(),
+        stack_node: ti.template(),
+        stack_entry: ti.template(),
+    ):
+        """The tile's cut: subtrees that together hold every hit of the tile's rays, by z-depth bound.
+
+        A depth-first walk of the BVH with the tile's frustum, nearer child first: leaves inside the
+        frustum join the cut; once the cut (with the pending stack) would overflow, the current and
+        pending subtrees join it unexpanded. Returns the number of entries, sorted by their z-depth
+        lower bound, so that a ray may stop at the first entry that lies behind its best hit.
+        """
+        count = 0
+        top = 0
+        node = root
+        inside, bound = self._frustum_box(node, origin, forward, n0, n1, n2, n3, near, t_far)
+        if not inside:
+            node = -1
+        while node >= 0:
+            take = ti.bit_cast(self.bank.nodes[node][7], ti.i32) > 0 or count + top + 2 > _CUT_SIZE
+            if take:
+                cut_node[count] = node
+                cut_bound[count] = bound
+                count += 1
+                node = -1
+            else:
+                left = node + 1
+                right = ti.bit_cast(self.bank.nodes[node][6], ti.i32)
+                in_left, left_bound = self._frustum_box(left, origin, forward, n0, n1, n2, n3, near, t_far)
+                in_right, right_bound = self._frustum_box(right, origin, forward, n0, n1, n2, n3, near, t_far)
+                if in_left and in_right:
+                    if left_bound <= right_bound:
+                        node, bound = left, left_bound
+                        stack_node[top], stack_entry[top] = right, right_bound
+                    else:
+                        node, bound = right, right_bound
+                        stack_node[top], stack_entry[top] = left, left_bound
+                    top += 1
+                elif in_left:
+                    node, bound = left, left_bound
+                elif in_right:
+                    node, bound = right, right_bound
+                else:
+                    node = -1
+            if node < 0 and top > 0:
+                top -= 1
+                node, bound = stack_node[top], stack_entry[top]
+        # Insertion sort by bound; the nearer-first walk leaves the list almost sorted.
+        for k in range(1, count):
+            held_node, held_bound = cut_node[k], cut_bound[k]
+            m = k
+            while m > 0 and cut_bound[m - 1] > held_bound:
+                cut_node[m], cut_bound[m] = cut_node[m - 1], cut_bound[m - 1]
+                m -= 1
+            cut_node[m], cut_bound[m] = held_node, held_bound
+        return count
+
+    @ti.func
+    def _cast_cut(
+        self,
+        origin,
+        direction,
+        near,
+        far,
+        cut_count,
+        cut_node: ti.template(),
+        cut_bound: ti.template(),
+        stack_node: ti.template(),
+        stack_entry: ti.template(),
+    ):
+        """One camera ray against the ground and the subtrees of its tile's cut: (t, kind, triangle or -1)."""
+        t_max, kind, t_walk = self._ground(origin, direction, near, far, 1)
+        inv_direction = self._inverse(direction)
+        best_t = t_walk
+        best_tri = -1
+        for k in range(cut_count):
+            if cut_bound[k] >= best_t:
+                break
+            best_t, best_tri = self._walk(
+                cut_node[k], origin, direction, inv_direction, near, best_t, best_tri, stack_node, stack_entry
+            )
+        t, kind = self._resolve(best_t, best_tri, t_max, kind)
+        return t, kind, best_tri
 
     @ti.kernel
     def _render_kernel(
@@ -255,43 +436,72 @@ class Renderer:
     ):
         num_drones = poses.shape[1]
         height, width = depth.shape[2], depth.shape[3]
-        # Depth pixels are visited in square tiles (row-major inside a tile): neighbouring loop
-        # iterations, which run on one thread, then trace neighbouring rays through the same nodes.
-        tiles_across = (width + _TILE - 1) // _TILE
-        depth_slots = tiles_across * ((height + _TILE - 1) // _TILE) * _TILE * _TILE
-        # Depth pixels and grayscale pixels of every view in one flat parallel loop: one launch.
-        for view, pixel in ti.ndrange(poses.shape[0] * num_drones, depth_slots + gray_size * gray_size):
+        depth_tiles = ((width + _TILE - 1) // _TILE) * ((height + _TILE - 1) // _TILE)
+        gray_tiles = ((gray_size + _TILE - 1) // _TILE) ** 2
+        # Tiles of the depth image and of the grayscale view of every view in one flat parallel loop.
+        for view, tile in ti.ndrange(poses.shape[0] * num_drones, depth_tiles + gray_tiles):
             env = view // num_drones
             drone = view % num_drones
             origin = ti.math.vec3(poses[env, drone, 0], poses[env, drone, 1], poses[env, drone, 2])
             forward, right, up = camera_basis(poses[env, drone, 3], poses[env, drone, 4])
-            scene = scene_ids[env]
-            if pixel < depth_slots:
-                tile = pixel // (_TILE * _TILE)
-                within = pixel % (_TILE * _TILE)
-                i = (tile // tiles_across) * _TILE + within // _TILE
-                j = (tile % tiles_across) * _TILE + within % _TILE
-                if i < height and j < width:
-                    direction = pixel_direction(forward, right, up, i, j, width, height, focal_px)
-                    t, kind, tri = self._cast(scene, origin, direction, near, far, 1)
-                    depth[env, drone, i, j] = t
-                    hit_kind[env, drone, i, j] = ti.u8(kind)
-                    original = -1
-                    if tri >= 0:
-                        original = self.bank.tri_id[tri]
-                    triangle_id[env, drone, i, j] = original
-            else:
-                q = pixel - depth_slots
-                i = q // gray_size
-                j = q % gray_size
-                direction = pixel_direction(forward, right, up, i, j, gray_size, gray_size, gray_focal_px)
-                t, kind, tri = self._cast(scene, origin, direction, near, far, 1)
-                value = 0.0
-                if kind == HIT_BUILDING:
-                    value = self._shade(tri, direction)
-                elif kind == HIT_GROUND:
-                    value = GROUND_GRAY
-                gray[env, drone, i, j] = ti.u8(ti.min(ti.round(value), 255.0))
+            is_gray = tile >= depth_tiles
+            index, rows, cols, focal = tile, height, width, focal_px
+            if is_gray:
+                index, rows, cols, focal = tile - depth_tiles, gray_size, gray_size, gray_focal_px
+            across = (cols + _TILE - 1) // _TILE
+            i0 = (index // across) * _TILE
+            j0 = (index % across) * _TILE
+            # The tile's rays f + a r - b u span a in [a0, a1], b in [b0, b1] (pixel edges: half a
+            # pixel of margin around the outermost ray). Inward normals of the four side planes:
+            a0 = (j0 - cols * 0.5) / focal
+            a1 = (j0 + _TILE - cols * 0.5) / focal
+            b0 = (i0 - rows * 0.5) / focal
+            b1 = (i0 + _TILE - rows * 0.5) / focal
+            n0 = right - a0 * forward
+            n1 = a1 * forward - right
+            n2 = -up - b0 * forward
+            n3 = up + b1 * forward
+            stack_node = ti.Vector([0] * _STACK_SIZE, dt=ti.i32)
+            stack_entry = ti.Vector([0.0] * _STACK_SIZE, dt=ti.f32)
+            cut_node = ti.Vector([0] * _CUT_SIZE, dt=ti.i32)
+            cut_bound = ti.Vector([0.0] * _CUT_SIZE, dt=ti.f32)
+            cut_count = self._frustum_cut(
+                self.bank.scene_root[scene_ids[env]],
+                origin,
+                forward,
+                n0,
+                n1,
+                n2,
+                n3,
+                near,
+                far * _GROUND_TIE,
+                cut_node,
+                cut_bound,
+                stack_node,
+                stack_entry,
+            )
+            for within in range(_TILE * _TILE):
+                i = i0 + within // _TILE
+                j = j0 + within % _TILE
+                if i < rows and j < cols:
+                    direction = pixel_direction(forward, right, up, i, j, cols, rows, focal)
+                    t, kind, tri = self._cast_cut(
+                        origin, direction, near, far, cut_count, cut_node, cut_bound, stack_node, stack_entry
+                    )
+                    if is_gray:
+                        value = 0.0
+                        if kind == HIT_BUILDING:
+                            value = self._shade(tri, direction)
+                        elif kind == HIT_GROUND:
+                            value = GROUND_GRAY
+                        gray[env, drone, i, j] = ti.u8(ti.min(ti.round(value), 255.0))
+                    else:
+                        depth[env, drone, i, j] = t
+                        hit_kind[env, drone, i, j] = ti.u8(kind)
+                        original = -1
+                        if tri >= 0:
+                            original = self.bank.tri_id[tri]
+                        triangle_id[env, drone, i, j] = original
 
     @ti.kernel
     def _rays_kernel(
@@ -371,54 +581,73 @@ class Renderer:
         num_envs, num_drones = poses.shape[:2]
         ids = self._check_scene_ids(scene_ids, num_envs)
         gray_side = max(self.gray_size, 1)  # a Taichi ndarray cannot have a zero-sized axis
-        buffers = self._buffers_for(
-            ("render", num_envs, num_drones),
-            {
-                "poses": ((num_envs, num_drones, 5), ti.f32),
-                "scene_ids": ((num_envs,), ti.i32),
-                "depth": ((num_envs, num_drones, self.height, self.width), ti.f32),
-                "hit_kind": ((num_envs, num_drones, self.height, self.width), ti.u8),
-                "triangle_id": ((num_envs, num_drones, self.height, self.width), ti.i32),
-                "gray": ((num_envs, num_drones, gray_side, gray_side), ti.u8),
-            },
-        )
-        buffers["poses"].from_numpy(poses)
-        buffers["scene_ids"].from_numpy(ids)
+        shapes = {
+            "poses": ((num_envs, num_drones, 5), ti.f32),
+            "scene_ids": ((num_envs,), ti.i32),
+            "depth": ((num_envs, num_drones, self.height, self.width), ti.f32),
+            "hit_kind": ((num_envs, num_drones, self.height, self.width), ti.u8),
+            "triangle_id": ((num_envs, num_drones, self.height, self.width), ti.i32),
+            "gray": ((num_envs, num_drones, gray_side, gray_side), ti.u8),
+        }
+        key = ("render", num_envs, num_drones)
+        if backend.current_arch() == "cpu":
+            # On the CPU a kernel reads and writes numpy arrays in place: the frame is rendered
+            # straight into fresh arrays (the caller's to keep), with no device buffer and no copy out.
+            frame = {name: np.empty(shape, _NUMPY_DTYPES[dtype]) for name, (shape, dtype) in shapes.items()}
+            frame["poses"], frame["scene_ids"] = poses, ids
+            self._launch(frame)
+            self._last = (key, shapes, frame)
+        else:
+            buffers = self._buffers_for(key, shapes)
+            buffers["poses"].from_numpy(poses)
+            buffers["scene_ids"].from_numpy(ids)
+            self._launch(buffers)
+            self._last = (key, shapes, None)
+            frame = {name: buffers[name].to_numpy() for name in ("depth", "hit_kind", "triangle_id", "gray")}
+        gray = frame["gray"]
+        if self.gray_size == 0:
+            gray = np.zeros((num_envs, num_drones, 0, 0), dtype=np.uint8)
+        return {
+            "depth": frame["depth"],
+            "hit_kind": frame["hit_kind"],
+            "triangle_id": frame["triangle_id"],
+            "gray": gray,
+            "fov_deg": self.fov_deg,
+            "poses": poses.copy(),
+        }
+
+    def _launch(self, arrays: dict[str, object]) -> None:
+        """Run the render kernel on a dict of arrays (numpy on the CPU, Taichi ndarrays elsewhere)."""
         self._render_kernel(
-            buffers["poses"],
-            buffers["scene_ids"],
-            buffers["depth"],
-            buffers["hit_kind"],
-            buffers["triangle_id"],
-            buffers["gray"],
+            arrays["poses"],
+            arrays["scene_ids"],
+            arrays["depth"],
+            arrays["hit_kind"],
+            arrays["triangle_id"],
+            arrays["gray"],
             self.gray_size,
             self.focal_px,
             self.gray_focal_px,
             self.near,
             self.far,
         )
-        self._last = buffers
-        gray = buffers["gray"].to_numpy()
-        if self.gray_size == 0:
-            gray = np.zeros((num_envs, num_drones, 0, 0), dtype=np.uint8)
-        return {
-            "depth": buffers["depth"].to_numpy(),
-            "hit_kind": buffers["hit_kind"].to_numpy(),
-            "triangle_id": buffers["triangle_id"].to_numpy(),
-            "gray": gray,
-            "fov_deg": self.fov_deg,
-            "poses": poses.copy(),
-        }
 
     def device_buffers(self) -> dict[str, ti.Ndarray]:
-        """The Taichi ndarrays that the last :meth:`render` wrote (depth, hit_kind, triangle_id, gray, poses).
+        """The Taichi ndarrays that hold what the last :meth:`render` wrote (depth, hit_kind, triangle_id, gray, poses).
 
         Later device stages (occupancy, coverage) can read them without a round trip through the host.
-        They are overwritten by the next render of the same batch shape.
+        They are overwritten by the next render of the same batch shape. On the CPU, where a frame is
+        rendered straight into numpy arrays, this call fills them from the last frame.
         """
         if self._last is None:
             raise RuntimeError("device_buffers: nothing rendered yet")
-        return dict(self._last)
+        key, shapes, frame = self._last
+        buffers = self._buffers_for(key, shapes)
+        if frame is not None:
+            for name, array in frame.items():
+                buffers[name].from_numpy(array)
+            self._last = (key, shapes, None)
+        return dict(buffers)
 
     def render_rays(
         self,
