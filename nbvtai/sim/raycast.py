@@ -57,6 +57,10 @@ _TILE = 8
 """Side in pixels of the square tiles of both images; one thread renders a tile, after one frustum walk."""
 _CUT_SIZE = 32
 """Most subtrees in a tile's frustum cut (the list of BVH nodes that every ray of the tile starts from)."""
+_RECT_SLACK = 1e-5
+"""Relative slack on a subtree's image-plane rectangle (its sides are ratios of rounded dot products)."""
+_RECT_MIN_DEPTH = 1e-3
+"""Boxes whose nearest corner is closer than this (metres of z-depth) get the whole image plane."""
 _CUT_SLACK = 1e-5
 """Relative (and metre) slack taken off a subtree's z-depth lower bound before it may skip the subtree."""
 _GROUND_TIE = 1.0 + 1e-6
@@ -393,15 +397,50 @@ class Renderer:
         return count
 
     @ti.func
+    def _screen_rect(self, node, origin, forward, right, up):
+        """Image-plane rectangle (a_lo, a_hi, b_lo, b_hi) that holds every ray f + a r - b u into a box.
+
+        A ray through point q (relative to the origin) has a = q.r / q.f and b = -q.u / q.f; over a box
+        in front of the camera these ratios are extreme at its corners. A box that reaches behind the
+        camera plane gets the whole plane.
+        """
+        record = self.bank.nodes[node]
+        lo = ti.math.vec3(record[0], record[1], record[2]) - origin
+        hi = ti.math.vec3(record[3], record[4], record[5]) - origin
+        a_lo, a_hi = -ti.math.inf, ti.math.inf
+        b_lo, b_hi = -ti.math.inf, ti.math.inf
+        z_lo = ti.min(forward * lo, forward * hi)
+        if z_lo[0] + z_lo[1] + z_lo[2] > _RECT_MIN_DEPTH:
+            a_lo, a_hi = ti.math.inf, -ti.math.inf
+            b_lo, b_hi = ti.math.inf, -ti.math.inf
+            for corner in ti.static(range(8)):
+                q = ti.math.vec3(
+                    hi[0] if corner & 1 else lo[0], hi[1] if corner & 2 else lo[1], hi[2] if corner & 4 else lo[2]
+                )
+                inv_z = 1.0 / ti.math.dot(q, forward)
+                a = ti.math.dot(q, right) * inv_z
+                b = -ti.math.dot(q, up) * inv_z
+                a_lo, a_hi = ti.min(a_lo, a), ti.max(a_hi, a)
+                b_lo, b_hi = ti.min(b_lo, b), ti.max(b_hi, b)
+            margin_a = _RECT_SLACK * (1.0 + ti.abs(a_lo) + ti.abs(a_hi))
+            margin_b = _RECT_SLACK * (1.0 + ti.abs(b_lo) + ti.abs(b_hi))
+            a_lo, a_hi = a_lo - margin_a, a_hi + margin_a
+            b_lo, b_hi = b_lo - margin_b, b_hi + margin_b
+        return a_lo, a_hi, b_lo, b_hi
+
+    @ti.func
     def _cast_cut(
         self,
         origin,
         direction,
         near,
         far,
+        a,
+        b,
         cut_count,
         cut_node: ti.template(),
         cut_bound: ti.template(),
+        cut_rect: ti.template(),
         stack_node: ti.template(),
         stack_entry: ti.template(),
     ):
@@ -413,9 +452,10 @@ class Renderer:
         for k in range(cut_count):
             if cut_bound[k] >= best_t:
                 break
-            best_t, best_tri = self._walk(
-                cut_node[k], origin, direction, inv_direction, near, best_t, best_tri, stack_node, stack_entry
-            )
+            if a >= cut_rect[k, 0] and a <= cut_rect[k, 1] and b >= cut_rect[k, 2] and b <= cut_rect[k, 3]:
+                best_t, best_tri = self._walk(
+                    cut_node[k], origin, direction, inv_direction, near, best_t, best_tri, stack_node, stack_entry
+                )
         t, kind = self._resolve(best_t, best_tri, t_max, kind)
         return t, kind, best_tri
 
@@ -480,13 +520,30 @@ class Renderer:
                 stack_node,
                 stack_entry,
             )
+            cut_rect = ti.Matrix([[0.0] * 4] * _CUT_SIZE, dt=ti.f32)
+            for k in range(cut_count):
+                a_lo, a_hi, b_lo, b_hi = self._screen_rect(cut_node[k], origin, forward, right, up)
+                cut_rect[k, 0], cut_rect[k, 1], cut_rect[k, 2], cut_rect[k, 3] = a_lo, a_hi, b_lo, b_hi
             for within in range(_TILE * _TILE):
                 i = i0 + within // _TILE
                 j = j0 + within % _TILE
                 if i < rows and j < cols:
                     direction = pixel_direction(forward, right, up, i, j, cols, rows, focal)
+                    a = (j + 0.5 - cols * 0.5) / focal
+                    b = (i + 0.5 - rows * 0.5) / focal
                     t, kind, tri = self._cast_cut(
-                        origin, direction, near, far, cut_count, cut_node, cut_bound, stack_node, stack_entry
+                        origin,
+                        direction,
+                        near,
+                        far,
+                        a,
+                        b,
+                        cut_count,
+                        cut_node,
+                        cut_bound,
+                        cut_rect,
+                        stack_node,
+                        stack_entry,
                     )
                     if is_gray:
                         value = 0.0
