@@ -139,23 +139,32 @@ class Renderer:
         return entry, exit_
 
     @ti.func
-    def _intersect_triangle(self, tri, origin, direction):
-        """Ray parameter of the hit with leaf-order triangle ``tri`` (Moller & Trumbore 1997); inf if none."""
+    def _intersect_triangle(self, tri, origin, direction, t_min, t_max):
+        """Ray parameter of the hit with leaf-order triangle ``tri`` in [t_min, t_max); inf if none.
+
+        Moller & Trumbore 1997, with the barycentric and distance tests done on the numerators scaled
+        by |det|, so that the one division happens only for a hit that is kept.
+        """
         t = ti.math.inf
         record = self.bank.triangles[tri]
         e1 = ti.math.vec3(record[3], record[4], record[5])
         e2 = ti.math.vec3(record[6], record[7], record[8])
         p = ti.math.cross(direction, e2)
         det = ti.math.dot(e1, p)
-        if ti.abs(det) > 1e-30:
-            inv_det = 1.0 / det
+        size = ti.abs(det)
+        if size > 1e-30:
+            sign = 1.0 if det > 0.0 else -1.0
             s = origin - ti.math.vec3(record[0], record[1], record[2])
-            u = ti.math.dot(s, p) * inv_det
-            if u >= -_BARYCENTRIC_SLACK and u <= 1.0 + _BARYCENTRIC_SLACK:
+            u = ti.math.dot(s, p) * sign
+            slack = _BARYCENTRIC_SLACK * size
+            if u >= -slack and u <= size + slack:
                 q = ti.math.cross(s, e1)
-                v = ti.math.dot(direction, q) * inv_det
-                if v >= -_BARYCENTRIC_SLACK and u + v <= 1.0 + _BARYCENTRIC_SLACK:
-                    t = ti.math.dot(e2, q) * inv_det
+                v = ti.math.dot(direction, q) * sign
+                if v >= -slack and u + v <= size + slack:
+                    distance = ti.math.dot(e2, q)
+                    scaled = distance * sign
+                    if scaled >= t_min * size and scaled < t_max * size:
+                        t = distance / det
         return t
 
     @ti.func
@@ -196,7 +205,7 @@ class Renderer:
             if count > 0:
                 first = ti.bit_cast(self.bank.nodes[node][6], ti.i32)
                 for k in range(count):
-                    t = self._intersect_triangle(first + k, origin, direction)
+                    t = self._intersect_triangle(first + k, origin, direction, t_min, best_t)
                     if t >= t_min and t < best_t:
                         best_t = t
                         best_tri = first + k
