@@ -66,8 +66,10 @@ def info(
 
 
 # Commands defined in their own modules register themselves on `app` when imported (one line each).
+from cli import evaluate as _evaluate  # noqa: E402,F401
 from cli import preprocess as _preprocess  # noqa: E402,F401
 from cli import render as _render  # noqa: E402,F401
+from cli import train as _train  # noqa: E402,F401
 
 if __name__ == "__main__":
     app()

@@ -57,7 +57,8 @@ def test_config_merge_and_round_trip():
 def test_config_presets_load():
     from pathlib import Path
 
+    from nbvtai.config import TrainConfig
+
     for preset in sorted(Path(__file__).parent.parent.joinpath("configs").glob("*.yaml")):
-        if preset.name.startswith("train"):
-            continue
-        assert isinstance(load_config(preset), EnvConfig)
+        kind = TrainConfig if preset.name.startswith("train") else EnvConfig
+        assert isinstance(load_config(preset, kind), kind)

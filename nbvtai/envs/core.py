@@ -160,6 +160,7 @@ class BatchedNBVEnv:
         config: a YAML path, an :class:`EnvConfig`, or None for the paper's defaults.
         seed: seed of the scene draws and random starts; ``reset(seed=...)`` re-seeds.
         scenes: restrict the split to these scene names (in this order).
+        keep_points: keep the reconstructed (building-hit) points of every env, for the accuracy metric.
         **overrides: keyword overrides such as ``depth_size=128``, ``max_steps=30`` (see ``resolve_config``).
     """
 
@@ -175,6 +176,7 @@ class BatchedNBVEnv:
         config: str | Path | EnvConfig | None = None,
         seed: int | None = 0,
         scenes: list[str] | None = None,
+        keep_points: bool = False,
         **overrides: Any,
     ):
         self.config = resolve_config(config, **overrides)
@@ -222,8 +224,13 @@ class BatchedNBVEnv:
             integrate_ground=cfg.occupancy.integrate_ground,
             carve_misses=cfg.occupancy.carve_misses,
         )
+        self.gt_points = [self.dataset.gt_points(name) for name in names]
+        """Ground-truth surface points (P_k, 3) of every scene, metres."""
         self.coverage = CoverageTracker(
-            [self.dataset.gt_points(name) for name in names], voxel_size=cfg.coverage.voxel_size_m
+            self.gt_points,
+            voxel_size=cfg.coverage.voxel_size_m,
+            num_envs=self.num_envs,
+            keep_points=keep_points,
         )
         self.collision = CollisionChecker(
             [self.dataset.sdf(name) for name in names], radius_m=cfg.collision.drone_radius_m
@@ -504,11 +511,18 @@ class BatchedNBVEnv:
         """The renderer's output of the latest views (depth, hit kind, gray...), for inspection."""
         return self._last_frame
 
-    def hemisphere_radius(self, scene: int, minimum_m: float = 9.0) -> float:
-        """The baselines' hemisphere radius for a scene: max(9 m, footprint half-diagonal + 1 m)."""
+    def hemisphere_radius(self, scene: int, minimum_m: float = 9.0, clearance_m: float = 0.5) -> float:
+        """The hemisphere baselines' radius for a scene, metres.
+
+        The supplement's 9 m was chosen to clear the tallest test building; the footprint term
+        (half-diagonal + 1 m) keeps wide buildings inside it, and the corner term (distance from the
+        hemisphere's centre to the top corners of the bounding box + ``clearance_m``) keeps the upper rings
+        off tall roofs. The baselines cap it by the action bounds.
+        """
         lo, hi = self.scene_bounds[scene]
         half_diagonal = 0.5 * float(np.hypot(hi[0] - lo[0], hi[1] - lo[1]))
-        return max(minimum_m, half_diagonal + 1.0)
+        corner = float(np.hypot(half_diagonal, hi[2]))
+        return max(minimum_m, half_diagonal + 1.0, corner + clearance_m)
 
     def close(self) -> None:
         """Nothing to release explicitly: Taichi fields live as long as the process."""

@@ -1,0 +1,127 @@
+"""``nbv eval`` and ``nbv plot-coverage``: the paper's evaluation protocol and its coverage plot."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
+from rich.table import Table
+
+from cli.main import app, console
+
+
+def _seeds(text: str | None) -> list[int] | None:
+    if text is None:
+        return None
+    try:
+        return [int(s) for s in text.split(",") if s.strip()]
+    except ValueError as error:
+        raise typer.BadParameter(f"--seeds takes integers separated by commas, got {text!r}") from error
+
+
+def summary_table(reports: list[dict], title: str) -> Table:
+    """A rich table of reports: AUC, FCR, Chamfer accuracy, path length, collisions (mean +- std)."""
+    table = Table(title=title)
+    for column in ("policy", "AUC %", "FCR %", "Chamfer L1 (m)", "path (m)", "collisions", "episodes"):
+        table.add_column(column, justify="left" if column == "policy" else "right")
+    for report in reports:
+        s = report["summary"]
+
+        def cell(key: str, scale: float = 1.0, digits: int = 2, s: dict = s) -> str:
+            m, d = s[key]["mean"], s[key]["std"]
+            if m is None or m != m:
+                return "n/a"
+            return f"{scale * m:.{digits}f} ± {scale * d:.{digits}f}"
+
+        table.add_row(
+            report["policy"],
+            cell("auc", 100),
+            cell("final_coverage", 100),
+            cell("chamfer_l1_m", 1, 3),
+            cell("path_length_m", 1, 1),
+            cell("collisions", 1, 2),
+            str(int(s["auc"]["count"])),
+        )
+    return table
+
+
+@app.command("eval")
+def eval_command(
+    policy: str = typer.Option(
+        None, "--policy", help="Baseline: random, random-hemisphere, uniform-hemisphere, greedy-ig, oracle-greedy."
+    ),
+    checkpoint: Path = typer.Option(None, "--checkpoint", help="A trained policy (.zip from nbv train)."),
+    dataset: Path = typer.Option(..., "--dataset", help="Dataset folder written by nbv preprocess."),
+    split: str = typer.Option("test", "--split", help="Split to evaluate."),
+    views: int = typer.Option(
+        30, "--views", help="T: views per episode, the fixed first one included (30 houses, 20 objects)."
+    ),
+    out: Path = typer.Option(..., "--out", help="Report JSON (a CSV of the episodes is written beside it)."),
+    seeds: str = typer.Option(
+        None, "--seeds", help="Comma-separated seeds (default: 0-4 for random policies, else 0)."
+    ),
+    config: Path = typer.Option(None, "--config", help="Env config YAML (camera, grid, coverage voxel)."),
+    num_envs: int = typer.Option(16, "--num-envs", help="Scenes evaluated at once."),
+) -> None:
+    """Evaluate a baseline or a checkpoint on a dataset split: CR curves, AUC, FCR, accuracy, path length."""
+    from nbvtai.data import DatasetError
+    from nbvtai.evaluate import evaluate, write_report
+
+    if (policy is None) == (checkpoint is None):
+        console.print("[red]error:[/red] give exactly one of --policy NAME or --checkpoint PATH")
+        raise typer.Exit(2)
+    seed_list = _seeds(seeds)
+    try:
+        from nbvtai.data import Dataset
+
+        scenes = Dataset(dataset).scenes(split)
+        total = len(scenes) * (len(seed_list) if seed_list else (5 if policy and policy.startswith("random") else 1))
+        with Progress(
+            TextColumn(f"[bold]eval {policy or checkpoint.name}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            TimeRemainingColumn(),
+            console=console,
+            transient=True,
+        ) as bar:
+            task = bar.add_task("eval", total=total)
+            report = evaluate(
+                policy or "",
+                dataset,
+                split=split,
+                views=views,
+                seeds=seed_list,
+                config=config,
+                num_envs=num_envs,
+                checkpoint=checkpoint,
+                on_batch=lambda count: bar.advance(task, count),
+            )
+    except (DatasetError, ValueError, FileNotFoundError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(2) from error
+    json_path, csv_path = write_report(report, out)
+    console.print(summary_table([report], f"{report['policy']} on {dataset.name}/{split}, T = {views}"))
+    console.print(f"wrote {json_path} and {csv_path} ({report['wall_time_s']:.0f} s)")
+
+
+@app.command("plot-coverage")
+def plot_coverage_command(
+    reports: list[Path] = typer.Argument(..., help="Report JSON files from nbv eval."),
+    out: Path = typer.Option(Path("coverage.png"), "--out", help="Picture to write (PNG)."),
+    per_scene: bool = typer.Option(False, "--per-scene", help="Add one small panel per scene."),
+    title: str = typer.Option(None, "--title", help="Title (default: dataset, split and camera)."),
+) -> None:
+    """Plot coverage ratio against views for one or more reports (mean and std band, AUC/FCR in the legend)."""
+    from nbvtai.evaluate import read_report
+    from nbvtai.plotting import plot_coverage
+
+    try:
+        loaded = [read_report(path) for path in reports]
+    except ValueError as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(2) from error
+    path = plot_coverage(loaded, out, per_scene=per_scene, title=title)
+    console.print(summary_table(loaded, "coverage"))
+    console.print(f"wrote {path}")

@@ -1,0 +1,39 @@
+"""``nbv train``: PPO training of the GenNBV policy."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from cli.main import app, console
+
+
+@app.command("train")
+def train_command(
+    config: Path = typer.Option(
+        ..., "--config", help="Training config YAML (configs/train_cpu.yaml, configs/train_paper.yaml)."
+    ),
+    out: Path = typer.Option(..., "--out", help="Run folder (checkpoints, logs, best.zip)."),
+    resume: bool = typer.Option(False, "--resume", help="Continue from OUT/checkpoints/last.zip."),
+    steps: int = typer.Option(None, "--steps", help="Override the config's total_timesteps (env steps)."),
+    dataset: Path = typer.Option(None, "--dataset", help="Override the config's dataset folder."),
+) -> None:
+    """Train GenNBV with Stable-Baselines3's PPO on the batched environment; keep the best checkpoint by AUC."""
+    from nbvtai.config import ConfigError, TrainConfig, load_config
+    from nbvtai.data import DatasetError
+    from nbvtai.train import train
+
+    try:
+        train_config = load_config(config, TrainConfig)
+        if dataset is not None:
+            train_config.dataset = str(dataset)
+        summary = train(train_config, out, resume=resume, total_timesteps=steps)
+    except (ConfigError, DatasetError, FileNotFoundError, FileExistsError) as error:
+        console.print(f"[red]error:[/red] {error}")
+        raise typer.Exit(2) from error
+    final = summary["final_eval"]
+    console.print(
+        f"trained {summary['steps']} steps ({summary['steps_per_second']:.0f} steps/s); "
+        f"test AUC {100 * final['auc']:.1f}%, FCR {100 * final['final_coverage']:.1f}%; checkpoints in {out}"
+    )

@@ -1,0 +1,30 @@
+# Training sized for a 2-core CPU. The policy's observation (20^3 grid, 64 x 64 grayscale, poses) does not
+# depend on the depth camera, so training renders depth at 96 x 96. By DESIGN.md's rule a depth pixel at
+# 12 m then covers 2 x 12 x tan(45 deg) / 96 = 0.25 m, so coverage (the reward) is scored on 0.3 m voxels;
+# evaluation uses its own camera and voxel (configs/eval_cpu.yaml or the paper's) and states both.
+dataset: data/default
+num_envs: 16
+total_timesteps: 1000000
+seed: 0
+device: cpu
+checkpoint_every: 50000
+eval_every: 100000
+eval_views: 30
+eval_scenes: 16
+env:
+  arch: cpu
+  camera: {depth_width: 96, depth_height: 96, fov_deg: 90.0, gray_size: 64}
+  coverage: {voxel_size_m: 0.3}
+  episode: {max_steps: 50, gray_history: 5}
+ppo:
+  n_steps: 128
+  batch_size: 256
+  n_epochs: 5
+  learning_rate: 0.0003
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  vf_coef: 0.8
+  ent_coef: 0.01
+  max_grad_norm: 1.0
+  target_kl: 0.05

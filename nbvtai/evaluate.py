@@ -1,0 +1,278 @@
+"""The paper's evaluation protocol: T views per scene from the fixed first view, AUC / FCR / accuracy.
+
+A policy is a baseline planner (``nbvtai.policies.baselines``) or a trained SB3 model. Every test scene
+is evaluated in batches on the batched environment; the random planners over several seeds. The
+report (JSON and CSV) records every episode's coverage curve and metrics, the summary (mean and
+standard deviation), the config, the dataset manifest's hash, the code version and the wall time.
+"""
+
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import math
+import os
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import nbvtai
+from nbvtai.config import EnvConfig, merge, to_dict
+from nbvtai.data import Dataset
+from nbvtai.envs.core import BatchedNBVEnv, resolve_config
+from nbvtai.metrics import EpisodeMetrics, episode_metrics, summarize
+from nbvtai.policies.baselines import Planner, make_planner
+
+REPORT_VERSION = 1
+
+
+class LearnedPolicy(Planner):
+    """A trained SB3 model as a planner: deterministic actions from the env's observations."""
+
+    def __init__(self, model: Any, name: str = "gennbv"):
+        self.model = model
+        self.name = name
+
+    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, env: BatchedNBVEnv, observations: dict[str, Any] | None = None) -> np.ndarray:
+        if observations is None:
+            observations = env.observations()
+        agents = env.possible_agents
+        keys = observations[agents[0]].keys()
+        flat = {
+            key: np.stack([observations[a][key] for a in agents], axis=1).reshape(
+                (env.num_envs * env.num_drones,) + observations[agents[0]][key].shape[1:]
+            )
+            for key in keys
+        }
+        actions, _ = self.model.predict(flat, deterministic=True)
+        return np.asarray(actions).reshape(env.num_envs, env.num_drones, -1)
+
+
+def load_policy(checkpoint: str | Path, device: str = "cpu") -> tuple[LearnedPolicy, EnvConfig | None]:
+    """Load a PPO checkpoint (``.zip``) and the env config saved beside it (``config.yaml`` of its run)."""
+    from stable_baselines3 import PPO
+
+    from nbvtai.train import find_run_config
+
+    path = Path(checkpoint)
+    if not path.is_file():
+        raise FileNotFoundError(f"{path}: no such checkpoint")
+    model = PPO.load(str(path), device=device)
+    train_config = find_run_config(path)
+    return LearnedPolicy(model, name=path.stem if path.stem not in ("best", "last") else "gennbv"), (
+        None if train_config is None else train_config.env
+    )
+
+
+def manifest_hash(dataset: Dataset) -> str:
+    """SHA-256 of the dataset's manifest.json: which data a report was computed on."""
+    return hashlib.sha256((Path(dataset.path) / "manifest.json").read_bytes()).hexdigest()
+
+
+def run_episodes(
+    policy: Planner,
+    dataset: str | Path | Dataset,
+    split: str = "test",
+    views: int = 30,
+    seeds: Sequence[int] = (0,),
+    config: str | Path | EnvConfig | None = None,
+    num_envs: int = 16,
+    scenes: Sequence[str] | None = None,
+    on_batch: Callable[[int], None] | None = None,
+    env: BatchedNBVEnv | None = None,
+) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
+    """Run ``policy`` for ``views`` views on every scene of ``split`` and every seed.
+
+    Args:
+        policy: a planner (or :class:`LearnedPolicy`).
+        dataset: the dataset folder.
+        split: the split to evaluate (the unseen test split by default).
+        views: T, views per episode including the fixed first one (30 for houses, 20 for objects).
+        seeds: the seeds; each gives one episode per scene.
+        config: the env config (camera, grid, coverage voxel...); its ``max_steps`` is raised to T if lower.
+        num_envs: scenes evaluated at once.
+        scenes: a subset of the split's scene names.
+        on_batch: called with the number of episodes finished after every batch (progress bars).
+        env: reuse an env built for this dataset and split (its num_envs decides the batch size).
+
+    Returns:
+        The episodes' metrics, and facts for the report (e.g. the hemisphere radius per scene).
+    """
+    if views < 1:
+        raise ValueError(f"views must be at least 1, got {views}")
+    data = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
+    names = list(scenes) if scenes is not None else data.scenes(split)
+    if env is None:
+        cfg = resolve_config(config)
+        if cfg.episode.max_steps < views:
+            cfg = merge(cfg, {"episode": {"max_steps": views}})
+        env = BatchedNBVEnv(data, split, num_envs=min(num_envs, len(names)), config=cfg, seed=0, keep_points=True)
+    index_of = {name: k for k, name in enumerate(env.scene_names)}
+    missing = [n for n in names if n not in index_of]
+    if missing:
+        raise ValueError(f"scenes not in the env's split: {missing}")
+    episodes: list[EpisodeMetrics] = []
+    facts: dict[str, Any] = {}
+    n = env.num_envs
+    for seed in seeds:
+        for start in range(0, len(names), n):
+            batch = names[start : start + n]
+            # A short last batch is padded with repeats of its first scene, whose episodes are dropped.
+            ids = [index_of[name] for name in batch] + [index_of[batch[0]]] * (n - len(batch))
+            obs, _ = env.reset(seed=int(seed) * 1_000_003 + start, scene_ids=ids)
+            policy.reset(env, seed=int(seed) * 1_000_003 + start)
+            curves = np.zeros((n, views), np.float64)
+            poses = np.zeros((views, n, env.num_drones, 5), np.float32)
+            collided = np.zeros((views, n), bool)
+            curves[:, 0] = env.coverage.ratio()
+            poses[0] = env.poses
+            for t in range(1, views):
+                actions = policy.act(env, obs)
+                obs, _, _, _, infos = env.step(actions)
+                curves[:, t] = env.coverage.ratio()
+                poses[t] = env.poses
+                collided[t] = np.any([infos[a]["collision"] for a in env.possible_agents], axis=0)
+            for k, name in enumerate(batch):
+                scene = index_of[name]
+                ended = _episode_end(env, k, views)
+                episodes.append(
+                    episode_metrics(
+                        curves[k, :ended],
+                        views,
+                        poses[:ended, k],
+                        collided[:ended, k],
+                        reconstructed=env.coverage.reconstructed_points(k),
+                        gt_points=env.gt_points[scene],
+                        scene=name,
+                        seed=int(seed),
+                    )
+                )
+            for key, value in policy.describe(env).items():
+                per_scene = facts.setdefault(key, {})
+                for k, name in enumerate(batch):
+                    per_scene[name] = value[k]
+            if on_batch is not None:
+                on_batch(len(batch))
+    return episodes, facts
+
+
+def _episode_end(env: BatchedNBVEnv, k: int, views: int) -> int:
+    """Views that belong to env k's episode (all T unless it ended early; the rest is padding)."""
+    return int(min(env.step_count[k], views))
+
+
+def evaluate(
+    policy: str | Planner,
+    dataset: str | Path,
+    split: str = "test",
+    views: int = 30,
+    seeds: Sequence[int] | None = None,
+    config: str | Path | EnvConfig | None = None,
+    num_envs: int = 16,
+    checkpoint: str | Path | None = None,
+    scenes: Sequence[str] | None = None,
+    on_batch: Callable[[int], None] | None = None,
+) -> dict[str, Any]:
+    """Evaluate a baseline (by name) or a checkpoint on a dataset split; return the report dict.
+
+    Random baselines default to seeds 0 to 4 (the supplement's protocol), the others to seed 0.
+    """
+    started = time.time()
+    env_config = resolve_config(config)
+    if checkpoint is not None:
+        planner, saved = load_policy(checkpoint)
+        if saved is not None and config is None:
+            env_config = saved
+        name = planner.name
+    elif isinstance(policy, Planner):
+        planner, name = policy, policy.name
+    else:
+        planner, name = make_planner(policy), policy
+    if seeds is None:
+        seeds = (0, 1, 2, 3, 4) if name.startswith("random") else (0,)
+    data = Dataset(dataset)
+    episodes, facts = run_episodes(
+        planner, data, split, views, seeds, env_config, num_envs, scenes=scenes, on_batch=on_batch
+    )
+    report = {
+        "report_version": REPORT_VERSION,
+        "policy": name,
+        "checkpoint": None if checkpoint is None else str(checkpoint),
+        "dataset": str(data.path),
+        "dataset_manifest_sha256": manifest_hash(data),
+        "split": split,
+        "views": int(views),
+        "seeds": [int(s) for s in seeds],
+        "num_scenes": len(scenes) if scenes is not None else len(data.scenes(split)),
+        "depth_resolution": [env_config.camera.depth_width, env_config.camera.depth_height],
+        "coverage_voxel_m": env_config.coverage.voxel_size_m,
+        "summary": summarize(episodes),
+        "episodes": [asdict(e) for e in episodes],
+        "facts": facts,
+        "config": to_dict(env_config),
+        "code_version": nbvtai.__version__,
+        "wall_time_s": time.time() - started,
+    }
+    return report
+
+
+def write_report(report: dict[str, Any], out: str | Path) -> tuple[Path, Path]:
+    """Write the report as JSON and its episodes as CSV beside it (``.csv``), atomically; return both paths."""
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp")
+    tmp.write_text(json.dumps(_jsonable(report), indent=1))
+    os.replace(tmp, out)
+    csv_path = out.with_suffix(".csv")
+    tmp = csv_path.with_name(f".{csv_path.name}.tmp")
+    with open(tmp, "w", newline="") as handle:
+        writer = csv.writer(handle)
+        views = report["views"]
+        writer.writerow(
+            ["policy", "scene", "seed", "auc", "final_coverage", "chamfer_l1_m", "chamfer_squared_m2",
+             "path_length_m", "collisions"] + [f"cr_{t + 1}" for t in range(views)]
+        )  # fmt: skip
+        for e in report["episodes"]:
+            curve = list(e["coverage_curve"]) + [e["coverage_curve"][-1]] * (views - len(e["coverage_curve"]))
+            writer.writerow(
+                [report["policy"], e["scene"], e["seed"], e["auc"], e["final_coverage"], e["chamfer_l1_m"],
+                 e["chamfer_squared_m2"], e["path_length_m"], e["collisions"]] + curve[:views]
+            )  # fmt: skip
+    os.replace(tmp, csv_path)
+    return out, csv_path
+
+
+def read_report(path: str | Path) -> dict[str, Any]:
+    """Read a report written by :func:`write_report`; a clear error names a missing or broken file."""
+    path = Path(path)
+    try:
+        report = json.loads(path.read_text())
+    except FileNotFoundError as error:
+        raise ValueError(f"{path}: no such report") from error
+    except json.JSONDecodeError as error:
+        raise ValueError(f"{path}: not a JSON report ({error.msg} at line {error.lineno})") from error
+    if not isinstance(report, dict) or "episodes" not in report or "views" not in report:
+        raise ValueError(f"{path}: not an nbvtai evaluation report (no 'episodes' or 'views')")
+    return report
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

@@ -1,0 +1,91 @@
+"""Coverage plots of evaluation reports (``nbv plot-coverage``)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+def _curves(report: dict[str, Any]) -> tuple[list[str], np.ndarray]:
+    """Scene names and the (episodes, T) CR curves of a report, short curves padded with their last value."""
+    views = int(report["views"])
+    names, rows = [], []
+    for episode in report["episodes"]:
+        curve = list(episode["coverage_curve"])[:views]
+        curve += [curve[-1]] * (views - len(curve))
+        names.append(str(episode["scene"]))
+        rows.append(curve)
+    return names, np.asarray(rows, np.float64)
+
+
+def plot_coverage(
+    reports: Sequence[dict[str, Any]], out: str | Path, per_scene: bool = False, title: str | None = None
+) -> Path:
+    """Coverage ratio against views: per report the mean over scenes (and seeds) with a +-1 std band.
+
+    The legend gives each policy's AUC and FCR. ``per_scene`` adds small multiples, one panel per scene.
+    Written atomically as PNG (or any format matplotlib knows from the suffix).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if not reports:
+        raise ValueError("plot_coverage needs at least one report")
+    out = Path(out)
+    scenes = sorted({str(e["scene"]) for r in reports for e in r["episodes"]})
+    columns = min(6, max(1, len(scenes)))
+    scene_rows = int(np.ceil(len(scenes) / columns)) if per_scene else 0
+    figure = plt.figure(figsize=(max(8.0, 2.2 * columns), 5.0 + 2.0 * scene_rows))
+    grid = figure.add_gridspec(1 + scene_rows, columns, height_ratios=[2.5] + [1.0] * scene_rows)
+    main = figure.add_subplot(grid[0, :])
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    panels = [figure.add_subplot(grid[1 + s // columns, s % columns]) for s in range(len(scenes))] if per_scene else []
+    for k, report in enumerate(reports):
+        names, curves = _curves(report)
+        views = np.arange(1, curves.shape[1] + 1)
+        mean, std = curves.mean(axis=0), curves.std(axis=0)
+        summary = report["summary"]
+        label = (
+            f"{report['policy']}  AUC {100 * summary['auc']['mean']:.1f}%  "
+            f"FCR {100 * summary['final_coverage']['mean']:.1f}%"
+        )
+        colour = colours[k % len(colours)]
+        main.plot(views, 100 * mean, color=colour, label=label, linewidth=2)
+        main.fill_between(
+            views, 100 * np.clip(mean - std, 0, 1), 100 * np.clip(mean + std, 0, 1), color=colour, alpha=0.15
+        )
+        if per_scene:
+            for axis, scene in zip(panels, scenes):
+                rows = curves[[n == scene for n in names]]
+                if len(rows):
+                    axis.plot(views, 100 * rows.mean(axis=0), color=colour, linewidth=1)
+                axis.set_title(scene, fontsize=7)
+                axis.set_ylim(0, 100)
+                axis.tick_params(labelsize=6)
+    first = reports[0]
+    dataset = Path(str(first.get("dataset", ""))).name
+    depth = first.get("depth_resolution")
+    voxel = first.get("coverage_voxel_m")
+    detail = f"depth {depth[0]}x{depth[1]}, coverage voxel {voxel} m" if depth and voxel else ""
+    main.set_title(
+        title or f"Coverage on {dataset} / {first.get('split', '')} ({first.get('num_scenes', '?')} scenes, {detail})"
+    )
+    main.set_xlabel("views")
+    main.set_ylabel("coverage ratio (%)")
+    main.set_ylim(0, 100)
+    main.set_xlim(1, max(int(r["views"]) for r in reports))
+    main.grid(True, alpha=0.3)
+    main.legend(loc="lower right", fontsize=9)
+    figure.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix or '.png'}")
+    figure.savefig(tmp, dpi=120)
+    plt.close(figure)
+    os.replace(tmp, out)
+    return out
