@@ -8,7 +8,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from cli.main import app, console
+from cli.main import app, console, fail
 
 
 def _seeds(text: str | None) -> list[int] | None:
@@ -69,8 +69,7 @@ def eval_command(
     from nbvtai.evaluate import evaluate, write_report
 
     if (policy is None) == (checkpoint is None):
-        console.print("[red]error:[/red] give exactly one of --policy NAME or --checkpoint PATH")
-        raise typer.Exit(2)
+        raise fail("give exactly one of --policy NAME or --checkpoint PATH")
     seed_list = _seeds(seeds)
     try:
         from nbvtai.data import Dataset
@@ -99,8 +98,7 @@ def eval_command(
                 on_batch=lambda count: bar.advance(task, count),
             )
     except (DatasetError, ValueError, FileNotFoundError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(2) from error
+        raise fail(str(error)) from error
     json_path, csv_path = write_report(report, out)
     console.print(summary_table([report], f"{report['policy']} on {dataset.name}/{split}, T = {views}"))
     console.print(f"wrote {json_path} and {csv_path} ({report['wall_time_s']:.0f} s)")
@@ -120,8 +118,7 @@ def plot_coverage_command(
     try:
         loaded = [read_report(path) for path in reports]
     except ValueError as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(2) from error
+        raise fail(str(error)) from error
     path = plot_coverage(loaded, out, per_scene=per_scene, title=title)
     console.print(summary_table(loaded, "coverage"))
     console.print(f"wrote {path}")

@@ -20,6 +20,12 @@ app = typer.Typer(
 console = Console()
 
 
+def fail(message: str, code: int = 2) -> typer.Exit:
+    """Print a one-line error (never wrapped, so it stays greppable) and return the Exit to raise."""
+    console.print(f"[red]error:[/red] {message}", soft_wrap=True, highlight=False)
+    return typer.Exit(code)
+
+
 def _version_callback(value: bool) -> None:
     if value:
         console.print(f"nbvtai {nbvtai.__version__}")

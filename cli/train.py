@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from cli.main import app, console
+from cli.main import app, console, fail
 
 
 @app.command("train")
@@ -30,8 +30,7 @@ def train_command(
             train_config.dataset = str(dataset)
         summary = train(train_config, out, resume=resume, total_timesteps=steps)
     except (ConfigError, DatasetError, FileNotFoundError, FileExistsError) as error:
-        console.print(f"[red]error:[/red] {error}")
-        raise typer.Exit(2) from error
+        raise fail(str(error)) from error
     final = summary["final_eval"]
     console.print(
         f"trained {summary['steps']} steps ({summary['steps_per_second']:.0f} steps/s); "

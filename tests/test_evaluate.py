@@ -1,0 +1,90 @@
+"""nbv eval and nbv plot-coverage on a tiny dataset, through the CLI."""
+
+import json
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cli.main import app
+from nbvtai.metrics import coverage_auc, final_coverage
+
+runner = CliRunner()
+
+
+@pytest.fixture(scope="module")
+def small_config(tmp_path_factory):
+    path = tmp_path_factory.mktemp("cfg") / "eval.yaml"
+    path.write_text("camera: {depth_width: 48, depth_height: 48, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n")
+    return path
+
+
+@pytest.fixture(scope="module")
+def uniform_report(nbv_dataset, small_config, tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval") / "uniform.json"
+    result = runner.invoke(
+        app,
+        ["eval", "--policy", "uniform-hemisphere", "--dataset", str(nbv_dataset), "--views", "8",
+         "--out", str(out), "--config", str(small_config)],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    return out
+
+
+def test_eval_report_numbers_match_metrics_of_its_curves(uniform_report):
+    report = json.loads(uniform_report.read_text())
+    assert report["views"] == 8 and report["split"] == "test" and report["policy"] == "uniform-hemisphere"
+    assert len(report["episodes"]) == 2  # both test scenes, seed 0
+    for episode in report["episodes"]:
+        curve = episode["coverage_curve"]
+        assert 1 <= len(curve) <= 8
+        assert np.all(np.diff(curve) >= 0)
+        assert episode["auc"] == pytest.approx(coverage_auc(curve, 8))
+        assert episode["final_coverage"] == pytest.approx(final_coverage(curve, 8))
+        assert episode["collisions"] == 0
+    aucs = [e["auc"] for e in report["episodes"]]
+    assert report["summary"]["auc"]["mean"] == pytest.approx(np.mean(aucs))
+    assert report["summary"]["auc"]["std"] == pytest.approx(np.std(aucs))
+    assert set(report["facts"]["hemisphere_radius_m"]) == {e["scene"] for e in report["episodes"]}
+    assert report["dataset_manifest_sha256"] and report["wall_time_s"] > 0
+    assert report["depth_resolution"] == [48, 48] and report["coverage_voxel_m"] == 0.4
+    rows = uniform_report.with_suffix(".csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith("policy,scene,seed,auc")
+
+
+def test_eval_random_policy_defaults_to_five_seeds(nbv_dataset, small_config, tmp_path):
+    out = tmp_path / "random.json"
+    result = runner.invoke(
+        app,
+        ["eval", "--policy", "random", "--dataset", str(nbv_dataset), "--views", "3", "--out", str(out),
+         "--config", str(small_config)],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    report = json.loads(out.read_text())
+    assert report["seeds"] == [0, 1, 2, 3, 4] and len(report["episodes"]) == 10
+
+
+def test_eval_rejects_bad_arguments(nbv_dataset, tmp_path):
+    result = runner.invoke(app, ["eval", "--dataset", str(nbv_dataset), "--out", str(tmp_path / "r.json")])
+    assert result.exit_code == 2 and "exactly one of --policy" in result.output
+    result = runner.invoke(
+        app, ["eval", "--policy", "telepathy", "--dataset", str(nbv_dataset), "--out", str(tmp_path / "r.json")]
+    )
+    assert result.exit_code == 2 and "unknown policy 'telepathy'" in result.output
+    result = runner.invoke(
+        app, ["eval", "--policy", "random", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "r.json")]
+    )
+    assert result.exit_code == 2 and "no such dataset folder" in result.output
+
+
+def test_plot_coverage_writes_a_png(uniform_report, tmp_path):
+    out = tmp_path / "coverage.png"
+    result = runner.invoke(
+        app, ["plot-coverage", str(uniform_report), str(uniform_report), "--out", str(out), "--per-scene"]
+    )
+    assert result.exit_code == 0, result.output
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    bad = tmp_path / "bad.json"
+    bad.write_text("{")
+    result = runner.invoke(app, ["plot-coverage", str(bad), "--out", str(out)])
+    assert result.exit_code == 2 and "bad.json" in result.output

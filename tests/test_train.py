@@ -1,0 +1,64 @@
+"""nbv train: a smoke run writes checkpoints that nbv eval loads; --resume continues the step count."""
+
+import json
+
+import yaml
+from typer.testing import CliRunner
+
+from cli.main import app
+
+runner = CliRunner()
+
+
+def _config(tmp_path, dataset):
+    config = {
+        "dataset": str(dataset),
+        "num_envs": 2,
+        "total_timesteps": 128,
+        "checkpoint_every": 64,
+        "eval_every": 64,
+        "eval_views": 4,
+        "device": "cpu",
+        "env": {
+            "arch": "cpu",
+            "camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16},
+            "coverage": {"voxel_size_m": 0.4},
+            "episode": {"max_steps": 8, "gray_history": 2},
+        },
+        "ppo": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        "policy": {"embed_dim": 32, "head_layers": [32]},
+    }
+    path = tmp_path / "train.yaml"
+    path.write_text(yaml.safe_dump(config))
+    return path
+
+
+def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
+    config, run = _config(tmp_path, nbv_dataset), tmp_path / "run"
+    result = runner.invoke(app, ["train", "--config", str(config), "--out", str(run)])
+    assert result.exit_code == 0, result.output
+    for name in ("config.yaml", "best.zip", "checkpoints/last.zip", "eval.csv", "logs/progress.csv", "summary.yaml"):
+        assert (run / name).is_file(), name
+    assert yaml.safe_load((run / "summary.yaml").read_text())["steps"] == 128
+    assert len((run / "eval.csv").read_text().splitlines()) >= 2
+
+    # A second run into the same folder must not overwrite it.
+    result = runner.invoke(app, ["train", "--config", str(config), "--out", str(run)])
+    assert result.exit_code == 2 and "--resume" in result.output
+
+    result = runner.invoke(app, ["train", "--config", str(config), "--out", str(run), "--resume", "--steps", "192"])
+    assert result.exit_code == 0, result.output
+    summary = yaml.safe_load((run / "summary.yaml").read_text())
+    assert summary["steps"] == 192 and summary["steps_this_run"] == 64
+
+    report_path = tmp_path / "learned.json"
+    result = runner.invoke(
+        app,
+        ["eval", "--checkpoint", str(run / "best.zip"), "--dataset", str(nbv_dataset), "--views", "4",
+         "--out", str(report_path)],
+    )  # fmt: skip
+    assert result.exit_code == 0, result.output
+    report = json.loads(report_path.read_text())
+    assert report["policy"] == "gennbv" and len(report["episodes"]) == 2
+    # The checkpoint's own env config (32 x 32 depth) is used when no --config is given.
+    assert report["depth_resolution"] == [32, 32]
