@@ -8,7 +8,7 @@ thousand triangles) and a ~100k-triangle sphere, both at building size; then the
     python benchmarks/raycast.py [--arch cpu] [--repeats 5]
 
 nbvtai's figure is the whole ``Renderer.render`` call (rays made on the device, depth + hit kind +
-triangle id, copied out to numpy, no grayscale; it also intersects the ground plane z = 0); Embree's
+triangle id as numpy arrays, no grayscale; it also intersects the ground plane z = 0); Embree's
 is ``cast_rays`` on the same rays, precomputed on the host (mesh only, t, ids, normals and barycentrics
 out). Each figure is the best of ``--repeats`` runs after a warm-up that compiles and allocates.
 """
