@@ -108,6 +108,8 @@ class CoverageTracker:
         self.keep_points = bool(keep_points)
         self.point_resolution_m = float(point_resolution_m)
         self.num_envs: int | None = None
+        self._candidate_capacity = 0
+        self._candidate_seen: Any = None
         if num_envs is not None:
             self._allocate(int(num_envs))
 
@@ -204,6 +206,35 @@ class CoverageTracker:
         if self.keep_points:
             self._keep_points(checked, mask)
         return (self._counts - before) / self._gt_voxels[self._scene_of_env]
+
+    def candidate_gain(self, frame: dict, poses: Any) -> np.ndarray:
+        """(N, C) int64 GT voxels each candidate view would newly observe; the tracker's state is unchanged.
+
+        A candidate's gain is the number of distinct GT voxels of its env's scene that its building-hit
+        depth points land in and that the env has not observed yet (the same cells, lattice origin and
+        voxel size as :meth:`update`). Each candidate is scored on its own, as if it were the only next view.
+
+        Args:
+            frame: the renderer's dict of the candidate views; ``depth`` (N, C, H, W) metres, ``hit_kind``
+                and ``fov_deg`` (the C axis is the candidates, rendered like C drones).
+            poses: (N, C, 5) candidate poses (metres, radians).
+        """
+        self._require_envs()
+        checked = check_frame(frame, poses, self.num_envs)
+        if np.any(self._scene_of_env < 0):
+            raise ValueError("candidate_gain needs every env to have a scene: reset them first")
+        num_candidates = checked.depth.shape[1]
+        # Scratch bitsets (one per env x candidate over the largest scene's GT voxels), allocated on the
+        # first call and again only if a call brings more candidates.
+        if self._candidate_capacity < num_candidates:
+            self._candidate_capacity = num_candidates
+            # An ndarray, not a field: a kernel argument, so a larger one needs no recompile.
+            self._candidate_seen = ti.ndarray(ti.i32, shape=self.num_envs * num_candidates * self._words_per_env)
+        counts = np.zeros((self.num_envs, num_candidates), dtype=np.int32)
+        self._candidate_gain_kernel(
+            checked.depth, checked.hit_kind, checked.cameras, checked.focal_px, self._candidate_seen, counts
+        )
+        return counts.astype(np.int64)
 
     def ratio(self) -> np.ndarray:
         """(N,) float64 coverage ratio so far (0 for an env without a scene)."""
@@ -308,3 +339,37 @@ class CoverageTracker:
                             old = ti.atomic_or(self._observed[word], bit)
                             if old & bit == 0:
                                 ti.atomic_add(self._observed_count[e], 1)
+
+    @ti.kernel
+    def _candidate_gain_kernel(
+        self,
+        depth: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
+        cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        fx: ti.f32,
+        seen: ti.types.ndarray(dtype=ti.i32, ndim=1),
+        counts: ti.types.ndarray(dtype=ti.i32, ndim=2),
+    ):
+        num_envs, num_candidates, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
+        for w in range(num_envs * num_candidates * self._words_per_env):
+            seen[w] = 0
+        for e, c, i, j in ti.ndrange(num_envs, num_candidates, height, width):
+            t = depth[e, c, i, j]
+            scene = self._env_scene[e]
+            if t > 0.0 and ti.i32(hit_kind[e, c, i, j]) == HIT_BUILDING and scene >= 0:
+                origin, direction = pixel_ray(cameras, e, c, i, j, width, height, fx)
+                point = origin + t * direction
+                cell = ti.cast(ti.floor((point - self._lattice_origin[None]) / self.voxel_size), ti.i32)
+                local = cell - self._base[scene]
+                dims = self._dims[scene]
+                if (local >= 0).all() and (local < dims).all():
+                    index = self._find_key(scene, (local[0] * dims[1] + local[1]) * dims[2] + local[2])
+                    if index >= 0:
+                        bit = ti.i32(1) << (index & 31)
+                        # Already observed by the env: no gain. The env's bitset is only read here.
+                        if self._observed[e * self._words_per_env + (index >> 5)] & bit == 0:
+                            word = (e * num_candidates + c) * self._words_per_env + (index >> 5)
+                            if seen[word] & bit == 0:
+                                old = ti.atomic_or(seen[word], bit)
+                                if old & bit == 0:
+                                    ti.atomic_add(counts[e, c], 1)
