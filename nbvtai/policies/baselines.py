@@ -20,6 +20,8 @@ import numpy as np
 
 from nbvtai.envs.core import BatchedNBVEnv
 from nbvtai.geometry.camera import look_at_pose
+from nbvtai.sim.information_gain import InformationGain
+from nbvtai.sim.raycast import Renderer
 
 MIN_ELEVATION_DEG = 10.0
 """Lowest ring of the hemisphere: keeps the drone well above the ground (z >= 1.5 m at 9 m)."""
@@ -200,10 +202,172 @@ class UniformHemispherePlanner(HemispherePlanner):
         return poses.astype(np.float32)
 
 
+def candidate_angles(
+    elevations: int = 6, azimuths: int = 16, top_elevation_deg: float = 85.0, top_azimuths: int = 4
+) -> tuple[np.ndarray, np.ndarray]:
+    """Elevations and azimuths (radians) of the greedy planners' candidate views on the hemisphere.
+
+    ``elevations`` rings evenly spaced between MIN_ELEVATION_DEG and MAX_ELEVATION_DEG with ``azimuths``
+    views each (odd rings turned by half a step, so that views of neighbouring rings interleave), plus
+    ``top_azimuths`` views at ``top_elevation_deg`` (0 for none): 6 x 16 + 4 = 100 by default.
+    """
+    rows, cols = [], []
+    step = 2.0 * math.pi / azimuths
+    for ring, elevation in enumerate(np.radians(np.linspace(MIN_ELEVATION_DEG, MAX_ELEVATION_DEG, elevations))):
+        rows.extend([elevation] * azimuths)
+        cols.extend(np.mod(step * (np.arange(azimuths) + 0.5 * (ring % 2)) + math.pi, 2.0 * math.pi) - math.pi)
+    if top_azimuths > 0:
+        top_step = 2.0 * math.pi / top_azimuths
+        rows.extend([math.radians(top_elevation_deg)] * top_azimuths)
+        cols.extend(np.mod(top_step * np.arange(top_azimuths) + math.pi, 2.0 * math.pi) - math.pi)
+    return np.array(rows), np.array(cols)
+
+
+class GreedyCandidatePlanner(HemispherePlanner):
+    """Shared loop of the greedy planners: score every candidate view, fly to the best reachable one.
+
+    Candidates are fixed hemisphere views (see :func:`candidate_angles`) looking at the centre. Each step,
+    per env and drone, the planner takes the candidate with the largest score among those whose straight
+    move from the drone's pose is clear and that this env's episode has not visited yet (ties: the lowest
+    index). The score is the subclass's gain minus ``move_cost_per_m`` times the move's length in metres.
+    Drones pick in turn (drone 0 first), and a later drone does not take a candidate taken before it.
+    A drone with no candidate left holds its pose.
+
+    Args:
+        elevations, azimuths, top_elevation_deg, top_azimuths: the candidate set (:func:`candidate_angles`).
+        move_cost_per_m: score subtracted per metre of the move (0: gain only).
+    """
+
+    def __init__(
+        self,
+        elevations: int = 6,
+        azimuths: int = 16,
+        top_elevation_deg: float = 85.0,
+        top_azimuths: int = 4,
+        move_cost_per_m: float = 0.0,
+    ):
+        self.elevation, self.azimuth = candidate_angles(elevations, azimuths, top_elevation_deg, top_azimuths)
+        self.move_cost_per_m = float(move_cost_per_m)
+
+    @property
+    def num_candidates(self) -> int:
+        """C, candidate views per env."""
+        return len(self.elevation)
+
+    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
+        super().reset(env, seed)
+        radii = self.radii(env)
+        self.candidates = np.stack([hemisphere_pose(r, self.elevation, self.azimuth) for r in radii])  # (N, C, 5)
+        self.visited = np.zeros((env.num_envs, self.num_candidates), bool)
+        self.last_gains: np.ndarray | None = None
+
+    def gains(self, env: BatchedNBVEnv) -> np.ndarray:
+        """(N, C) gain of every candidate view of every env (larger is better)."""
+        raise NotImplementedError
+
+    def next_poses(self, env: BatchedNBVEnv) -> np.ndarray:
+        n = env.num_envs
+        gains = self.gains(env)
+        self.last_gains = gains
+        poses = env.poses.copy()
+        rows = np.arange(n)
+        for drone in range(env.num_drones):
+            start = np.broadcast_to(env.poses[:, drone : drone + 1], self.candidates.shape)
+            score = gains - self.move_cost_per_m * np.linalg.norm(self.candidates[..., :3] - start[..., :3], axis=-1)
+            allowed = ~self.visited & _clear(env, start, self.candidates)
+            # argmax returns the first maximum: ties go to the lowest candidate index.
+            best = np.argmax(np.where(allowed, score, -np.inf), axis=1)
+            found = allowed[rows, best]
+            poses[found, drone] = self.candidates[rows[found], best[found]]
+            self.visited[rows[found], best[found]] = True
+        return poses.astype(np.float32)
+
+
+class GreedyInformationGainPlanner(GreedyCandidatePlanner):
+    """Classical information-gain next-best view (Isler et al. 2016): the candidate that sees most unknown voxels.
+
+    Each step casts a ``fan_size`` x ``fan_size`` fan of rays over the camera's field of view from every
+    candidate through the env's occupancy grid and counts the distinct unknown voxels the view would see
+    (:class:`nbvtai.sim.information_gain.InformationGain`; all envs x candidates x rays in one launch).
+
+    Args:
+        fan_size: rays across (and down) the field of view per candidate.
+        unknown_depth: unknown voxels a ray counts before it stops (0: all up to the first occupied voxel).
+        **kwargs: the candidate set and ``move_cost_per_m`` (see :class:`GreedyCandidatePlanner`).
+    """
+
+    name = "greedy-ig"
+
+    def __init__(self, fan_size: int = 24, unknown_depth: int = 0, **kwargs: Any):
+        super().__init__(**kwargs)
+        self.fan_size = int(fan_size)
+        self.unknown_depth = int(unknown_depth)
+        self._information_gain: Any = None
+
+    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
+        super().reset(env, seed)
+        ig = self._information_gain
+        if ig is None or ig.grid is not env.occupancy:
+            self._information_gain = InformationGain(
+                env.occupancy,
+                self.num_candidates,
+                fan_width=self.fan_size,
+                fan_height=self.fan_size,
+                fov_deg=env.config.camera.fov_deg,
+                unknown_depth=self.unknown_depth,
+            )
+
+    def gains(self, env: BatchedNBVEnv) -> np.ndarray:
+        return self._information_gain.gains(self.candidates).astype(np.float64)
+
+
+class OracleGreedyPlanner(GreedyCandidatePlanner):
+    """Privileged reference: the candidate with the largest TRUE coverage gain, from renders of the real mesh.
+
+    Each step renders every candidate against the scene's mesh at ``image_size`` x ``image_size`` (a second
+    renderer on the env's scene bank) and counts the GT voxels each view would newly observe
+    (:meth:`nbvtai.sim.coverage.CoverageTracker.candidate_gain`, with the tracker's voxel size and origin).
+    It bounds what greedy selection from the same candidates can reach; it is not a rival.
+
+    Args:
+        image_size: side in pixels of the candidate renders (lower than the env's camera keeps it cheap;
+            the gain is then an undercount, but it ranks candidates alike).
+        **kwargs: the candidate set and ``move_cost_per_m`` (see :class:`GreedyCandidatePlanner`).
+    """
+
+    name = "oracle-greedy"
+
+    def __init__(self, image_size: int = 64, **kwargs: Any):
+        super().__init__(**kwargs)
+        self.image_size = int(image_size)
+        self._renderer: Any = None
+
+    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
+        super().reset(env, seed)
+        renderer = self._renderer
+        camera = env.config.camera
+        if renderer is None or renderer.bank is not env.scene_bank or renderer.fov_deg != float(camera.fov_deg):
+            self._renderer = Renderer(
+                env.scene_bank,
+                width=self.image_size,
+                height=self.image_size,
+                fov_deg=camera.fov_deg,
+                gray_size=0,
+                near=camera.near_m,
+                far=camera.far_m,
+            )
+
+    def gains(self, env: BatchedNBVEnv) -> np.ndarray:
+        frame = self._renderer.render(self.candidates, env.scene_ids)
+        return env.coverage.candidate_gain(frame, self.candidates).astype(np.float64)
+
+
 PLANNERS = {
     RandomPlanner.name: RandomPlanner,
     RandomHemispherePlanner.name: RandomHemispherePlanner,
     UniformHemispherePlanner.name: UniformHemispherePlanner,
+    GreedyInformationGainPlanner.name: GreedyInformationGainPlanner,
+    OracleGreedyPlanner.name: OracleGreedyPlanner,
 }
 
 
