@@ -150,7 +150,7 @@ def run_episodes(
                         poses[:ended, k],
                         collided[:ended, k],
                         reconstructed=env.coverage.reconstructed_points(k),
-                        gt_points=env.gt_points[scene],
+                        gt_points=env.gt_points(scene),
                         scene=name,
                         seed=int(seed),
                     )

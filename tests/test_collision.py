@@ -53,3 +53,18 @@ def test_collision_bad_input(wall_checker):
         wall_checker.check(np.full((1, 1, 3), np.nan), np.zeros((1, 1, 3)), np.array([0]))
     with pytest.raises(ValueError, match="scene_ids"):
         wall_checker.check(np.zeros((1, 1, 3)), np.zeros((1, 1, 3)), np.array([3]))
+
+
+def test_collision_band_crop_keeps_every_answer():
+    origin, cell, shape = np.array([-6.0, -6.0, 0.0]), 0.25, (48, 48, 32)
+    field = _box_distance_field(np.array([2.0, -5.0, 0.0]), np.array([3.0, 5.0, 6.0]), origin, cell, shape)
+    cropped = CollisionChecker([(field, origin, cell)], radius_m=0.3)
+    full = CollisionChecker([(field, origin, cell)], radius_m=0.3, band_m=1e9)
+    assert cropped.nbytes < full.nbytes / 3
+    rng = np.random.default_rng(0)
+    start = rng.uniform([-6, -6, 0], [6, 6, 8], (1, 500, 3))
+    end = rng.uniform([-6, -6, 0], [6, 6, 8], (1, 500, 3))
+    a, _ = cropped.check(start, end, np.array([0]))
+    b, _ = full.check(start, end, np.array([0]))
+    np.testing.assert_array_equal(a, b)
+    assert 50 < a.sum() < 450

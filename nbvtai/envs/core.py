@@ -17,6 +17,7 @@ episode terminates at the completion coverage ratio (99 %) or on a collision, an
 from __future__ import annotations
 
 import math
+import time
 from pathlib import Path
 from typing import Any
 
@@ -224,10 +225,9 @@ class BatchedNBVEnv:
             integrate_ground=cfg.occupancy.integrate_ground,
             carve_misses=cfg.occupancy.carve_misses,
         )
-        self.gt_points = [self.dataset.gt_points(name) for name in names]
-        """Ground-truth surface points (P_k, 3) of every scene, metres."""
+        # The GT points are voxelised by the tracker and not kept: 256 scenes x 100k points are 300 MB.
         self.coverage = CoverageTracker(
-            self.gt_points,
+            [self.dataset.gt_points(name) for name in names],
             voxel_size=cfg.coverage.voxel_size_m,
             num_envs=self.num_envs,
             keep_points=keep_points,
@@ -257,6 +257,8 @@ class BatchedNBVEnv:
         self._truncated = np.zeros(n, bool)
         self._rng = np.random.default_rng(seed)
         self._obs_cache: dict[str, np.ndarray] | None = None
+        self.stage_seconds: dict[str, float] = {}
+        """Wall seconds spent per simulator stage since construction (render, occupancy, coverage, ...)."""
         self._last_frame: dict[str, Any] | None = None
 
     # ---------------------------------------------------------------- spaces
@@ -321,10 +323,14 @@ class BatchedNBVEnv:
 
     def _take_views(self, env_mask: np.ndarray) -> np.ndarray:
         """Render all envs, integrate the views of ``env_mask`` envs, return their coverage gain (N,)."""
+        clock = time.perf_counter()
         frame = self.renderer.render(self.poses, self.scene_ids)
         self._last_frame = frame
+        clock = self._tick("render", clock)
         gain = self.coverage.update(frame, self.poses, self.scene_ids, env_mask=env_mask)
+        clock = self._tick("coverage", clock)
         self.occupancy.integrate(frame, self.poses, env_mask=env_mask)
+        clock = self._tick("occupancy", clock)
         gray = frame["gray"]
         self.gray_stack[env_mask] = np.roll(self.gray_stack[env_mask], -1, axis=2)
         self.gray_stack[env_mask, :, -1] = gray[env_mask]
@@ -332,6 +338,11 @@ class BatchedNBVEnv:
             self.depth_obs[env_mask] = _resize_depth(frame["depth"][env_mask], self.depth_obs.shape[-1])
         self._obs_cache = None
         return gain
+
+    def _tick(self, stage: str, since: float) -> float:
+        now = time.perf_counter()
+        self.stage_seconds[stage] = self.stage_seconds.get(stage, 0.0) + (now - since)
+        return now
 
     def _record_poses(self, env_mask: np.ndarray) -> None:
         views = self.step_count[env_mask]
@@ -405,7 +416,9 @@ class BatchedNBVEnv:
         active = ~self.episode_over
         new_poses = np.where(active[:, None, None], new_poses, self.poses)
         clipped &= active[:, None]
+        clock = time.perf_counter()
         collided, _ = self.collision.check(self.poses[..., :3], new_poses[..., :3], self.scene_ids)
+        self._tick("collision", clock)
         collided &= active[:, None]
         # A colliding drone does not reach its new pose: it takes no new view (and in 'refuse' mode stays).
         new_poses = np.where(collided[..., None], self.poses, new_poses)
@@ -450,6 +463,12 @@ class BatchedNBVEnv:
 
     def observations(self) -> dict[str, dict[str, np.ndarray]]:
         """Current observations keyed by agent: dicts of fresh (N, ...) arrays (the grid is the scene's)."""
+        clock = time.perf_counter()
+        out = self._observations()
+        self._tick("observation", clock)
+        return out
+
+    def _observations(self) -> dict[str, dict[str, np.ndarray]]:
         if self._obs_cache is None:
             self._obs_cache = {"grid": self.occupancy.observation()}
         grid = self._obs_cache["grid"]
@@ -505,6 +524,10 @@ class BatchedNBVEnv:
                 f"actions: NaN or infinite action for env {env}, drone {drone} ({self.possible_agents[drone]})"
             )
         return acts
+
+    def gt_points(self, scene: int) -> np.ndarray:
+        """(P, 3) float32 ground-truth surface points of scene ``scene`` (index into ``scene_names``), metres."""
+        return self.dataset.gt_points(self.scene_names[scene])
 
     @property
     def last_frame(self) -> dict[str, Any] | None:

@@ -25,10 +25,21 @@ class CollisionChecker:
         radius_m: the drone's radius in metres.
     """
 
-    def __init__(self, distance_fields: list[tuple[np.ndarray, np.ndarray, float]], radius_m: float = 0.3):
+    def __init__(
+        self,
+        distance_fields: list[tuple[np.ndarray, np.ndarray, float]],
+        radius_m: float = 0.3,
+        band_m: float = 1.0,
+    ):
         backend.ensure_initialized()
         if not distance_fields:
             raise ValueError("distance_fields: at least one scene is needed")
+        if radius_m >= band_m:
+            raise ValueError(f"radius_m ({radius_m}) must be below band_m ({band_m})")
+        # Keep only the box of cells within band_m of the building: beyond it nothing can collide, and
+        # the workspace-wide fields of 256 scenes would otherwise take hundreds of MB.
+        distance_fields = [_crop(np.asarray(v, np.float32), np.asarray(o, np.float64), float(c), band_m)
+                           for v, o, c in distance_fields]  # fmt: skip
         self.radius_m = float(radius_m)
         self.num_scenes = len(distance_fields)
         shapes = np.array([np.asarray(v).shape for v, _, _ in distance_fields], dtype=np.int32)
@@ -140,3 +151,18 @@ class CollisionChecker:
         radius = self.radius_m if radius_m is None else float(radius_m)
         self._check(start, end, scene_ids, radius, clearance, collided)
         return collided.astype(bool), clearance.copy()
+
+
+def _crop(values: np.ndarray, origin: np.ndarray, cell_m: float, band_m: float):
+    """The sub-box of a distance field holding every cell closer than ``band_m`` (plus one cell of border)."""
+    near = values < band_m
+    if not near.any():
+        # Nothing within the band: one far cell keeps the packing uniform.
+        return np.full((1, 1, 1), FAR_DISTANCE_M, np.float32), origin.astype(np.float32), cell_m
+    lo, hi = [], []
+    for axis in range(3):
+        hit = np.flatnonzero(near.any(axis=tuple(a for a in range(3) if a != axis)))
+        lo.append(max(int(hit[0]) - 1, 0))
+        hi.append(min(int(hit[-1]) + 2, values.shape[axis]))
+    cropped = np.ascontiguousarray(values[lo[0] : hi[0], lo[1] : hi[1], lo[2] : hi[2]])
+    return cropped, (origin + np.array(lo) * cell_m).astype(np.float32), cell_m

@@ -1,0 +1,114 @@
+"""Env-steps per second of the SB3 VecEnv under random actions, with a breakdown per simulator stage.
+
+Cases: (a) N = 16 envs at 128 x 128 depth (CPU-sized), (b) N = 4 at 400 x 400 (the paper's camera).
+An env-step is one drone's view (SB3 counts N x A of them per ``step``). The reference measured in the
+same run is Open3D's RaycastingScene (Embree) casting the same camera rays of the same poses: the
+sensor simulation alone, without any mapping or coverage, on one scene.
+
+Run: ``.venv/bin/python benchmarks/env_step.py [--dataset data/default] [--steps 40] [--arch cpu]``
+(without a dataset folder a tiny procedural one is built in a temporary folder first).
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+def rss_mb() -> float:
+    """Resident memory of this process now, MB."""
+    with open("/proc/self/statm") as handle:
+        return int(handle.read().split()[1]) * resource.getpagesize() / 1e6
+
+
+def ensure_dataset(path: str | None) -> Path:
+    if path and Path(path, "manifest.json").is_file():
+        return Path(path)
+    from nbvtai.data import PreprocessParams, procedural_jobs, run_jobs
+
+    out = Path(tempfile.mkdtemp(prefix="nbv-bench-"))
+    print(f"building a tiny dataset in {out}")
+    run_jobs(procedural_jobs(16, 4, seed=0), out, PreprocessParams(points=20000, sampler="blue-noise"), progress=False)
+    return out
+
+
+def open3d_reference(env, poses: np.ndarray, repeats: int) -> float:
+    """Embree rays/s on the first env's scene for the same views (rays generated on the host beforehand)."""
+    import open3d as o3d
+
+    from nbvtai.geometry.camera import pixel_directions
+
+    mesh = env.dataset.load_mesh(env.scene_names[int(env.scene_ids[0])])
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(mesh.vertices), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+    cam = env.config.camera
+    directions = pixel_directions(poses, cam.depth_width, cam.depth_height, cam.fov_deg)
+    origins = np.broadcast_to(poses[..., None, None, :3], directions.shape)
+    rays = o3d.core.Tensor(np.concatenate([origins, directions], -1).reshape(-1, 6).astype(np.float32))
+    scene.cast_rays(rays)
+    start = time.perf_counter()
+    for _ in range(repeats):
+        scene.cast_rays(rays)
+    return repeats * rays.shape[0] / (time.perf_counter() - start)
+
+
+def run_case(dataset: Path, num_envs: int, depth: int, steps: int) -> float:
+    from nbvtai.envs import NBVVecEnv
+
+    before = rss_mb()
+    vec = NBVVecEnv(dataset, "train", num_envs=num_envs, seed=0, depth_size=depth)
+    core = vec.core
+    built = rss_mb()
+    rng = np.random.default_rng(0)
+    vec.reset()
+    for _ in range(3):  # compile and warm up
+        vec.step(rng.uniform(-1, 1, (vec.num_envs, 5)).astype(np.float32))
+    core.stage_seconds.clear()
+    start = time.perf_counter()
+    for _ in range(steps):
+        vec.step(rng.uniform(-1, 1, (vec.num_envs, 5)).astype(np.float32))
+    wall = time.perf_counter() - start
+    env_steps = steps * vec.num_envs
+    rate = env_steps / wall
+    rays_per_step = num_envs * depth * depth
+    reference = open3d_reference(core, core.poses, repeats=3)
+    print(f"\n(N = {num_envs}, {depth} x {depth} depth): {rate:,.0f} env-steps/s ({wall / steps * 1e3:.1f} ms/step)")
+    print(f"  nbvtai sensor + mapping + coverage: {rays_per_step * steps / wall / 1e6:.2f} M rays/s of whole steps")
+    print(f"  reference, Open3D Embree rays only: {reference / 1e6:.2f} M rays/s "
+          f"-> {reference / rays_per_step * num_envs:,.0f} env-steps/s if rendering were all")  # fmt: skip
+    other = wall - sum(core.stage_seconds.values())
+    for stage, seconds in sorted(core.stage_seconds.items(), key=lambda kv: -kv[1]):
+        print(f"  {stage:12s} {seconds / steps * 1e3:8.2f} ms/step  {100 * seconds / wall:5.1f} %")
+    print(
+        f"  {'other':12s} {other / steps * 1e3:8.2f} ms/step  {100 * other / wall:5.1f} %  (actions, rewards, adapters)"
+    )
+    print(f"  memory: {built - before:.0f} MB for the env (scene bank {core.scene_bank.nbytes / 1e6:.1f} MB, "
+          f"distance fields {core.collision.nbytes / 1e6:.1f} MB for {len(core.scene_names)} scenes)")  # fmt: skip
+    del vec, core
+    return built - before
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--dataset", default="data/default")
+    parser.add_argument("--steps", type=int, default=40)
+    parser.add_argument("--arch", default="cpu")
+    args = parser.parse_args()
+    from nbvtai import backend
+
+    print(f"Taichi arch: {backend.init(args.arch)}")
+    dataset = ensure_dataset(args.dataset)
+    small = run_case(dataset, 4, 400, max(5, args.steps // 2))
+    large = run_case(dataset, 16, 128, args.steps)
+    print(f"\nper-env memory (growth of N = 16 at 128^2 over N = 4 at 400^2, / 12): {(large - small) / 12:.1f} MB")
+    if args.arch != "cpu":
+        run_case(dataset, 256, 400, max(5, args.steps // 4))
+
+
+if __name__ == "__main__":
+    main()
