@@ -53,11 +53,10 @@ def nearest_distances(source: np.ndarray, target: np.ndarray) -> np.ndarray:
         return np.empty(0, dtype=np.float64)
     if target.shape[0] == 0:
         raise ValueError("nearest_distances needs at least one target point")
-    import open3d as o3d  # imported here: it takes a second, and only accuracy needs it
+    from scipy.spatial import cKDTree  # a k-d tree builds 100k points in about 30 ms
 
-    source_cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(source))
-    target_cloud = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(target))
-    return np.asarray(source_cloud.compute_point_cloud_distance(target_cloud), dtype=np.float64)
+    distance, _ = cKDTree(target).query(source, k=1, workers=-1)
+    return np.asarray(distance, dtype=np.float64)
 
 
 @dataclass
@@ -74,10 +73,30 @@ class Chamfer:
     """mean_r min_g |r - g|^2 + mean_g min_r |g - r|^2, square metres (PyTorch3D / the paper's code)."""
 
 
-def chamfer(reconstructed: np.ndarray, gt_points: np.ndarray) -> Chamfer:
+CHAMFER_QUERY_POINTS = 20_000
+"""Query points per direction of the Chamfer means (a seeded random subset when a set is larger)."""
+
+
+def _query_subset(points: np.ndarray, limit: int | None, seed: int) -> np.ndarray:
+    """At most ``limit`` points of ``points``, drawn without replacement with a fixed seed.
+
+    Subsampling the *query* side of a nearest-neighbour mean leaves it unbiased (each query still finds its
+    nearest point in the full target set); with 20,000 queries its standard error is about 1/140 of the
+    spread of the distances. It makes accuracy about 5x cheaper, which the evaluation of 50 scenes x
+    5 seeds x 6 policies needs.
+    """
+    if limit is None or points.shape[0] <= limit:
+        return points
+    return points[np.random.default_rng(seed).choice(points.shape[0], size=limit, replace=False)]
+
+
+def chamfer(
+    reconstructed: np.ndarray, gt_points: np.ndarray, max_query_points: int | None = CHAMFER_QUERY_POINTS, seed: int = 0
+) -> Chamfer:
     """Chamfer distances between reconstructed points and GT points, both (P, 3) metres.
 
-    An empty reconstruction gives NaN everywhere, with a warning, not an error.
+    Each directional mean is taken over at most ``max_query_points`` query points (seeded; None: all),
+    against the full other set. An empty reconstruction gives NaN everywhere, with a warning, not an error.
     """
     reconstructed = np.asarray(reconstructed, dtype=np.float64).reshape(-1, 3)
     gt_points = np.asarray(gt_points, dtype=np.float64).reshape(-1, 3)
@@ -86,8 +105,8 @@ def chamfer(reconstructed: np.ndarray, gt_points: np.ndarray) -> Chamfer:
     if reconstructed.shape[0] == 0:
         warnings.warn("empty reconstruction: accuracy is NaN", RuntimeWarning, stacklevel=2)
         return Chamfer(math.nan, math.nan, math.nan, math.nan)
-    forward = nearest_distances(reconstructed, gt_points)
-    backward = nearest_distances(gt_points, reconstructed)
+    forward = nearest_distances(_query_subset(reconstructed, max_query_points, seed), gt_points)
+    backward = nearest_distances(_query_subset(gt_points, max_query_points, seed + 1), reconstructed)
     return Chamfer(
         accuracy_m=float(forward.mean()),
         completeness_m=float(backward.mean()),

@@ -166,8 +166,10 @@ def test_reconstructed_points_are_building_hits_deduplicated():
 def test_point_accumulator_keeps_the_first_point_per_centimetre():
     acc = PointAccumulator(0.01)
     # Cells are 1 cm from the 2.5 mm lattice origin: 0.003 and 0.009 share the cell [0.0025, 0.0125).
-    assert acc.add([[0.003, 0.005, 0.005], [0.009, 0.005, 0.005], [0.5, 0.5, 0.5]]) == 2
-    assert acc.add([[0.01, 0.006, 0.006], [1.0, 1.0, 1.0]]) == 1
+    acc.add([[0.003, 0.005, 0.005], [0.009, 0.005, 0.005], [0.5, 0.5, 0.5]])
+    assert len(acc) == 2
+    acc.add([[0.01, 0.006, 0.006], [1.0, 1.0, 1.0]])
+    assert len(acc) == 3
     points = acc.points()
     assert len(acc) == 3
     expected = [[0.003, 0.005, 0.005], [0.5, 0.5, 0.5], [1, 1, 1]]

@@ -38,8 +38,10 @@ def pack_cells(cells: np.ndarray) -> np.ndarray:
 class PointAccumulator:
     """A growing point set that keeps one point (the first seen) per ``resolution_m`` cell.
 
-    Keys are kept sorted, so adding M points to a set of K costs O(M log M + K) (one merge), and the
-    memory is one int64 key and three float32 per kept point.
+    Added points are de-duplicated within their batch at once and against the kept set lazily: batches
+    wait in a list and are merged (one sort of keys) when they outnumber the kept points or when the set
+    is read, so adding costs amortised O(M log M) instead of a copy of the whole set per batch. Memory is
+    one int64 key and three float32 per point.
     """
 
     def __init__(self, resolution_m: float = POINT_DEDUP_M, origin_m: float = DEFAULT_COVERAGE_ORIGIN_M) -> None:
@@ -53,27 +55,38 @@ class PointAccumulator:
         """Forget every point."""
         self._keys = np.empty(0, dtype=np.int64)
         self._points = np.empty((0, 3), dtype=np.float32)
+        self._pending_keys: list[np.ndarray] = []
+        self._pending_points: list[np.ndarray] = []
+        self._pending = 0
 
     def __len__(self) -> int:
+        self._merge()
         return int(self._keys.size)
 
-    def add(self, points: np.ndarray) -> int:
-        """Add (M, 3) points in metres; return how many new cells they filled."""
+    def add(self, points: np.ndarray) -> None:
+        """Add (M, 3) points in metres."""
         points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         if points.shape[0] == 0:
-            return 0
+            return
         keys = pack_cells(voxel_cells(points, self.origin, self.resolution_m))
-        keys, first = np.unique(keys, return_index=True)  # first occurrence of each new cell
-        position = np.searchsorted(self._keys, keys)
-        known = position < self._keys.size
-        known[known] = self._keys[position[known]] == keys[known]
-        new = ~known
-        if not new.any():
-            return 0
-        self._keys = np.insert(self._keys, position[new], keys[new])
-        self._points = np.insert(self._points, position[new], points[first[new]].astype(np.float32), axis=0)
-        return int(new.sum())
+        keys, first = np.unique(keys, return_index=True)  # first occurrence of each cell in this batch
+        self._pending_keys.append(keys)
+        self._pending_points.append(points[first].astype(np.float32))
+        self._pending += keys.size
+        if self._pending > max(self._keys.size, 1 << 16):
+            self._merge()
+
+    def _merge(self) -> None:
+        if not self._pending_keys:
+            return
+        # Kept points first, so np.unique's first occurrence keeps the earliest point of every cell.
+        keys = np.concatenate([self._keys] + self._pending_keys)
+        points = np.concatenate([self._points] + self._pending_points)
+        self._keys, first = np.unique(keys, return_index=True)
+        self._points = points[first]
+        self._pending_keys, self._pending_points, self._pending = [], [], 0
 
     def points(self) -> np.ndarray:
         """(K, 3) float32 copy of the kept points, metres, in key order."""
+        self._merge()
         return self._points.copy()

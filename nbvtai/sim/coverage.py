@@ -28,7 +28,6 @@ import taichi as ti
 
 from nbvtai import backend
 from nbvtai.config import CoverageConfig
-from nbvtai.geometry.camera import backproject
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M, POINT_DEDUP_M, PointAccumulator, voxel_cells
 from nbvtai.sim.frame import HIT_BUILDING, check_frame, env_mask_array, pixel_ray
 
@@ -275,11 +274,28 @@ class CoverageTracker:
 
     def _keep_points(self, checked: Any, mask: np.ndarray) -> None:
         building = (checked.hit_kind == HIT_BUILDING) & (checked.depth > 0.0) & (mask[:, None, None, None] != 0)
+        # Back-projected on the device for all pixels at once: per env on the host it dominated evaluation.
+        points = np.empty(checked.depth.shape + (3,), np.float32)
+        self._points_kernel(checked.depth, checked.cameras, checked.focal_px, points)
         for e in np.flatnonzero(building.reshape(building.shape[0], -1).any(axis=1)):
-            points = backproject(checked.depth[e], checked.poses[e], checked.fov_deg)
-            self._accumulators[e].add(points[building[e]])
+            self._accumulators[e].add(points[e][building[e]])
 
     # ----------------------------------------------------------------------------------- kernels
+
+    @ti.kernel
+    def _points_kernel(
+        self,
+        depth: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        fx: ti.f32,
+        out: ti.types.ndarray(dtype=ti.f32, ndim=5),
+    ):
+        num_envs, num_drones, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
+        for e, a, i, j in ti.ndrange(num_envs, num_drones, height, width):
+            origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
+            point = origin + depth[e, a, i, j] * direction
+            for k in ti.static(range(3)):
+                out[e, a, i, j, k] = point[k]
 
     @ti.kernel
     def _reset_kernel(
