@@ -492,4 +492,3 @@ class OccupancyGrid:
             out[e, x, y, z, 1] = centre[1]
             out[e, x, y, z, 2] = centre[2]
             out[e, x, y, z, 3] = channel
-
