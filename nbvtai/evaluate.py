@@ -72,6 +72,25 @@ def load_policy(checkpoint: str | Path, device: str = "cpu") -> tuple[LearnedPol
     )
 
 
+def observation_compatible(config: EnvConfig, trained: EnvConfig) -> EnvConfig:
+    """``config`` with the settings that shape a trained policy's observation and action taken from ``trained``.
+
+    The evaluation camera and coverage voxel may differ from training (the observation does not depend
+    on the depth resolution); the grid, the grayscale views, the pose history length and the action
+    space may not.
+    """
+    return merge(
+        config,
+        {
+            "occupancy": to_dict(trained.occupancy),
+            "episode": to_dict(trained.episode),
+            "action": to_dict(trained.action),
+            "camera": {"gray_size": trained.camera.gray_size, "fov_deg": trained.camera.fov_deg},
+        },
+        source="trained policy's config",
+    )
+
+
 def manifest_hash(dataset: Dataset) -> str:
     """SHA-256 of the dataset's manifest.json: which data a report was computed on."""
     return hashlib.sha256((Path(dataset.path) / "manifest.json").read_bytes()).hexdigest()
@@ -112,7 +131,9 @@ def run_episodes(
     names = list(scenes) if scenes is not None else data.scenes(split)
     if env is None:
         cfg = resolve_config(config)
-        if cfg.episode.max_steps < views:
+        # A planner may fly T views whatever the training episode length; a learned policy's pose history
+        # has the length it was trained with, so its episodes end there (the curve is padded).
+        if cfg.episode.max_steps < views and not isinstance(policy, LearnedPolicy):
             cfg = merge(cfg, {"episode": {"max_steps": views}})
         env = BatchedNBVEnv(data, split, num_envs=min(num_envs, len(names)), config=cfg, seed=0, keep_points=True)
     index_of = {name: k for k, name in enumerate(env.scene_names)}
@@ -189,8 +210,8 @@ def evaluate(
     env_config = resolve_config(config)
     if checkpoint is not None:
         planner, saved = load_policy(checkpoint)
-        if saved is not None and config is None:
-            env_config = saved
+        if saved is not None:
+            env_config = saved if config is None else observation_compatible(env_config, saved)
         name = planner.name
     elif isinstance(policy, Planner):
         planner, name = policy, policy.name
