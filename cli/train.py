@@ -36,3 +36,18 @@ def train_command(
         f"trained {summary['steps']} steps ({summary['steps_per_second']:.0f} steps/s); "
         f"test AUC {100 * final['auc']:.1f}%, FCR {100 * final['final_coverage']:.1f}%; checkpoints in {out}"
     )
+
+
+@app.command("plot-training")
+def plot_training_command(
+    run: Path = typer.Argument(..., help="Run folder of nbv train."),
+    out: Path = typer.Option(Path("training.png"), "--out", help="Picture to write (PNG)."),
+) -> None:
+    """Plot a training run's learning curves: returns, coverage, and test AUC / FCR against env steps."""
+    from nbvtai.plotting import plot_training
+
+    try:
+        path = plot_training(run, out)
+    except ValueError as error:
+        raise fail(str(error)) from error
+    console.print(f"wrote {path}")

@@ -89,3 +89,59 @@ def plot_coverage(
     plt.close(figure)
     os.replace(tmp, out)
     return out
+
+
+def plot_training(run_dir: str | Path, out: str | Path) -> Path:
+    """Learning curves of a ``nbv train`` run: episode reward and final coverage of training episodes,
+    and the test-split AUC / FCR of the periodic evaluations, against env steps."""
+    import csv
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    run = Path(run_dir)
+    progress = run / "logs" / "progress.csv"
+    if not progress.is_file():
+        raise ValueError(f"{progress}: no training log (is {run} a run folder of nbv train?)")
+    with open(progress) as handle:
+        rows = list(csv.DictReader(handle))
+
+    def column(name: str) -> tuple[np.ndarray, np.ndarray]:
+        pairs = [(float(r["time/total_timesteps"]), float(r[name])) for r in rows if r.get(name) not in (None, "")]
+        return (np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])) if pairs else (np.zeros(0),) * 2
+
+    figure, (left, right) = plt.subplots(1, 2, figsize=(12, 4.2))
+    steps, reward = column("rollout/ep_rew_mean")
+    left.plot(steps, reward, color="tab:blue", label="episode return (mean of last 100)")
+    left.set_xlabel("env steps")
+    left.set_ylabel("return")
+    twin = left.twinx()
+    steps, coverage = column("nbv/episode_coverage_ratio")
+    twin.plot(steps, 100 * coverage, color="tab:orange", label="final coverage of training episodes (%)")
+    twin.set_ylabel("coverage (%)")
+    left.legend(loc="upper left", fontsize=8)
+    twin.legend(loc="lower right", fontsize=8)
+    left.set_title("training")
+    evals = run / "eval.csv"
+    if evals.is_file():
+        with open(evals) as handle:
+            points = list(csv.DictReader(handle))
+        x = [float(p["step"]) for p in points]
+        right.plot(x, [100 * float(p["auc"]) for p in points], "o-", label="AUC")
+        right.plot(x, [100 * float(p["final_coverage"]) for p in points], "s-", label="FCR")
+        right.legend(loc="lower right")
+    right.set_title("evaluation on the test split")
+    right.set_xlabel("env steps")
+    right.set_ylabel("%")
+    right.set_ylim(0, 100)
+    right.grid(True, alpha=0.3)
+    figure.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix or '.png'}")
+    figure.savefig(tmp, dpi=110)
+    plt.close(figure)
+    os.replace(tmp, out)
+    return out

@@ -51,6 +51,11 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
     summary = yaml.safe_load((run / "summary.yaml").read_text())
     assert summary["steps"] == 192 and summary["steps_this_run"] == 64
 
+    picture = tmp_path / "training.png"
+    result = runner.invoke(app, ["plot-training", str(run), "--out", str(picture)])
+    assert result.exit_code == 0, result.output
+    assert picture.read_bytes()[:4] == b"\x89PNG"
+
     report_path = tmp_path / "learned.json"
     result = runner.invoke(
         app,
