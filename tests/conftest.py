@@ -36,3 +36,13 @@ def nbv_dataset(tmp_path_factory) -> Path:
     report = run_jobs(procedural_jobs(3, 2, seed=0), out, params, workers=1, progress=False)
     assert not report.failed, report.failed
     return out
+
+
+@pytest.fixture(scope="session", autouse=True)
+def snode_tree_budget(taichi_cpu):
+    """Fail loudly if the suite comes near Taichi's limit of 512 SNode trees per process (it crashes there)."""
+    yield
+    import taichi as ti
+
+    trees = ti.lang.impl.get_runtime().prog.get_snode_tree_size()
+    assert trees < 400, f"{trees} Taichi SNode trees in one process: group fields with nbvtai.sim.fields.FieldGroup"

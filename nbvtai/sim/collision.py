@@ -10,6 +10,7 @@ import numpy as np
 import taichi as ti
 
 from nbvtai import backend
+from nbvtai.sim.fields import FieldGroup
 
 FAR_DISTANCE_M = 1.0e6
 """Distance reported outside every distance field: nothing to hit out there."""
@@ -50,15 +51,17 @@ class CollisionChecker:
         cells = np.array([float(c) for _, _, c in distance_fields], dtype=np.float32)
         if not np.all(cells > 0):
             raise ValueError("distance_fields: cell sizes must be positive")
-        self._values = ti.field(ti.f32, shape=int(values.size))
+        fields = FieldGroup()
+        self._values = fields.scalar(ti.f32, int(values.size))
+        self._offset = fields.scalar(ti.i32, self.num_scenes)
+        self._shape = fields.vector(3, ti.i32, self.num_scenes)
+        self._origin = fields.vector(3, ti.f32, self.num_scenes)
+        self._cell = fields.scalar(ti.f32, self.num_scenes)
+        fields.finalize()
         self._values.from_numpy(values)
-        self._offset = ti.field(ti.i32, shape=self.num_scenes)
         self._offset.from_numpy(offsets)
-        self._shape = ti.Vector.field(3, ti.i32, shape=self.num_scenes)
         self._shape.from_numpy(shapes)
-        self._origin = ti.Vector.field(3, ti.f32, shape=self.num_scenes)
         self._origin.from_numpy(origins)
-        self._cell = ti.field(ti.f32, shape=self.num_scenes)
         self._cell.from_numpy(cells)
         self.nbytes = int(values.nbytes + offsets.nbytes + shapes.nbytes + origins.nbytes + cells.nbytes)
         self._buffers: dict[tuple[int, int], tuple] = {}

@@ -29,6 +29,7 @@ import taichi as ti
 from nbvtai import backend
 from nbvtai.config import CoverageConfig
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M, POINT_DEDUP_M, PointAccumulator, voxel_cells
+from nbvtai.sim.fields import FieldGroup
 from nbvtai.sim.frame import HIT_BUILDING, check_frame, env_mask_array, pixel_ray
 
 _MAX_KEY = 2**31 - 1
@@ -93,15 +94,17 @@ class CoverageTracker:
             raise ValueError("too many ground-truth voxels in all scenes together for 32-bit offsets")
         self._words_per_env = int(-(-self._gt_voxels.max() // 32))
 
-        self._keys = ti.field(ti.i32, shape=int(offsets[-1]))
+        fields = FieldGroup()
+        self._keys = fields.scalar(ti.i32, int(offsets[-1]))
+        self._offsets = fields.scalar(ti.i32, self.num_scenes + 1)
+        self._base = fields.vector(3, ti.i32, self.num_scenes)
+        self._dims = fields.vector(3, ti.i32, self.num_scenes)
+        self._lattice_origin = fields.vector(3, ti.f32, ())
+        fields.finalize()
         self._keys.from_numpy(np.concatenate(keys).astype(np.int32))
-        self._offsets = ti.field(ti.i32, shape=self.num_scenes + 1)
         self._offsets.from_numpy(offsets.astype(np.int32))
-        self._base = ti.Vector.field(3, ti.i32, shape=self.num_scenes)
         self._base.from_numpy(np.stack(bases).astype(np.int32))
-        self._dims = ti.Vector.field(3, ti.i32, shape=self.num_scenes)
         self._dims.from_numpy(np.stack(dims).astype(np.int32))
-        self._lattice_origin = ti.Vector.field(3, ti.f32, shape=())
         self._lattice_origin[None] = self.origin.astype(np.float32).tolist()
 
         self.keep_points = bool(keep_points)
@@ -121,9 +124,11 @@ class CoverageTracker:
         if num_envs < 1:
             raise ValueError(f"num_envs must be at least 1, got {num_envs}")
         self.num_envs = num_envs
-        self._observed = ti.field(ti.i32, shape=num_envs * self._words_per_env)
-        self._observed_count = ti.field(ti.i32, shape=num_envs)
-        self._env_scene = ti.field(ti.i32, shape=num_envs)
+        fields = FieldGroup()
+        self._observed = fields.scalar(ti.i32, num_envs * self._words_per_env)
+        self._observed_count = fields.scalar(ti.i32, num_envs)
+        self._env_scene = fields.scalar(ti.i32, num_envs)
+        fields.finalize()
         self._env_scene.fill(-1)
         self._scene_of_env = np.full(num_envs, -1, dtype=np.int64)
         self._counts = np.zeros(num_envs, dtype=np.int64)

@@ -25,6 +25,7 @@ import taichi as ti
 
 from nbvtai import backend
 from nbvtai.geometry.camera import focal_length_px
+from nbvtai.sim.fields import FieldGroup
 from nbvtai.sim.frame import camera_frames, pixel_ray
 from nbvtai.sim.occupancy import OccupancyGrid, _next_axis, _segment_setup
 
@@ -81,7 +82,9 @@ class InformationGain:
         self.grid_shape = tuple(grid.shape)
         voxels = self.grid_shape[0] * self.grid_shape[1] * self.grid_shape[2]
         self._words = -(-voxels // 32)
-        self._seen = ti.field(ti.i32, shape=self.num_envs * self.max_candidates * self._words)
+        fields = FieldGroup()
+        self._seen = fields.scalar(ti.i32, self.num_envs * self.max_candidates * self._words)
+        fields.finalize()
 
     def gains(self, poses: Any) -> np.ndarray:
         """(N, C) int64 distinct unknown voxels each candidate pose would see in its env's grid.

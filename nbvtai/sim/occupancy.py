@@ -42,6 +42,7 @@ import taichi as ti
 
 from nbvtai import backend
 from nbvtai.config import OccupancyConfig
+from nbvtai.sim.fields import FieldGroup
 from nbvtai.sim.frame import HIT_BUILDING, HIT_GROUND, check_frame, env_mask_array, pixel_ray
 
 BOUNDARY_TOLERANCE_VOXELS = 1e-4
@@ -173,17 +174,19 @@ class OccupancyGrid:
         self.miss_range_m = float(miss_range_m)
 
         grid_shape = (self.num_envs, *shape)
-        self._log_odds = ti.field(ti.f32, shape=grid_shape)
+        fields = FieldGroup()
+        self._log_odds = fields.scalar(ti.f32, grid_shape)
         # Integer ray counts of the frame being integrated (zero between frames): see the module docstring.
-        self._free_count = ti.field(ti.i32, shape=grid_shape)
-        self._occupied_count = ti.field(ti.i32, shape=grid_shape)
+        self._free_count = fields.scalar(ti.i32, grid_shape)
+        self._occupied_count = fields.scalar(ti.i32, grid_shape)
         # Blocks a ray touched this frame: the per-voxel update visits only those (a 128^3 grid is mostly
         # untouched by one frame, and a full sweep would cost as much as the rays themselves).
         blocks = tuple(-(-s // DIRTY_BLOCK) for s in shape)
-        self._dirty = ti.field(ti.i32, shape=(self.num_envs, *blocks))
-        self._lower = ti.Vector.field(3, ti.f32, shape=self.num_envs)
-        self._voxels_per_m = ti.Vector.field(3, ti.f32, shape=self.num_envs)
-        self._voxel_size = ti.Vector.field(3, ti.f32, shape=self.num_envs)
+        self._dirty = fields.scalar(ti.i32, (self.num_envs, *blocks))
+        self._lower = fields.vector(3, ti.f32, self.num_envs)
+        self._voxels_per_m = fields.vector(3, ti.f32, self.num_envs)
+        self._voxel_size = fields.vector(3, ti.f32, self.num_envs)
+        fields.finalize()
         self._bounds = np.zeros((self.num_envs, 2, 3), dtype=np.float64)
         self._set_bounds(np.arange(self.num_envs), self._check_bounds(bounds, self.num_envs, "bounds"))
 

@@ -25,6 +25,7 @@ import taichi as ti
 from nbvtai import backend
 from nbvtai.geometry.bvh import BVH, build_bvh
 from nbvtai.geometry.mesh import Mesh
+from nbvtai.sim.fields import FieldGroup
 
 
 @ti.data_oriented
@@ -108,11 +109,13 @@ class SceneBank:
         triangles = np.concatenate(
             [corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]], axis=1
         )
-        self.nodes = ti.Vector.field(8, ti.f32, shape=self.total_nodes)
-        self.triangles = ti.Vector.field(9, ti.f32, shape=self.total_triangles)
-        self.tri_albedo = ti.field(ti.f32, shape=self.total_triangles)
-        self.tri_id = ti.field(ti.i32, shape=self.total_triangles)
-        self.scene_root = ti.field(ti.i32, shape=self.num_scenes)
+        fields = FieldGroup()
+        self.nodes = fields.vector(8, ti.f32, self.total_nodes)
+        self.triangles = fields.vector(9, ti.f32, self.total_triangles)
+        self.tri_albedo = fields.scalar(ti.f32, self.total_triangles)
+        self.tri_id = fields.scalar(ti.i32, self.total_triangles)
+        self.scene_root = fields.scalar(ti.i32, self.num_scenes)
+        fields.finalize()
         self.nodes.from_numpy(nodes)
         self.triangles.from_numpy(np.ascontiguousarray(triangles, dtype=np.float32))
         self.tri_albedo.from_numpy(np.clip(np.concatenate(albedo_all), 0.0, 1.0))
