@@ -78,4 +78,7 @@ from cli import render as _render  # noqa: E402,F401
 from cli import train as _train  # noqa: E402,F401
 
 if __name__ == "__main__":
-    app()
+    # Run as a script the module is __main__, and the command modules registered on cli.main's app.
+    from cli.main import app as registered_app
+
+    registered_app()

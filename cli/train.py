@@ -51,3 +51,18 @@ def plot_training_command(
     except ValueError as error:
         raise fail(str(error)) from error
     console.print(f"wrote {path}")
+
+
+@app.command("export-policy")
+def export_policy_command(
+    checkpoint: Path = typer.Argument(..., help="A checkpoint of nbv train (e.g. RUN/best.zip)."),
+    out: Path = typer.Option(..., "--out", help="The policy file to write (.zip; its config goes beside it as .yaml)."),
+) -> None:
+    """Export a checkpoint for sharing: without optimizer state, with its training config beside it."""
+    from nbvtai.train import export_policy
+
+    try:
+        path = export_policy(checkpoint, out)
+    except FileNotFoundError as error:
+        raise fail(str(error)) from error
+    console.print(f"wrote {path} ({path.stat().st_size / 1e6:.1f} MB) and {path.with_suffix('.yaml')}")

@@ -21,10 +21,10 @@ from nbvtai.config import TrainConfig, load_config, to_dict
 
 
 def find_run_config(checkpoint: str | Path) -> TrainConfig | None:
-    """The :class:`TrainConfig` of the run a checkpoint belongs to (``config.yaml`` beside it or above it)."""
+    """The :class:`TrainConfig` of a checkpoint: ``<name>.yaml`` beside it (an exported policy), or its run's
+    ``config.yaml`` beside it or one folder up."""
     path = Path(checkpoint).resolve()
-    for folder in (path.parent, path.parent.parent):
-        candidate = folder / "config.yaml"
+    for candidate in (path.with_suffix(".yaml"), path.parent / "config.yaml", path.parent.parent / "config.yaml"):
         if candidate.is_file():
             return load_config(candidate, TrainConfig)
     return None
@@ -266,3 +266,27 @@ def train(
     }
     _write_yaml(out / "summary.yaml", summary)
     return summary
+
+
+def export_policy(checkpoint: str | Path, out: str | Path) -> Path:
+    """Write a checkpoint for shipping: no optimizer moments, weights stored as float16 (a sixth of the size).
+
+    The file loads with ``PPO.load`` as any checkpoint (the weights are cast back to float32 on loading;
+    a policy's actions do not notice the rounding; its optimizer starts afresh if training goes on);
+    the run's ``config.yaml`` is copied beside it as ``<out stem>.yaml`` so that ``nbv eval`` finds the
+    observation settings the policy was trained with.
+    """
+    from stable_baselines3 import PPO
+
+    checkpoint, out = Path(checkpoint), Path(out)
+    config = find_run_config(checkpoint)
+    if config is None:
+        raise FileNotFoundError(f"{checkpoint}: no config.yaml of its run beside it or above it")
+    model = PPO.load(str(checkpoint), device="cpu")
+    optimizer = model.policy.optimizer
+    # A fresh optimizer of the same kind: Adam's state is empty until its first step.
+    model.policy.optimizer = type(optimizer)(model.policy.parameters(), **optimizer.defaults)
+    model.policy.half()
+    _atomic_save(model, out)
+    _write_yaml(out.with_suffix(".yaml"), to_dict(config))
+    return out

@@ -56,14 +56,20 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
     assert result.exit_code == 0, result.output
     assert picture.read_bytes()[:4] == b"\x89PNG"
 
+    exported = tmp_path / "shipped" / "policy.zip"
+    result = runner.invoke(app, ["export-policy", str(run / "best.zip"), "--out", str(exported)])
+    assert result.exit_code == 0, result.output
+    assert exported.stat().st_size < (run / "best.zip").stat().st_size / 2
+    assert exported.with_suffix(".yaml").is_file()
+
     report_path = tmp_path / "learned.json"
     result = runner.invoke(
         app,
-        ["eval", "--checkpoint", str(run / "best.zip"), "--dataset", str(nbv_dataset), "--views", "4",
+        ["eval", "--checkpoint", str(exported), "--dataset", str(nbv_dataset), "--views", "4",
          "--out", str(report_path)],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
     report = json.loads(report_path.read_text())
-    assert report["policy"] == "gennbv" and len(report["episodes"]) == 2
+    assert report["policy"] == "policy" and len(report["episodes"]) == 2
     # The checkpoint's own env config (32 x 32 depth) is used when no --config is given.
     assert report["depth_resolution"] == [32, 32]
