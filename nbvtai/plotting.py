@@ -105,8 +105,11 @@ def plot_training(run_dir: str | Path, out: str | Path) -> Path:
     progress = run / "logs" / "progress.csv"
     if not progress.is_file():
         raise ValueError(f"{progress}: no training log (is {run} a run folder of nbv train?)")
-    with open(progress) as handle:
-        rows = list(csv.DictReader(handle))
+    rows = []
+    # Resumed runs leave their earlier segments as progress_<step>.csv.
+    for segment in sorted(progress.parent.glob("progress_*.csv")) + [progress]:
+        with open(segment) as handle:
+            rows += list(csv.DictReader(handle))
 
     def column(name: str) -> tuple[np.ndarray, np.ndarray]:
         pairs = [(float(r["time/total_timesteps"]), float(r[name])) for r in rows if r.get(name) not in (None, "")]

@@ -243,6 +243,10 @@ def train(
         model = PPO.load(str(last), env=vec, device=config.device)
     else:
         model = make_model(config, vec)
+    progress_csv = out / "logs" / "progress.csv"
+    if resume and progress_csv.is_file():
+        # SB3's CSV logger starts its file afresh: keep the earlier segment under the step it ended at.
+        os.replace(progress_csv, progress_csv.with_name(f"progress_{model.num_timesteps:09d}.csv"))
     model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"]))
     start = model.num_timesteps
     callback = _callback(config, out, progress, start)
