@@ -10,6 +10,20 @@ from typing import Any
 import numpy as np
 
 
+def save_figure(figure, out: str | Path, dpi: int = 110) -> Path:
+    """Lay out, save (to a temporary name, then renamed: never a half-written picture) and close a figure."""
+    import matplotlib.pyplot as plt
+
+    figure.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.stem}.tmp{out.suffix or '.png'}")
+    figure.savefig(tmp, dpi=dpi)
+    plt.close(figure)
+    os.replace(tmp, out)
+    return out
+
+
 def _curves(report: dict[str, Any]) -> tuple[list[str], np.ndarray]:
     """Scene names and the (episodes, T) CR curves of a report, short curves padded with their last value."""
     views = int(report["views"])
@@ -82,13 +96,7 @@ def plot_coverage(
     main.set_xlim(1, max(int(r["views"]) for r in reports))
     main.grid(True, alpha=0.3)
     main.legend(loc="lower right", fontsize=9)
-    figure.tight_layout()
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix or '.png'}")
-    figure.savefig(tmp, dpi=120)
-    plt.close(figure)
-    os.replace(tmp, out)
-    return out
+    return save_figure(figure, out, dpi=120)
 
 
 def plot_training(run_dir: str | Path, out: str | Path) -> Path:
@@ -140,11 +148,4 @@ def plot_training(run_dir: str | Path, out: str | Path) -> Path:
     right.set_ylabel("%")
     right.set_ylim(0, 100)
     right.grid(True, alpha=0.3)
-    figure.tight_layout()
-    out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix or '.png'}")
-    figure.savefig(tmp, dpi=110)
-    plt.close(figure)
-    os.replace(tmp, out)
-    return out
+    return save_figure(figure, out, dpi=110)

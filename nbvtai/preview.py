@@ -8,6 +8,7 @@ import numpy as np
 
 from nbvtai.data import Dataset
 from nbvtai.geometry.camera import look_at_pose
+from nbvtai.plotting import save_figure
 
 
 def preview_poses(bounds: np.ndarray, fov_deg: float) -> np.ndarray:
@@ -61,11 +62,4 @@ def write_preview(
     for axis, image, (split, name) in zip(axes.flat, gray, names):
         axis.imshow(image, cmap="gray", vmin=0, vmax=255)
         axis.set_title(f"{name.removeprefix('house_')} ({split})", fontsize=7)
-    figure.tight_layout()
-    png_path = Path(png_path)
-    png_path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = png_path.with_name(f".{png_path.stem}.tmp.png")
-    figure.savefig(tmp, dpi=100)
-    plt.close(figure)
-    tmp.replace(png_path)
-    return png_path
+    return save_figure(figure, png_path, dpi=100)
