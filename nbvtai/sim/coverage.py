@@ -5,12 +5,13 @@ Ground truth (GenNBV): the Poisson-disk points of each scene's mesh, voxelized a
 into it; a depth point in a voxel without GT points counts nothing. The coverage ratio is
 CR = observed GT voxels / all GT voxels of the env's scene, and ``update`` returns this frame's gain.
 
-Storage is sparse and portable to every Taichi backend (32-bit integers only):
+Storage is compact and portable to every Taichi backend (32-bit integers only):
 
-- per scene, the GT cells relative to the scene's minimum cell, packed into one int32 key
-  ``(lx * dy + ly) * dz + lz`` and sorted; all scenes' keys are concatenated with offsets, and the
-  kernel finds a point's key by binary search (at 0.1 m a 15 x 15 x 8 m building has about 10^5 GT
-  voxels: 0.4 MB of keys);
+- per scene, the GT cells relative to the scene's minimum cell, numbered ``(lx * dy + ly) * dz + lz``;
+  a bitmap over the scene's box of cells marks the GT ones, and a rank per 32-bit word (GT voxels in
+  the words before it) turns a marked cell into its index among the scene's sorted GT voxels with one
+  popcount (at 0.1 m a 15 x 15 x 8 m building's box has 1.8 M cells: 0.45 MB of bitmap and ranks;
+  a sorted-key binary search needed the same memory and ~17 dependent random reads per point);
 - per environment, one observed bit per GT voxel of its scene, in a flat buffer with a stride of the
   largest scene's voxel count. Marking uses an atomic OR that returns the old word, so each voxel is
   counted exactly once however many pixels and threads hit it; the counts are integers, and the result
@@ -93,16 +94,34 @@ class CoverageTracker:
         if offsets[-1] > _MAX_KEY:
             raise ValueError("too many ground-truth voxels in all scenes together for 32-bit offsets")
         self._words_per_env = int(-(-self._gt_voxels.max() // 32))
+        # Occupancy bitmap of each scene's box of cells with the rank (GT voxels before each word): a cell's
+        # GT index is rank + popcount of the lower bits, one read instead of a binary search (random reads
+        # through ~17 levels). At 0.1 m a 15 x 15 x 8 m building's box is 1.8 M cells: 450 kB with ranks.
+        words, ranks, word_offsets = [], [], [0]
+        for scene_keys, extent in zip(keys, dims):
+            count = -(-int(np.prod(extent)) // 32)
+            bitmap = np.zeros(count, dtype=np.uint32)
+            np.bitwise_or.at(bitmap, scene_keys >> 5, (np.uint32(1) << (scene_keys & 31).astype(np.uint32)))
+            per_word = np.unpackbits(bitmap.view(np.uint8)).reshape(-1, 32).sum(axis=1)
+            words.append(bitmap.view(np.int32))
+            ranks.append(np.concatenate([[0], np.cumsum(per_word)[:-1]]).astype(np.int32))
+            word_offsets.append(word_offsets[-1] + count)
+        if word_offsets[-1] > _MAX_KEY:
+            raise ValueError("ground-truth bitmaps of all scenes together exceed 2^31 words; use a larger voxel_size")
+        self.gt_nbytes = int(8 * word_offsets[-1])
+        """Device bytes of the ground-truth lookup (bitmap and ranks) of all scenes."""
 
         fields = FieldGroup()
-        self._keys = fields.scalar(ti.i32, int(offsets[-1]))
-        self._offsets = fields.scalar(ti.i32, self.num_scenes + 1)
+        self._bitmap = fields.scalar(ti.i32, word_offsets[-1])
+        self._rank = fields.scalar(ti.i32, word_offsets[-1])
+        self._word_offsets = fields.scalar(ti.i32, self.num_scenes + 1)
         self._base = fields.vector(3, ti.i32, self.num_scenes)
         self._dims = fields.vector(3, ti.i32, self.num_scenes)
         self._lattice_origin = fields.vector(3, ti.f32, ())
         fields.finalize()
-        self._keys.from_numpy(np.concatenate(keys).astype(np.int32))
-        self._offsets.from_numpy(offsets.astype(np.int32))
+        self._bitmap.from_numpy(np.concatenate(words))
+        self._rank.from_numpy(np.concatenate(ranks))
+        self._word_offsets.from_numpy(np.asarray(word_offsets, dtype=np.int32))
         self._base.from_numpy(np.stack(bases).astype(np.int32))
         self._dims.from_numpy(np.stack(dims).astype(np.int32))
         self._lattice_origin[None] = self.origin.astype(np.float32).tolist()
@@ -314,20 +333,14 @@ class CoverageTracker:
 
     @ti.func
     def _find_key(self, scene: ti.i32, key: ti.i32) -> ti.i32:
-        """Index in the scene's GT voxels of ``key`` (binary search over its sorted keys), or -1."""
-        first = self._offsets[scene]
-        lo = first
-        hi = self._offsets[scene + 1]
-        end = hi
-        while lo < hi:
-            mid = lo + (hi - lo) // 2
-            if self._keys[mid] < key:
-                lo = mid + 1
-            else:
-                hi = mid
+        """Index in the scene's sorted GT voxels of local cell ``key``, or -1 when the cell holds no GT point."""
+        w = self._word_offsets[scene] + (key >> 5)
+        bit = key & 31
+        word = self._bitmap[w]
         found = -1
-        if lo < end and self._keys[lo] == key:
-            found = lo - first
+        if (word >> bit) & 1 != 0:
+            # Bits below this one (bit 31's mask wraps to 0x7fffffff, still the lower 31 bits).
+            found = self._rank[w] + ti.math.popcnt(word & ((ti.i32(1) << bit) - 1))
         return found
 
     @ti.kernel
