@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import platform
+import sys
 
 import typer
 from rich.console import Console
@@ -17,7 +18,8 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_show_locals=False,
 )
-console = Console()
+# Logs and pipes get a width that fits the report tables (rich assumes 80 columns off a terminal).
+console = Console(width=None if sys.stdout.isatty() else 140)
 
 
 def fail(message: str, code: int = 2) -> typer.Exit:
