@@ -37,6 +37,19 @@ def ensure_dataset(path: str | None) -> Path:
     return out
 
 
+def per_env_bytes(core) -> int:
+    """Bytes of the state each env adds: occupancy fields, coverage bits, rendered frame and observations."""
+    x, y, z = core.config.occupancy.shape
+    cam, ep = core.config.camera, core.config.episode
+    occupancy = x * y * z * (4 + 4 + 4)  # log-odds and the two ray counters
+    coverage = 4 * core.coverage._words_per_env + 16
+    frame = core.num_drones * (cam.depth_width * cam.depth_height * (4 + 1 + 4) + cam.gray_size**2)
+    observation = x * y * z * 4 * 4 + core.num_drones * (
+        ep.gray_history * cam.gray_size**2 + core.max_steps * 5 * 4 * 2
+    )
+    return occupancy + coverage + frame + observation
+
+
 def open3d_reference(env, poses: np.ndarray, repeats: int) -> float:
     """Embree rays/s on the first env's scene for the same views (rays generated on the host beforehand)."""
     import open3d as o3d
@@ -87,8 +100,9 @@ def run_case(dataset: Path, num_envs: int, depth: int, steps: int) -> float:
     print(
         f"  {'other':12s} {other / steps * 1e3:8.2f} ms/step  {100 * other / wall:5.1f} %  (actions, rewards, adapters)"
     )
-    print(f"  memory: {built - before:.0f} MB for the env (scene bank {core.scene_bank.nbytes / 1e6:.1f} MB, "
+    print(f"  memory: {built - before:.0f} MB resident for the env (scene bank {core.scene_bank.nbytes / 1e6:.1f} MB, "
           f"distance fields {core.collision.nbytes / 1e6:.1f} MB for {len(core.scene_names)} scenes)")  # fmt: skip
+    print(f"  per-env state: {per_env_bytes(core) / 1e6:.2f} MB (grid, coverage bits, frame and observation buffers)")
     del vec, core
     return built - before
 
@@ -103,9 +117,8 @@ def main() -> None:
 
     print(f"Taichi arch: {backend.init(args.arch)}")
     dataset = ensure_dataset(args.dataset)
-    small = run_case(dataset, 4, 400, max(5, args.steps // 2))
-    large = run_case(dataset, 16, 128, args.steps)
-    print(f"\nper-env memory (growth of N = 16 at 128^2 over N = 4 at 400^2, / 12): {(large - small) / 12:.1f} MB")
+    run_case(dataset, 16, 128, args.steps)
+    run_case(dataset, 4, 400, max(5, args.steps // 2))
     if args.arch != "cpu":
         run_case(dataset, 256, 400, max(5, args.steps // 4))
 
