@@ -20,7 +20,9 @@ $NBV preprocess --recipe datasets/default.yaml --out "$DATA" --workers "$WORKERS
 code_hash="$(cat pyproject.toml nbvtai/*.py nbvtai/*/*.py | sha256sum | cut -c1-16)"
 inputs_hash() {  # code, dataset manifest, eval config, arguments and any file among them (a checkpoint)
     {
-        echo "$code_hash"; cat "$DATA/manifest.json" "$CONFIG"; echo "$@"
+        echo "$code_hash"; cat "$CONFIG"; echo "$@"
+        # The manifest without its run time, which every (even skipping) preprocess run rewrites.
+        .venv/bin/python -c 'import json, sys; m = json.load(open(sys.argv[1])); m.pop("seconds", None); print(json.dumps(m, sort_keys=True))' "$DATA/manifest.json"
         for arg in "$@"; do if [ -f "$arg" ]; then sha256sum "$arg"; fi; done
     } | sha256sum | cut -c1-16
 }
