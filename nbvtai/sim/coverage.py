@@ -343,6 +343,17 @@ class CoverageTracker:
             found = self._rank[w] + ti.math.popcnt(word & ((ti.i32(1) << bit) - 1))
         return found
 
+    @ti.func
+    def _gt_index(self, scene: ti.i32, point) -> ti.i32:
+        """Index among the scene's GT voxels of the cell holding world ``point`` (metres), or -1."""
+        cell = ti.cast(ti.floor((point - self._lattice_origin[None]) / self.voxel_size), ti.i32)
+        local = cell - self._base[scene]
+        dims = self._dims[scene]
+        index = -1
+        if (local >= 0).all() and (local < dims).all():
+            index = self._find_key(scene, (local[0] * dims[1] + local[1]) * dims[2] + local[2])
+        return index
+
     @ti.kernel
     def _update_kernel(
         self,
@@ -358,21 +369,16 @@ class CoverageTracker:
             scene = self._env_scene[e]
             if env_mask[e] != 0 and t > 0.0 and ti.i32(hit_kind[e, a, i, j]) == HIT_BUILDING and scene >= 0:
                 origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
-                point = origin + t * direction
-                cell = ti.cast(ti.floor((point - self._lattice_origin[None]) / self.voxel_size), ti.i32)
-                local = cell - self._base[scene]
-                dims = self._dims[scene]
-                if (local >= 0).all() and (local < dims).all():
-                    index = self._find_key(scene, (local[0] * dims[1] + local[1]) * dims[2] + local[2])
-                    if index >= 0:
-                        word = e * self._words_per_env + (index >> 5)
-                        bit = ti.i32(1) << (index & 31)
-                        # Plain read first: most hits land in voxels already observed, and skipping the
-                        # atomic there keeps the word's cache line shared between threads.
-                        if self._observed[word] & bit == 0:
-                            old = ti.atomic_or(self._observed[word], bit)
-                            if old & bit == 0:
-                                ti.atomic_add(self._observed_count[e], 1)
+                index = self._gt_index(scene, origin + t * direction)
+                if index >= 0:
+                    word = e * self._words_per_env + (index >> 5)
+                    bit = ti.i32(1) << (index & 31)
+                    # Plain read first: most hits land in voxels already observed, and skipping the
+                    # atomic there keeps the word's cache line shared between threads.
+                    if self._observed[word] & bit == 0:
+                        old = ti.atomic_or(self._observed[word], bit)
+                        if old & bit == 0:
+                            ti.atomic_add(self._observed_count[e], 1)
 
     @ti.kernel
     def _candidate_gain_kernel(
@@ -392,18 +398,13 @@ class CoverageTracker:
             scene = self._env_scene[e]
             if t > 0.0 and ti.i32(hit_kind[e, c, i, j]) == HIT_BUILDING and scene >= 0:
                 origin, direction = pixel_ray(cameras, e, c, i, j, width, height, fx)
-                point = origin + t * direction
-                cell = ti.cast(ti.floor((point - self._lattice_origin[None]) / self.voxel_size), ti.i32)
-                local = cell - self._base[scene]
-                dims = self._dims[scene]
-                if (local >= 0).all() and (local < dims).all():
-                    index = self._find_key(scene, (local[0] * dims[1] + local[1]) * dims[2] + local[2])
-                    if index >= 0:
-                        bit = ti.i32(1) << (index & 31)
-                        # Already observed by the env: no gain. The env's bitset is only read here.
-                        if self._observed[e * self._words_per_env + (index >> 5)] & bit == 0:
-                            word = (e * num_candidates + c) * self._words_per_env + (index >> 5)
-                            if seen[word] & bit == 0:
-                                old = ti.atomic_or(seen[word], bit)
-                                if old & bit == 0:
-                                    ti.atomic_add(counts[e, c], 1)
+                index = self._gt_index(scene, origin + t * direction)
+                if index >= 0:
+                    bit = ti.i32(1) << (index & 31)
+                    # Already observed by the env: no gain. The env's bitset is only read here.
+                    if self._observed[e * self._words_per_env + (index >> 5)] & bit == 0:
+                        word = (e * num_candidates + c) * self._words_per_env + (index >> 5)
+                        if seen[word] & bit == 0:
+                            old = ti.atomic_or(seen[word], bit)
+                            if old & bit == 0:
+                                ti.atomic_add(counts[e, c], 1)
