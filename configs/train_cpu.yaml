@@ -1,21 +1,28 @@
-# Training sized for a 2-core CPU. The policy's observation (20^3 grid, 64 x 64 grayscale, poses) does not
-# depend on the depth camera, so training renders depth at 96 x 96. By DESIGN.md's rule a depth pixel at
-# 12 m then covers 2 x 12 x tan(45 deg) / 96 = 0.25 m, so coverage (the reward) is scored on 0.3 m voxels;
-# evaluation uses its own camera and voxel (configs/eval_cpu.yaml or the paper's) and states both.
+# Training sized for a 2-core CPU (about 1 M steps in 2 hours against the paper's 32.8 M on a V100).
+# - Camera: the policy's observation (20^3 grid, 64 x 64 grayscale, poses) does not depend on the depth
+#   camera, so training renders depth at 96 x 96. By DESIGN.md's rule a depth pixel at 12 m then covers
+#   2 x 12 x tan(45 deg) / 96 = 0.25 m, so coverage (the reward) is scored on 0.3 m voxels; evaluation
+#   uses its own camera and voxel (configs/eval_cpu.yaml or the paper's) and states both.
+# - Action: the orbit box (see nbvtai.envs.core.PoseSpace): every action looks at the building and the
+#   zero action circles it, where the paper's box starts a policy inside the building. A smaller initial
+#   standard deviation (0.37 of the box) and no entropy bonus keep the deterministic mean, which
+#   evaluation uses, close to what training explores.
+# - Episodes of T = 30 views, the evaluation protocol for houses.
 dataset: data/default
 num_envs: 16
 total_timesteps: 1000000
 seed: 0
 device: cpu
 checkpoint_every: 50000
-eval_every: 100000
+eval_every: 50000
 eval_views: 30
 eval_scenes: 16
 env:
   arch: cpu
   camera: {depth_width: 96, depth_height: 96, fov_deg: 90.0, gray_size: 64}
   coverage: {voxel_size_m: 0.3}
-  episode: {max_steps: 50, gray_history: 5}
+  action: {kind: orbit}
+  episode: {max_steps: 30, gray_history: 5}
 ppo:
   n_steps: 128
   batch_size: 256
@@ -25,6 +32,7 @@ ppo:
   gae_lambda: 0.95
   clip_range: 0.2
   vf_coef: 0.8
-  ent_coef: 0.01
+  ent_coef: 0.0
   max_grad_norm: 1.0
   target_kl: 0.05
+  log_std_init: -1.0

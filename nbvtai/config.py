@@ -82,8 +82,9 @@ class CoverageConfig:
 class ActionConfig:
     """The 5-D absolute pose action (x, y, z, pitch, yaw)."""
 
-    kind: Literal["continuous", "multidiscrete"] = "continuous"
-    """'continuous': Box [-1, 1]^5 mapped to the bounds (paper); 'multidiscrete': the released grid."""
+    kind: Literal["continuous", "multidiscrete", "orbit"] = "continuous"
+    """'continuous': Box [-1, 1]^5 mapped to the bounds (paper); 'multidiscrete': the released grid;
+    'orbit': Box [-1, 1]^5 read as a move around the building (see the ``orbit_*`` fields)."""
     x_m: tuple[float, float] = (-12.0, 12.0)
     """Bounds of x in metres."""
     y_m: tuple[float, float] = (-12.0, 12.0)
@@ -100,6 +101,15 @@ class ActionConfig:
     """Grid step of pitch in degrees for the multidiscrete action."""
     yaw_step_deg: float = 30.0
     """Grid step of yaw in degrees for the multidiscrete action."""
+    orbit_azimuth_step_deg: tuple[float, float] = (-30.0, 150.0)
+    """Orbit action 0: the azimuth step about the footprint centre from the current position (degrees,
+    counter-clockwise). Its midpoint, 60 degrees, is the uniform baseline's step, so the zero action circles."""
+    orbit_elevation_deg: tuple[float, float] = (10.0, 75.0)
+    """Orbit action 1: elevation of the new position seen from the footprint centre at ground level (degrees)."""
+    orbit_radius_scale: tuple[float, float] = (0.9, 1.3)
+    """Orbit action 2: distance from the footprint centre as a multiple of the scene's hemisphere radius."""
+    orbit_offset_deg: float = 30.0
+    """Orbit actions 3 and 4: pitch and yaw offsets (+- degrees) from looking at the footprint centre."""
 
 
 @dataclass
@@ -345,6 +355,8 @@ class PPOConfig:
     """Gradient clipping norm."""
     target_kl: float | None = 0.05
     """Stop an update early when the KL divergence exceeds this (None: never)."""
+    log_std_init: float = 0.0
+    """Initial log standard deviation of the Gaussian policy, in units of the [-1, 1] action box."""
 
 
 @dataclass

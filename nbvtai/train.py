@@ -67,6 +67,7 @@ def make_model(config: TrainConfig, vec_env: Any) -> Any:
         seed=config.seed,
         device=config.device,
         policy_kwargs=policy_kwargs(
+            log_std_init=p.log_std_init,
             use_grid=config.policy.use_grid,
             use_gray=config.policy.use_gray,
             use_poses=config.policy.use_poses,

@@ -26,6 +26,7 @@ from gymnasium import spaces
 
 from nbvtai.config import EnvConfig, load_config, merge
 from nbvtai.data import Dataset
+from nbvtai.geometry.camera import look_at_pose
 from nbvtai.sim.collision import CollisionChecker
 from nbvtai.sim.coverage import CoverageTracker
 from nbvtai.sim.occupancy import OccupancyGrid
@@ -85,7 +86,19 @@ def resolve_config(config: str | Path | EnvConfig | None = None, **overrides: An
 
 
 class PoseSpace:
-    """Bounds of the 5-D absolute pose and the maps between actions and poses (radians inside)."""
+    """Bounds of the 5-D absolute pose and the maps between actions and poses (radians inside).
+
+    Three action kinds reach the same poses. 'continuous' (the paper) maps Box [-1, 1]^5 linearly to
+    the bounds of (x, y, z, pitch, yaw); 'multidiscrete' (the released code) indexes a grid in them.
+    'orbit' reads Box [-1, 1]^5 as (azimuth step, elevation, radius, pitch offset, yaw offset) about
+    the footprint centre at ground level: the new position lies at the current azimuth plus the step,
+    at the given elevation and at radius x the scene's hemisphere radius (clipped to the bounds), and
+    the camera looks at the centre turned by the two offsets. In the paper's box the zero action sits
+    inside the building and most actions look away from it; in the orbit box every action looks at the
+    building and the zero action circles it at the uniform baseline's step, which is what lets a policy
+    trained for a CPU budget (under 1 M steps against the paper's 32.8 M) learn in time. The orbit maps
+    need the drones' current poses and the scenes' hemisphere radii (``current``, ``radius``).
+    """
 
     def __init__(self, config: EnvConfig):
         a = config.action
@@ -108,19 +121,39 @@ class PoseSpace:
             ]
         )
         self.step = steps
+        self.orbit_low = np.radians(
+            [a.orbit_azimuth_step_deg[0], a.orbit_elevation_deg[0], 0.0, -a.orbit_offset_deg, -a.orbit_offset_deg]
+        )
+        self.orbit_high = np.radians(
+            [a.orbit_azimuth_step_deg[1], a.orbit_elevation_deg[1], 0.0, a.orbit_offset_deg, a.orbit_offset_deg]
+        )
+        self.orbit_low[2], self.orbit_high[2] = a.orbit_radius_scale
+        if self.kind == "orbit" and not np.all(self.orbit_high > self.orbit_low):
+            raise ValueError("orbit action: every range's upper end must exceed its lower end")
+        if self.kind == "orbit" and self.orbit_high[0] - self.orbit_low[0] > 2.0 * math.pi:
+            raise ValueError("orbit action: the azimuth step range must not exceed 360 degrees")
         # Yaw is periodic: its upper end is the lower end again, so the grid excludes it.
         counts = np.floor((self.high - self.low) / steps + 1e-6).astype(np.int64) + 1
         counts[4] = max(1, int(round((self.high[4] - self.low[4]) / steps[4])))
         self.nvec = counts
 
     def action_space(self) -> spaces.Space:
-        if self.kind == "continuous":
+        if self.kind in ("continuous", "orbit"):
             return spaces.Box(-1.0, 1.0, shape=(5,), dtype=np.float32)
         return spaces.MultiDiscrete(self.nvec.astype(np.int64))
 
-    def to_pose(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Map actions (..., 5) to poses (..., 5) float32 (radians); also return which were clipped."""
+    def to_pose(
+        self, actions: np.ndarray, current: np.ndarray | None = None, radius: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Map actions (..., 5) to poses (..., 5) float32 (radians); also return which were clipped.
+
+        ``current`` (..., 5) poses and ``radius`` (broadcast to ``actions[..., 0]``, metres) are the
+        orbit action's context: the drones' poses before the move and their scenes' hemisphere radii.
+        """
         actions = np.asarray(actions, dtype=np.float64)
+        if self.kind == "orbit":
+            clipped = np.any((actions < -1.0) | (actions > 1.0), axis=-1)
+            return self._orbit_to_pose(np.clip(actions, -1.0, 1.0), current, radius), clipped
         if self.kind == "continuous":
             clipped = np.any((actions < -1.0) | (actions > 1.0), axis=-1)
             unit = (np.clip(actions, -1.0, 1.0) + 1.0) / 2.0
@@ -132,8 +165,16 @@ class PoseSpace:
             poses = self.low + index * self.step
         return poses.astype(np.float32), clipped
 
-    def to_action(self, poses: np.ndarray) -> np.ndarray:
-        """The action (..., 5) that reaches ``poses`` (..., 5) in radians; yaw is wrapped into its range first."""
+    def to_action(
+        self, poses: np.ndarray, current: np.ndarray | None = None, radius: np.ndarray | None = None
+    ) -> np.ndarray:
+        """The action (..., 5) that reaches ``poses`` (..., 5) in radians; yaw is wrapped into its range first.
+
+        For the orbit action (context as in :meth:`to_pose`) a pose outside the orbit's ranges gets the
+        action of the nearest reachable one.
+        """
+        if self.kind == "orbit":
+            return self._pose_to_orbit(poses, current, radius)
         poses = np.asarray(poses, dtype=np.float64).copy()
         span = self.high[4] - self.low[4]
         poses[..., 4] = self.low[4] + np.mod(poses[..., 4] - self.low[4], span)
@@ -143,6 +184,82 @@ class PoseSpace:
         index = np.rint((poses - self.low) / self.step)
         index[..., 4] = np.mod(index[..., 4], self.nvec[4])
         return np.clip(index, 0, self.nvec - 1).astype(np.int64)
+
+    def _orbit_context(self, current: np.ndarray | None, radius: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+        if current is None or radius is None:
+            raise ValueError("the orbit action needs the current poses and the scenes' hemisphere radii")
+        current = np.asarray(current, np.float64)
+        return np.arctan2(current[..., 1], current[..., 0]), np.asarray(radius, np.float64)
+
+    def _orbit_to_pose(self, actions: np.ndarray, current: np.ndarray | None, radius: np.ndarray | None) -> np.ndarray:
+        azimuth_now, radius = self._orbit_context(current, radius)
+        unit = (actions + 1.0) / 2.0
+        step, elevation, scale, pitch_offset, yaw_offset = np.moveaxis(
+            self.orbit_low + unit * (self.orbit_high - self.orbit_low), -1, 0
+        )
+        azimuth = azimuth_now + step
+        distance = scale * radius
+        position = np.stack(
+            [
+                distance * np.cos(elevation) * np.cos(azimuth),
+                distance * np.cos(elevation) * np.sin(azimuth),
+                distance * np.sin(elevation),
+            ],
+            axis=-1,
+        )
+        position = np.clip(position, self.low[:3], self.high[:3])
+        look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
+        pitch = np.clip(look[..., 3] + pitch_offset, self.low[3], self.high[3])
+        span = self.high[4] - self.low[4]
+        yaw = self.low[4] + np.mod(look[..., 4] + yaw_offset - self.low[4], span)
+        return np.concatenate([position, pitch[..., None], yaw[..., None]], axis=-1).astype(np.float32)
+
+    def _pose_to_orbit(self, poses: np.ndarray, current: np.ndarray | None, radius: np.ndarray | None) -> np.ndarray:
+        azimuth_now, radius = self._orbit_context(current, radius)
+        poses = np.asarray(poses, np.float64)
+        position = poses[..., :3]
+        look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
+        # The step is read in the 360 degrees that start at the range's lower end.
+        step = self.orbit_low[0] + np.mod(
+            np.arctan2(position[..., 1], position[..., 0]) - azimuth_now - self.orbit_low[0], 2.0 * math.pi
+        )
+        elevation = np.arctan2(position[..., 2], np.hypot(position[..., 0], position[..., 1]))
+        scale = np.linalg.norm(position, axis=-1) / radius
+        pitch_offset = poses[..., 3] - look[..., 3]
+        yaw_offset = np.mod(poses[..., 4] - look[..., 4] + math.pi, 2.0 * math.pi) - math.pi
+        values = np.stack([step, elevation, scale, pitch_offset, yaw_offset], axis=-1)
+        unit = (values - self.orbit_low) / (self.orbit_high - self.orbit_low)
+        return np.clip(unit * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
+
+    def orbit_path(self, start: np.ndarray, end: np.ndarray, segments: int = 12) -> np.ndarray:
+        """Waypoints (..., segments + 1, 3) of an orbit move from ``start`` to ``end`` positions (..., 3), metres.
+
+        An orbit move flies around the building, not through it: azimuth (by the step the action took),
+        elevation and distance from the footprint centre change linearly along the way.
+        """
+        start, end = np.asarray(start, np.float64), np.asarray(end, np.float64)
+        azimuth0 = np.arctan2(start[..., 1], start[..., 0])
+        step = self.orbit_low[0] + np.mod(
+            np.arctan2(end[..., 1], end[..., 0]) - azimuth0 - self.orbit_low[0], 2 * math.pi
+        )
+        elevation0 = np.arctan2(start[..., 2], np.hypot(start[..., 0], start[..., 1]))
+        elevation1 = np.arctan2(end[..., 2], np.hypot(end[..., 0], end[..., 1]))
+        distance0, distance1 = np.linalg.norm(start, axis=-1), np.linalg.norm(end, axis=-1)
+        s = np.linspace(0.0, 1.0, segments + 1)
+        azimuth = azimuth0[..., None] + s * step[..., None]
+        elevation = elevation0[..., None] + s * (elevation1 - elevation0)[..., None]
+        distance = distance0[..., None] + s * (distance1 - distance0)[..., None]
+        path = np.stack(
+            [
+                distance * np.cos(elevation) * np.cos(azimuth),
+                distance * np.cos(elevation) * np.sin(azimuth),
+                distance * np.sin(elevation),
+            ],
+            axis=-1,
+        )
+        path = np.clip(path, self.low[:3], self.high[:3])
+        path[..., 0, :], path[..., -1, :] = start, end
+        return path
 
     def normalize(self, poses: np.ndarray) -> np.ndarray:
         """Poses (..., 5) in radians to [-1, 1] over the bounds (the observation's pose history)."""
@@ -212,6 +329,7 @@ class BatchedNBVEnv:
         )
         self.pose_space = PoseSpace(cfg)
         self._grid_bounds = np.stack([self._occupancy_bounds(k) for k in range(len(names))])
+        self._scene_radius = np.array([self.hemisphere_radius(k) for k in range(len(names))], np.float64)
         self.occupancy = OccupancyGrid(
             num_envs=self.num_envs,
             shape=cfg.occupancy.shape,
@@ -321,6 +439,21 @@ class BatchedNBVEnv:
                 break
         return poses
 
+    def _move_collides(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """(N, A) whether each drone's move from ``start`` to ``end`` (N, A, 3) hits the building or the ground.
+
+        Box actions fly the straight segment; orbit actions fly around the building (``PoseSpace.orbit_path``).
+        """
+        if self.pose_space.kind != "orbit":
+            return self.collision.check(start, end, self.scene_ids)[0]
+        n, a = start.shape[:2]
+        path = self.pose_space.orbit_path(start, end)
+        legs = path.shape[-2] - 1
+        collided, _ = self.collision.check(
+            path[:, :, :-1].reshape(n, a * legs, 3), path[:, :, 1:].reshape(n, a * legs, 3), self.scene_ids
+        )
+        return collided.reshape(n, a, legs).any(axis=-1)
+
     def _take_views(self, env_mask: np.ndarray) -> np.ndarray:
         """Render all envs, integrate the views of ``env_mask`` envs, return their coverage gain (N,)."""
         clock = time.perf_counter()
@@ -412,12 +545,12 @@ class BatchedNBVEnv:
             until they are reset.
         """
         acts = self._parse_actions(actions)
-        new_poses, clipped = self.pose_space.to_pose(acts)
+        new_poses, clipped = self.pose_space.to_pose(acts, self.poses, self._orbit_radius())
         active = ~self.episode_over
         new_poses = np.where(active[:, None, None], new_poses, self.poses)
         clipped &= active[:, None]
         clock = time.perf_counter()
-        collided, _ = self.collision.check(self.poses[..., :3], new_poses[..., :3], self.scene_ids)
+        collided = self._move_collides(self.poses[..., :3], new_poses[..., :3])
         self._tick("collision", clock)
         collided &= active[:, None]
         # A colliding drone does not reach its new pose: it takes no new view (and in 'refuse' mode stays).
@@ -524,6 +657,14 @@ class BatchedNBVEnv:
                 f"actions: NaN or infinite action for env {env}, drone {drone} ({self.possible_agents[drone]})"
             )
         return acts
+
+    def to_action(self, poses: np.ndarray) -> np.ndarray:
+        """The (N, A, 5) actions that move the drones from their current poses to ``poses`` (radians)."""
+        return self.pose_space.to_action(poses, self.poses, self._orbit_radius())
+
+    def _orbit_radius(self) -> np.ndarray:
+        """(N, 1) hemisphere radius of each env's scene in metres (the orbit action's unit of distance)."""
+        return self._scene_radius[self.scene_ids][:, None]
 
     def gt_points(self, scene: int) -> np.ndarray:
         """(P, 3) float32 ground-truth surface points of scene ``scene`` (index into ``scene_names``), metres."""

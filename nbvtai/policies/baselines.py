@@ -3,7 +3,7 @@ privileged oracle that bounds what greedy view selection can reach).
 
 A planner acts on a :class:`nbvtai.envs.BatchedNBVEnv`: ``reset(env, seed)`` at the start of the
 episodes of all envs, then ``act(env, observations)`` returns the (N, A, 5) actions of the next step.
-Planners think in poses (radians) and convert them with ``env.pose_space.to_action``.
+Planners think in poses (radians) and convert them with ``env.to_action``.
 
 Hemisphere: centred on the building's footprint centre at ground level, radius
 max(9 m, footprint half-diagonal + 1 m, bounding-box top corner + 0.5 m) (the supplement's 9 m clears
@@ -85,7 +85,7 @@ class Planner:
 
     def act(self, env: BatchedNBVEnv, observations: dict[str, Any] | None = None) -> np.ndarray:
         """(N, A, 5) actions of the env's action space that reach :meth:`next_poses`."""
-        return env.pose_space.to_action(self.next_poses(env))
+        return env.to_action(self.next_poses(env))
 
     def describe(self, env: BatchedNBVEnv) -> dict[str, Any]:
         """Per-env facts a report should state (e.g. the hemisphere radius per scene)."""

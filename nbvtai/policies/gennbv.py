@@ -107,10 +107,12 @@ def policy_kwargs(
     use_poses: bool = True,
     embed_dim: int = 256,
     head_layers: tuple[int, ...] = (256, 256, 256),
+    log_std_init: float = 0.0,
 ) -> dict:
     """``policy_kwargs`` for SB3's ``PPO("MultiInputPolicy", ...)`` with the GenNBV extractor and heads.
 
-    ``head_layers`` is the paper's 3-layer MLP for the policy and the value heads (separate networks).
+    ``head_layers`` is the paper's 3-layer MLP for the policy and the value heads (separate networks);
+    ``log_std_init`` the Gaussian policy's initial log standard deviation (ignored for discrete actions).
     """
     return {
         "features_extractor_class": GenNBVExtractor,
@@ -121,4 +123,5 @@ def policy_kwargs(
             "embed_dim": embed_dim,
         },
         "net_arch": {"pi": list(head_layers), "vf": list(head_layers)},
+        "log_std_init": log_std_init,
     }
