@@ -2,15 +2,20 @@
 
 A run folder holds ``config.yaml`` (the resolved :class:`TrainConfig`), ``checkpoints/last.zip``
 (written atomically every ``checkpoint_every`` steps, with the step count in its name kept as
-``checkpoints/step_<N>.zip``), ``best.zip`` (best AUC of the periodic evaluation on the test split),
-``logs/`` (SB3's CSV ``progress.csv`` and TensorBoard events) and ``eval.csv`` (one row per evaluation).
+``checkpoints/step_<N>.zip``) with ``checkpoints/last_state.pkl`` (the episodes in progress and the random
+generators, so that ``--resume`` continues exactly as an uninterrupted run would), ``best.zip`` (best AUC
+of the periodic evaluation on the test split), ``logs/`` (SB3's CSV ``progress.csv`` and TensorBoard
+events) and ``eval.csv`` (one row per evaluation).
 """
 
 from __future__ import annotations
 
 import csv
 import os
+import pickle
+import random
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +46,61 @@ def _write_yaml(path: Path, data: dict[str, Any]) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(yaml.safe_dump(data, sort_keys=False))
     os.replace(tmp, path)
+
+
+def save_training_state(model: Any, counters: dict[str, int], path: Path) -> None:
+    """Write what a PPO checkpoint zip leaves out, atomically: the envs' episodes in progress, the
+    episode statistics of the monitor, and the random generators (torch, numpy, Python).
+
+    Taken between an update and the next rollout, together with the zip it lets :func:`train` resume a
+    run that then gives exactly the weights of an uninterrupted one (same machine, same seed).
+    """
+    import torch
+
+    monitor = model.get_env()
+    state = {
+        "num_timesteps": int(model.num_timesteps),
+        "env": monitor.venv.get_state(),
+        "monitor": {
+            "episode_returns": monitor.episode_returns.copy(),
+            "episode_lengths": monitor.episode_lengths.copy(),
+            "episode_count": monitor.episode_count,
+        },
+        "last_obs": {key: value.copy() for key, value in model._last_obs.items()},
+        "last_episode_starts": model._last_episode_starts.copy(),
+        "torch_rng": torch.get_rng_state(),
+        "numpy_rng": np.random.get_state(),
+        "python_rng": random.getstate(),
+        "counters": dict(counters),
+    }
+    tmp = path.with_name(f".{path.name}.tmp")
+    with open(tmp, "wb") as handle:
+        pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
+    os.replace(tmp, path)
+
+
+def restore_training_state(model: Any, path: Path) -> dict[str, int]:
+    """Restore a state written by :func:`save_training_state` into a loaded model and its env;
+    return the callback's counters (steps of the last checkpoint and evaluation)."""
+    import torch
+
+    with open(path, "rb") as handle:
+        state = pickle.load(handle)
+    if state["num_timesteps"] != model.num_timesteps:
+        raise ValueError(
+            f"{path}: saved at step {state['num_timesteps']}, but the checkpoint is at step {model.num_timesteps}"
+        )
+    monitor = model.get_env()
+    monitor.venv.set_state(state["env"])
+    monitor.episode_returns = state["monitor"]["episode_returns"].copy()
+    monitor.episode_lengths = state["monitor"]["episode_lengths"].copy()
+    monitor.episode_count = state["monitor"]["episode_count"]
+    model._last_obs = state["last_obs"]
+    model._last_episode_starts = state["last_episode_starts"]
+    torch.set_rng_state(state["torch_rng"])
+    np.random.set_state(state["numpy_rng"])
+    random.setstate(state["python_rng"])
+    return state["counters"]
 
 
 def make_model(config: TrainConfig, vec_env: Any) -> Any:
@@ -78,7 +138,7 @@ def make_model(config: TrainConfig, vec_env: Any) -> Any:
     )
 
 
-def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int):
+def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int, counters: dict[str, int]):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -90,8 +150,8 @@ def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int):
 
         def __init__(self):
             super().__init__()
-            self.last_checkpoint = start_step
-            self.last_eval = start_step
+            self.last_checkpoint = int(counters.get("last_checkpoint", start_step))
+            self.last_eval = int(counters.get("last_eval", start_step))
             self.best_auc = -np.inf
             self.coverage: list[float] = []
             self.returns: list[float] = []
@@ -138,20 +198,26 @@ def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int):
                 )
             return True
 
+        def _on_rollout_start(self) -> None:
+            # Between an update and the next rollout the whole run is in the model, the envs and the
+            # generators: a checkpoint taken here resumes exactly (see save_training_state).
+            if self.num_timesteps - self.last_checkpoint >= config.checkpoint_every:
+                self.save_checkpoint()
+
         def _on_rollout_end(self) -> None:
             if self.coverage:
                 self.logger.record("nbv/episode_coverage_ratio", float(np.mean(self.coverage[-100:])))
             elapsed = max(time.time() - self.started, 1e-9)
             self.logger.record("nbv/steps_per_second", (self.num_timesteps - self.started_step) / elapsed)
-            if self.num_timesteps - self.last_checkpoint >= config.checkpoint_every:
-                self.save_checkpoint()
             if config.eval_every and self.num_timesteps - self.last_eval >= config.eval_every:
                 self.evaluate()
 
         def save_checkpoint(self) -> None:
-            _atomic_save(self.model, out / "checkpoints" / "last.zip")
-            _atomic_save(self.model, out / "checkpoints" / f"step_{self.num_timesteps:09d}.zip")
             self.last_checkpoint = self.num_timesteps
+            _atomic_save(self.model, out / "checkpoints" / f"step_{self.num_timesteps:09d}.zip")
+            save_training_state(self.model, {"last_checkpoint": self.last_checkpoint, "last_eval": self.last_eval},
+                                out / "checkpoints" / "last_state.pkl")  # fmt: skip
+            _atomic_save(self.model, out / "checkpoints" / "last.zip")
 
         def evaluate(self) -> dict[str, float]:
             from nbvtai.data import Dataset
@@ -240,8 +306,16 @@ def train(
         NBVVecEnv(config.dataset, config.train_split, config.num_envs, config.num_drones, config.env, config.seed),
         info_keywords=("coverage_ratio",),
     )
+    counters: dict[str, int] = {}
     if resume:
         model = PPO.load(str(last), env=vec, device=config.device)
+        state = last.with_name("last_state.pkl")
+        if state.is_file():
+            counters = restore_training_state(model, state)
+        else:
+            # A checkpoint without its training state: the policy and the step count go on, the episodes restart.
+            warnings.warn(f"{state} is missing: resuming with fresh episodes, not where the run stopped", stacklevel=2)
+            model._last_obs = None
     else:
         model = make_model(config, vec)
     progress_csv = out / "logs" / "progress.csv"
@@ -250,7 +324,7 @@ def train(
         os.replace(progress_csv, progress_csv.with_name(f"progress_{model.num_timesteps:09d}.csv"))
     model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"]))
     start = model.num_timesteps
-    callback = _callback(config, out, progress, start)
+    callback = _callback(config, out, progress, start, counters)
     started = time.time()
     remaining = max(0, config.total_timesteps - start)
     if remaining:

@@ -244,3 +244,30 @@ def test_sb3_vecenv_under_wrappers_and_ppo(nbv_dataset):
     assert model.num_timesteps >= 64
     mean_reward, _ = evaluate_policy(model, vec, n_eval_episodes=2, warn=False)
     assert np.isfinite(mean_reward)
+
+
+def test_core_state_restores_episodes_in_progress(nbv_dataset):
+    def play(env, steps, rng):
+        record = []
+        for _ in range(steps):
+            obs, rew, term, trunc, _ = env.step(rng.uniform(-1.0, 1.0, size=(2, 1, 5)))
+            record.append((obs["drone_0"], rew["drone_0"], env.coverage.ratio().copy()))
+            done = np.nonzero(term["drone_0"] | trunc["drone_0"])[0]
+            if done.size:
+                env.reset(env_idx=done)
+        return record
+
+    first = BatchedNBVEnv(nbv_dataset, "train", num_envs=2, seed=5, action_kind="orbit", **SMALL)
+    first.reset()
+    play(first, 3, np.random.default_rng(0))
+    state = first.get_state()
+    expected = play(first, 5, np.random.default_rng(1))
+    second = BatchedNBVEnv(nbv_dataset, "train", num_envs=2, seed=99, action_kind="orbit", **SMALL)
+    second.reset()
+    second.set_state(state)
+    for (obs_a, rew_a, cr_a), (obs_b, rew_b, cr_b) in zip(expected, play(second, 5, np.random.default_rng(1))):
+        assert all(np.array_equal(obs_a[key], obs_b[key]) for key in obs_a)
+        assert np.array_equal(rew_a, rew_b) and np.array_equal(cr_a, cr_b)
+    other = BatchedNBVEnv(nbv_dataset, "test", num_envs=2, seed=0, **SMALL)
+    with pytest.raises(ValueError, match="other scenes"):
+        other.set_state(state)

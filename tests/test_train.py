@@ -2,6 +2,7 @@
 
 import json
 
+import pytest
 import yaml
 from typer.testing import CliRunner
 
@@ -73,3 +74,27 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
     assert report["policy"] == "policy" and len(report["episodes"]) == 2
     # The checkpoint's own env config (32 x 32 depth) is used when no --config is given.
     assert report["depth_resolution"] == [32, 32]
+
+
+def test_resume_gives_the_weights_of_an_uninterrupted_run(nbv_dataset, tmp_path):
+    import torch
+    from stable_baselines3 import PPO
+
+    from nbvtai.train import train
+
+    config = _config(tmp_path, nbv_dataset)
+    # Three rollouts of 64 steps, with episodes of 8 views running across the rollout boundaries.
+    train(config, tmp_path / "whole", progress=False, total_timesteps=192)
+    train(config, tmp_path / "split", progress=False, total_timesteps=128)
+    assert (tmp_path / "split" / "checkpoints" / "last_state.pkl").is_file()
+    train(config, tmp_path / "split", resume=True, progress=False, total_timesteps=192)
+    whole = PPO.load(str(tmp_path / "whole" / "checkpoints" / "last.zip"), device="cpu").policy.state_dict()
+    split = PPO.load(str(tmp_path / "split" / "checkpoints" / "last.zip"), device="cpu").policy.state_dict()
+    assert whole.keys() == split.keys()
+    for name in whole:
+        assert torch.equal(whole[name], split[name]), name
+    # Resuming without the training state still works, with fresh episodes (and says so).
+    (tmp_path / "split" / "checkpoints" / "last_state.pkl").unlink()
+    with pytest.warns(UserWarning, match="fresh episodes"):
+        summary = train(config, tmp_path / "split", resume=True, progress=False, total_timesteps=256)
+    assert summary["steps"] == 256

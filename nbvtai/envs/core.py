@@ -594,6 +594,46 @@ class BatchedNBVEnv:
         infos = self._infos(gain, collided, clipped)
         return obs, rewards, terminations, truncations, infos
 
+    _STATE_ARRAYS = (
+        "scene_ids",
+        "poses",
+        "pose_history",
+        "step_count",
+        "gray_stack",
+        "depth_obs",
+        "clipped_count",
+        "collision_count",
+        "episode_over",
+        "_terminated",
+        "_truncated",
+    )
+
+    def get_state(self) -> dict[str, Any]:
+        """Everything an episode in progress depends on (grids, coverage, poses, views, the generator's
+        state), as picklable copies: :meth:`set_state` on an env of the same dataset, split and config
+        continues every episode exactly where it was (training checkpoints use it to resume)."""
+        state: dict[str, Any] = {name: getattr(self, name).copy() for name in self._STATE_ARRAYS}
+        state["rng"] = self._rng.bit_generator.state
+        state["occupancy"] = self.occupancy.state()
+        state["coverage"] = self.coverage.state()
+        state["scene_names"] = list(self.scene_names)
+        return state
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore a state saved by :meth:`get_state`."""
+        if list(state["scene_names"]) != self.scene_names:
+            raise ValueError("env state belongs to an env over other scenes (dataset or split differ)")
+        for name in self._STATE_ARRAYS:
+            value = np.asarray(state[name])
+            current = getattr(self, name)
+            if value.shape != current.shape:
+                raise ValueError(f"env state: {name} has shape {value.shape}, this env's is {current.shape}")
+            setattr(self, name, value.astype(current.dtype, copy=True))
+        self._rng.bit_generator.state = state["rng"]
+        self.occupancy.set_state(state["occupancy"])
+        self.coverage.set_state(state["coverage"])
+        self._obs_cache = None
+
     def observations(self) -> dict[str, dict[str, np.ndarray]]:
         """Current observations keyed by agent: dicts of fresh (N, ...) arrays (the grid is the scene's)."""
         clock = time.perf_counter()

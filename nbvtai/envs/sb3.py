@@ -101,6 +101,15 @@ class NBVVecEnv(VecEnv):
     def close(self) -> None:
         self.core.close()
 
+    def get_state(self) -> dict[str, Any]:
+        """The core's state (see ``BatchedNBVEnv.get_state``) and the seed of the next reset."""
+        return {"core": self.core.get_state(), "pending_seed": self._pending_seed}
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore a state saved by :meth:`get_state`."""
+        self.core.set_state(state["core"])
+        self._pending_seed = state["pending_seed"]
+
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """Seed the scene draws of the next reset; returns one seed per sub-environment, as SB3 does."""
         self._pending_seed = seed

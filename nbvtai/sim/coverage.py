@@ -21,6 +21,7 @@ The coverage cell of a point p is ``floor((p - origin) / voxel_size)``; the defa
 faces off round coordinates (see :mod:`nbvtai.geometry.cells`).
 """
 
+import copy
 from collections.abc import Sequence
 from typing import Any
 
@@ -188,6 +189,31 @@ class CoverageTracker:
         self._reset_kernel(
             np.ascontiguousarray(env_idx, dtype=np.int32), np.ascontiguousarray(scene_ids, dtype=np.int32)
         )
+
+    def state(self) -> dict[str, Any]:
+        """Copies of every env's coverage (observed GT voxels, scenes, kept points), for :meth:`set_state`."""
+        self._require_envs()
+        return {
+            "observed": self._observed.to_numpy(),
+            "observed_count": self._observed_count.to_numpy(),
+            "scene_of_env": self._scene_of_env.copy(),
+            "accumulators": copy.deepcopy(self._accumulators),
+        }
+
+    def set_state(self, state: dict[str, Any]) -> None:
+        """Restore coverage saved by :meth:`state` of a tracker over the same scenes and number of envs."""
+        observed = np.ascontiguousarray(state["observed"], dtype=np.int32)
+        scenes = np.asarray(state["scene_of_env"], dtype=np.int64)
+        if self.num_envs is None:
+            self._allocate(scenes.size)
+        if scenes.size != self.num_envs or observed.size != self.num_envs * self._words_per_env:
+            raise ValueError("coverage state belongs to a tracker of another size (envs or scenes differ)")
+        self._observed.from_numpy(observed)
+        self._observed_count.from_numpy(np.ascontiguousarray(state["observed_count"], dtype=np.int32))
+        self._env_scene.from_numpy(scenes.astype(np.int32))
+        self._scene_of_env = scenes.copy()
+        self._counts = np.asarray(state["observed_count"], dtype=np.int64).copy()
+        self._accumulators = copy.deepcopy(state["accumulators"])
 
     def update(self, frame: dict, poses: Any, scene_ids: Any = None, env_mask: Any = None) -> np.ndarray:
         """Mark the GT voxels that this frame's building hits land in; return the (N,) gain in coverage ratio.

@@ -236,6 +236,19 @@ class OccupancyGrid:
             self._set_bounds(env_idx, self._check_bounds(bounds, env_idx.size, "bounds"))
         self._clear_kernel(env_idx)
 
+    def state(self) -> dict[str, np.ndarray]:
+        """Copies of what the grids hold between updates (log-odds and bounds), for :meth:`set_state`."""
+        return {"log_odds": self._log_odds.to_numpy(), "bounds": self._bounds.copy()}
+
+    def set_state(self, state: dict[str, np.ndarray]) -> None:
+        """Restore grids saved by :meth:`state` (same number of envs and grid shape)."""
+        log_odds = np.ascontiguousarray(state["log_odds"], dtype=np.float32)
+        expected = (self.num_envs, *self.shape)
+        if log_odds.shape != expected:
+            raise ValueError(f"occupancy state holds grids {log_odds.shape}, this grid is {expected}")
+        self._set_bounds(np.arange(self.num_envs), np.asarray(state["bounds"], np.float64))
+        self._log_odds.from_numpy(log_odds)
+
     def integrate(self, frame: dict, poses: Any, env_mask: Any = None) -> None:
         """Integrate one rendered frame of every env and drone into the grids (one ray launch, one voxel launch).
 
