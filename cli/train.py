@@ -15,7 +15,11 @@ def train_command(
         ..., "--config", help="Training config YAML (configs/train_cpu.yaml, configs/train_paper.yaml)."
     ),
     out: Path = typer.Option(..., "--out", help="Run folder (checkpoints, logs, best.zip)."),
-    resume: bool = typer.Option(False, "--resume", help="Continue from OUT/checkpoints/last.zip."),
+    resume: bool = typer.Option(
+        False,
+        "--resume",
+        help="Continue from OUT/checkpoints/last.zip and last_state.pkl (episodes, random generators), exactly.",
+    ),
     steps: int = typer.Option(None, "--steps", help="Override the config's total_timesteps (env steps)."),
     dataset: Path = typer.Option(None, "--dataset", help="Override the config's dataset folder."),
 ) -> None:
