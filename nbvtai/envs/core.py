@@ -85,6 +85,29 @@ def resolve_config(config: str | Path | EnvConfig | None = None, **overrides: An
     return merge(resolved, nested, source="keyword overrides") if nested else resolved
 
 
+def spherical_to_position(distance: np.ndarray, elevation: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
+    """Positions (..., 3) in metres at ``distance`` (m), ``elevation`` and ``azimuth`` (radians) from the origin."""
+    return np.stack(
+        [
+            distance * np.cos(elevation) * np.cos(azimuth),
+            distance * np.cos(elevation) * np.sin(azimuth),
+            distance * np.sin(elevation),
+        ],
+        axis=-1,
+    )
+
+
+def position_to_spherical(position: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``distance`` (m), ``elevation`` and ``azimuth`` (radians) of positions (..., 3) seen from the origin."""
+    position = np.asarray(position, np.float64)
+    horizontal = np.hypot(position[..., 0], position[..., 1])
+    return (
+        np.linalg.norm(position, axis=-1),
+        np.arctan2(position[..., 2], horizontal),
+        np.arctan2(position[..., 1], position[..., 0]),
+    )
+
+
 class PoseSpace:
     """Bounds of the 5-D absolute pose and the maps between actions and poses (radians inside).
 
@@ -197,16 +220,7 @@ class PoseSpace:
         step, elevation, scale, pitch_offset, yaw_offset = np.moveaxis(
             self.orbit_low + unit * (self.orbit_high - self.orbit_low), -1, 0
         )
-        azimuth = azimuth_now + step
-        distance = scale * radius
-        position = np.stack(
-            [
-                distance * np.cos(elevation) * np.cos(azimuth),
-                distance * np.cos(elevation) * np.sin(azimuth),
-                distance * np.sin(elevation),
-            ],
-            axis=-1,
-        )
+        position = spherical_to_position(scale * radius, elevation, azimuth_now + step)
         position = np.clip(position, self.low[:3], self.high[:3])
         look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
         pitch = np.clip(look[..., 3] + pitch_offset, self.low[3], self.high[3])
@@ -219,17 +233,19 @@ class PoseSpace:
         poses = np.asarray(poses, np.float64)
         position = poses[..., :3]
         look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
-        # The step is read in the 360 degrees that start at the range's lower end.
-        step = self.orbit_low[0] + np.mod(
-            np.arctan2(position[..., 1], position[..., 0]) - azimuth_now - self.orbit_low[0], 2.0 * math.pi
-        )
-        elevation = np.arctan2(position[..., 2], np.hypot(position[..., 0], position[..., 1]))
-        scale = np.linalg.norm(position, axis=-1) / radius
+        distance, elevation, azimuth = position_to_spherical(position)
+        step = self._azimuth_step(azimuth_now, azimuth)
+        scale = distance / radius
         pitch_offset = poses[..., 3] - look[..., 3]
         yaw_offset = np.mod(poses[..., 4] - look[..., 4] + math.pi, 2.0 * math.pi) - math.pi
         values = np.stack([step, elevation, scale, pitch_offset, yaw_offset], axis=-1)
         unit = (values - self.orbit_low) / (self.orbit_high - self.orbit_low)
         return np.clip(unit * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
+
+    def _azimuth_step(self, azimuth_from: np.ndarray, azimuth_to: np.ndarray) -> np.ndarray:
+        """The orbit's azimuth step (radians) between two azimuths, read in the 360 degrees that start at the
+        step range's lower end."""
+        return self.orbit_low[0] + np.mod(azimuth_to - azimuth_from - self.orbit_low[0], 2.0 * math.pi)
 
     def orbit_path(self, start: np.ndarray, end: np.ndarray, segments: int = 12) -> np.ndarray:
         """Waypoints (..., segments + 1, 3) of an orbit move from ``start`` to ``end`` positions (..., 3), metres.
@@ -238,24 +254,14 @@ class PoseSpace:
         elevation and distance from the footprint centre change linearly along the way.
         """
         start, end = np.asarray(start, np.float64), np.asarray(end, np.float64)
-        azimuth0 = np.arctan2(start[..., 1], start[..., 0])
-        step = self.orbit_low[0] + np.mod(
-            np.arctan2(end[..., 1], end[..., 0]) - azimuth0 - self.orbit_low[0], 2 * math.pi
-        )
-        elevation0 = np.arctan2(start[..., 2], np.hypot(start[..., 0], start[..., 1]))
-        elevation1 = np.arctan2(end[..., 2], np.hypot(end[..., 0], end[..., 1]))
-        distance0, distance1 = np.linalg.norm(start, axis=-1), np.linalg.norm(end, axis=-1)
+        distance0, elevation0, azimuth0 = position_to_spherical(start)
+        distance1, elevation1, azimuth1 = position_to_spherical(end)
+        step = self._azimuth_step(azimuth0, azimuth1)
         s = np.linspace(0.0, 1.0, segments + 1)
-        azimuth = azimuth0[..., None] + s * step[..., None]
-        elevation = elevation0[..., None] + s * (elevation1 - elevation0)[..., None]
-        distance = distance0[..., None] + s * (distance1 - distance0)[..., None]
-        path = np.stack(
-            [
-                distance * np.cos(elevation) * np.cos(azimuth),
-                distance * np.cos(elevation) * np.sin(azimuth),
-                distance * np.sin(elevation),
-            ],
-            axis=-1,
+        path = spherical_to_position(
+            distance0[..., None] + s * (distance1 - distance0)[..., None],
+            elevation0[..., None] + s * (elevation1 - elevation0)[..., None],
+            azimuth0[..., None] + s * step[..., None],
         )
         path = np.clip(path, self.low[:3], self.high[:3])
         path[..., 0, :], path[..., -1, :] = start, end

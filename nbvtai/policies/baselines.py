@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from nbvtai.envs.core import BatchedNBVEnv
+from nbvtai.envs.core import BatchedNBVEnv, spherical_to_position
 from nbvtai.geometry.camera import look_at_pose
 from nbvtai.sim.information_gain import InformationGain
 from nbvtai.sim.raycast import Renderer
@@ -40,14 +40,7 @@ def hemisphere_radius(env: BatchedNBVEnv, scene: int, minimum_m: float = 9.0) ->
 def hemisphere_pose(radius_m: float, elevation: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
     """Poses (..., 5) on the hemisphere of ``radius_m`` around the origin, looking at the origin (radians)."""
     elevation, azimuth = np.broadcast_arrays(np.asarray(elevation, np.float64), np.asarray(azimuth, np.float64))
-    position = np.stack(
-        [
-            radius_m * np.cos(elevation) * np.cos(azimuth),
-            radius_m * np.cos(elevation) * np.sin(azimuth),
-            radius_m * np.sin(elevation),
-        ],
-        axis=-1,
-    )
+    position = spherical_to_position(np.asarray(radius_m, np.float64), elevation, azimuth)
     return look_at_pose(position, np.zeros_like(position))
 
 
