@@ -4,9 +4,11 @@
 #   2 x 12 x tan(45 deg) / 96 = 0.25 m, so coverage (the reward) is scored on 0.3 m voxels; evaluation
 #   uses its own camera and voxel (configs/eval_cpu.yaml or the paper's) and states both.
 # - Action: the orbit box (see nbvtai.envs.core.PoseSpace): every action looks at the building and the
-#   zero action circles it, where the paper's box starts a policy inside the building. A smaller initial
-#   standard deviation (0.37 of the box) and no entropy bonus keep the deterministic mean, which
-#   evaluation uses, close to what training explores.
+#   zero action circles it, where the paper's box starts a policy inside the building.
+# - Exploration: a small initial standard deviation (0.2 of the box: 6.5 degrees of elevation, 18 of azimuth
+#   step) and no entropy bonus. Evaluation uses the deterministic mean; with a wide Gaussian (0.37) the
+#   noise itself spread the views over elevations, and the mean learnt one ring at 25 degrees (AUC 83.8 %,
+#   FCR 91.7 % at 150k steps), so the spread has to come from the mean.
 # - Episodes of T = 30 views, the evaluation protocol for houses.
 dataset: data/default
 num_envs: 16
@@ -35,4 +37,4 @@ ppo:
   ent_coef: 0.0
   max_grad_norm: 1.0
   target_kl: 0.05
-  log_std_init: -1.0
+  log_std_init: -1.6
