@@ -8,7 +8,7 @@
 # - Exploration: a small initial standard deviation (0.2 of the box: 6.5 degrees of elevation, 18 of azimuth
 #   step) and no entropy bonus. Evaluation uses the deterministic mean; with a wide Gaussian (0.37) the
 #   noise itself spread the views over elevations, and the mean learnt one ring at 25 degrees (AUC 83.8 %,
-#   FCR 91.7 % at 150k steps), so the spread has to come from the mean.
+#   FCR 91.7 % after 100k steps), so the spread has to come from the mean.
 # - Episodes of T = 30 views, the evaluation protocol for houses.
 dataset: data/default
 num_envs: 16
