@@ -3,6 +3,7 @@
 from pathlib import Path
 
 import numpy as np
+import yaml
 
 from nbvtai.evaluate import evaluate
 
@@ -17,5 +18,8 @@ def test_shipped_policy_evaluates_with_its_training_config(nbv_dataset, tmp_path
     assert report["policy"] == "gennbv_cpu" and len(report["episodes"]) == 2
     # The evaluation camera is the one asked for; the observation settings are the policy's own.
     assert report["depth_resolution"] == [32, 32]
-    assert report["config"]["episode"]["max_steps"] == 50 and report["config"]["camera"]["gray_size"] == 64
+    trained = yaml.safe_load(SHIPPED.with_suffix(".yaml").read_text())["env"]
+    assert report["config"]["episode"]["max_steps"] == trained["episode"]["max_steps"]
+    assert report["config"]["camera"]["gray_size"] == trained["camera"]["gray_size"]
+    assert report["config"]["action"]["kind"] == trained["action"]["kind"]
     assert all(np.isfinite(e["auc"]) for e in report["episodes"])
