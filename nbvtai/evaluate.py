@@ -40,6 +40,20 @@ class LearnedPolicy(Planner):
 
     def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
         self.rng = np.random.default_rng(seed)
+        self.check_env(env)
+
+    def check_env(self, env: BatchedNBVEnv) -> None:
+        """Raise a ValueError naming the first observation entry whose shape the policy was not trained on."""
+        trained = self.model.observation_space.spaces
+        given = env.observation_space().spaces
+        for key in sorted(set(trained) | set(given)):
+            shape_trained = trained[key].shape if key in trained else None
+            shape_given = given[key].shape if key in given else None
+            if shape_trained != shape_given:
+                raise ValueError(
+                    f"policy {self.name!r} was trained on observation {key!r} of shape {shape_trained}, the env "
+                    f"gives {shape_given}: evaluate it with the env settings it was trained with"
+                )
 
     def act(self, env: BatchedNBVEnv, observations: dict[str, Any] | None = None) -> np.ndarray:
         if observations is None:
@@ -212,6 +226,12 @@ def evaluate(
         planner, saved = load_policy(checkpoint)
         if saved is not None:
             env_config = saved if config is None else observation_compatible(env_config, saved)
+        elif config is None:
+            # The zip does not say which action map (box or orbit) or observation sizes the policy knows.
+            raise FileNotFoundError(
+                f"{checkpoint}: no config of its run beside it (<name>.yaml, or config.yaml beside it or one folder "
+                "up); copy the run's config.yaml there, or pass the env config it was trained with"
+            )
         name = planner.name
     elif isinstance(policy, Planner):
         planner, name = policy, policy.name

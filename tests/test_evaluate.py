@@ -1,6 +1,8 @@
 """nbv eval and nbv plot-coverage on a tiny dataset, through the CLI."""
 
 import json
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -75,6 +77,21 @@ def test_eval_rejects_bad_arguments(nbv_dataset, tmp_path):
         app, ["eval", "--policy", "random", "--dataset", str(tmp_path / "none"), "--out", str(tmp_path / "r.json")]
     )
     assert result.exit_code == 2 and "no such dataset folder" in result.output
+
+
+def test_eval_checkpoint_needs_its_training_settings(nbv_dataset, tmp_path):
+    shipped = Path(__file__).parent.parent / "nbvtai" / "policies" / "pretrained" / "gennbv_cpu.zip"
+    lone = tmp_path / "policy.zip"
+    shutil.copy(shipped, lone)
+    args = ["eval", "--checkpoint", str(lone), "--dataset", str(nbv_dataset), "--views", "3", "--num-envs", "2"]
+    result = runner.invoke(app, [*args, "--out", str(tmp_path / "r.json")])
+    assert result.exit_code == 2 and "policy.zip: no config of its run" in result.output
+    # A config that does not match the training settings is named, not a reshape error deep inside torch.
+    config = tmp_path / "other.yaml"
+    config.write_text("camera: {depth_width: 32, depth_height: 32}\nepisode: {max_steps: 7}\n")
+    result = runner.invoke(app, [*args, "--config", str(config), "--out", str(tmp_path / "r.json")])
+    assert result.exit_code == 2 and "observation 'poses' of shape" in result.output
+    assert not (tmp_path / "r.json").exists()
 
 
 def test_plot_coverage_writes_a_png(uniform_report, tmp_path):
