@@ -9,7 +9,11 @@
 #   step) and no entropy bonus. Evaluation uses the deterministic mean; with a wide Gaussian (0.37) the
 #   noise itself spread the views over elevations, and the mean learnt one ring at 25 degrees (AUC 83.8 %,
 #   FCR 91.7 % after 100k steps), so the spread has to come from the mean.
-# - Episodes of T = 30 views, the evaluation protocol for houses.
+# - Episodes of T = 30 views, the evaluation protocol for houses. At 0.3 m voxels nearly every policy ends
+#   near 96 % coverage, so the return (20 x the gain) hardly tells a good order of views from a poor one;
+#   gamma 0.95 weighs early gains as AUC does (AUC weighs the gain of view t by (T - t + 1) / T), and the
+#   released learning rate (1e-4) keeps the policy from drifting on the weak signal (at 3e-4 the test
+#   AUC peaked after 150k steps and fell from there).
 dataset: data/default
 num_envs: 16
 total_timesteps: 1000000
@@ -29,8 +33,8 @@ ppo:
   n_steps: 128
   batch_size: 256
   n_epochs: 5
-  learning_rate: 0.0003
-  gamma: 0.99
+  learning_rate: 0.0001
+  gamma: 0.95
   gae_lambda: 0.95
   clip_range: 0.2
   vf_coef: 0.8
