@@ -188,6 +188,7 @@ def run_episodes(
                         gt_points=env.gt_points(scene),
                         scene=name,
                         seed=int(seed),
+                        flown_m=float(env.flown_m[k].sum()),
                     )
                 )
             for key, value in policy.describe(env).items():

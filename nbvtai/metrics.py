@@ -172,6 +172,7 @@ def episode_metrics(
     gt_points: np.ndarray | None = None,
     scene: str = "",
     seed: int | None = None,
+    flown_m: float | None = None,
 ) -> EpisodeMetrics:
     """All metrics of one episode.
 
@@ -183,6 +184,8 @@ def episode_metrics(
         reconstructed: (K, 3) reconstructed points (e.g. ``CoverageTracker.reconstructed_points``);
             with ``gt_points``, gives the Chamfer distances (NaN when either is missing).
         gt_points: (P, 3) ground-truth points of the scene.
+        flown_m: the distance flown (metres) where the moves were not straight segments (the orbit
+            action flies arcs); default: the straight segments between the poses.
     """
     distances = Chamfer(math.nan, math.nan, math.nan, math.nan)
     if reconstructed is not None and gt_points is not None:
@@ -192,7 +195,7 @@ def episode_metrics(
         final_coverage=final_coverage(coverage_curve, num_views),
         chamfer_l1_m=distances.chamfer_l1_m,
         chamfer_squared_m2=distances.chamfer_squared_m2,
-        path_length_m=path_length(poses),
+        path_length_m=path_length(poses) if flown_m is None else float(flown_m),
         collisions=collision_count(collided),
         num_views=int(num_views),
         scene=scene,

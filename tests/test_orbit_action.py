@@ -86,7 +86,7 @@ def test_orbit_path_goes_around_the_building(nbv_dataset):
     # The straight chord between two low points 150 degrees apart passes close to the centre.
     straight, _ = env.collision.check(start, end, env.scene_ids)
     assert straight.all()
-    assert not env._move_collides(start, end).any()
+    assert not env._move_collides(start, end)[0].any()
     path = env.pose_space.orbit_path(start, end)
     distance = np.linalg.norm(path[..., :2], axis=-1)
     np.testing.assert_allclose(distance, radius, rtol=1e-5)
@@ -130,3 +130,18 @@ def test_orbit_env_passes_sb3_check_env(nbv_dataset):
     from stable_baselines3.common.env_checker import check_env
 
     check_env(NBVEnv(nbv_dataset, "train", action_kind="orbit", **SMALL), warn=False)
+
+
+def test_orbit_moves_count_the_arc_they_fly(nbv_dataset):
+    env = BatchedNBVEnv(nbv_dataset, "train", num_envs=1, seed=0, action_kind="orbit", **SMALL)
+    env.reset(scene_ids=[0])
+    env.step(np.zeros((1, 1, 5)))
+    before = env.poses.copy()
+    flown = env.flown_m.copy()
+    env.step(np.zeros((1, 1, 5)))  # 60 degrees along the same circle
+    distance = float(np.linalg.norm(before[0, 0, :3]))
+    horizontal = distance * math.cos(math.radians(42.5))
+    # Hand-computed: the arc of 60 degrees on the circle of that horizontal radius (12 chords of it).
+    arc = 12 * 2 * horizontal * math.sin(math.radians(60.0) / 24)
+    assert env.flown_m[0, 0] - flown[0, 0] == pytest.approx(arc, rel=1e-4)
+    assert arc > np.linalg.norm(env.poses[0, 0, :3] - before[0, 0, :3])  # longer than the straight chord

@@ -376,6 +376,8 @@ class BatchedNBVEnv:
         self.depth_obs = np.zeros((n, a, cfg.episode.depth_obs_size, cfg.episode.depth_obs_size), np.float32)
         self.clipped_count = np.zeros((n, a), np.int64)
         self.collision_count = np.zeros((n, a), np.int64)
+        self.flown_m = np.zeros((n, a), np.float64)
+        """Distance each drone has flown in this episode, metres, along the paths of its moves."""
         self.episode_over = np.zeros(n, bool)
         self._terminated = np.zeros(n, bool)
         self._truncated = np.zeros(n, bool)
@@ -445,20 +447,23 @@ class BatchedNBVEnv:
                 break
         return poses
 
-    def _move_collides(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-        """(N, A) whether each drone's move from ``start`` to ``end`` (N, A, 3) hits the building or the ground.
+    def _move_collides(self, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, A) whether each drone's move from ``start`` to ``end`` (N, A, 3) hits the building or the ground,
+        and (N, A) the length of the path in metres.
 
         Box actions fly the straight segment; orbit actions fly around the building (``PoseSpace.orbit_path``).
         """
         if self.pose_space.kind != "orbit":
-            return self.collision.check(start, end, self.scene_ids)[0]
+            length = np.linalg.norm(np.asarray(end, np.float64) - start, axis=-1)
+            return self.collision.check(start, end, self.scene_ids)[0], length
         n, a = start.shape[:2]
         path = self.pose_space.orbit_path(start, end)
         legs = path.shape[-2] - 1
         collided, _ = self.collision.check(
             path[:, :, :-1].reshape(n, a * legs, 3), path[:, :, 1:].reshape(n, a * legs, 3), self.scene_ids
         )
-        return collided.reshape(n, a, legs).any(axis=-1)
+        length = np.linalg.norm(np.diff(path, axis=-2), axis=-1).sum(axis=-1)
+        return collided.reshape(n, a, legs).any(axis=-1), length
 
     def _take_views(self, env_mask: np.ndarray) -> np.ndarray:
         """Render all envs, integrate the views of ``env_mask`` envs, return their coverage gain (N,)."""
@@ -526,6 +531,7 @@ class BatchedNBVEnv:
         self.depth_obs[idx] = 0.0
         self.clipped_count[idx] = 0
         self.collision_count[idx] = 0
+        self.flown_m[idx] = 0.0
         self.episode_over[idx] = False
         self._terminated[idx] = False
         self._truncated[idx] = False
@@ -556,9 +562,11 @@ class BatchedNBVEnv:
         new_poses = np.where(active[:, None, None], new_poses, self.poses)
         clipped &= active[:, None]
         clock = time.perf_counter()
-        collided = self._move_collides(self.poses[..., :3], new_poses[..., :3])
+        collided, move_m = self._move_collides(self.poses[..., :3], new_poses[..., :3])
         self._tick("collision", clock)
         collided &= active[:, None]
+        # A refused move is not flown (the drone never left); inactive envs did not move.
+        self.flown_m += np.where(collided | ~active[:, None], 0.0, move_m)
         # A colliding drone does not reach its new pose: it takes no new view (and in 'refuse' mode stays).
         new_poses = np.where(collided[..., None], self.poses, new_poses)
         self.poses = new_poses.astype(np.float32)
@@ -609,6 +617,7 @@ class BatchedNBVEnv:
         "depth_obs",
         "clipped_count",
         "collision_count",
+        "flown_m",
         "episode_over",
         "_terminated",
         "_truncated",
