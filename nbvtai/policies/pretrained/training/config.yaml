@@ -1,13 +1,13 @@
-dataset: /work/main/data/default
+dataset: data/default
 train_split: train
 eval_split: test
 num_envs: 16
 num_drones: 1
-total_timesteps: 3000000
+total_timesteps: 1000000
 seed: 0
 device: cpu
 checkpoint_every: 50000
-eval_every: 100000
+eval_every: 50000
 eval_views: 30
 eval_scenes: 16
 env:
@@ -38,7 +38,7 @@ env:
     voxel_size_m: 0.3
     completion_ratio: 0.99
   action:
-    kind: continuous
+    kind: orbit
     x_m:
     - -12.0
     - 12.0
@@ -57,6 +57,16 @@ env:
     position_step_m: 0.2
     pitch_step_deg: 15.0
     yaw_step_deg: 30.0
+    orbit_azimuth_step_deg:
+    - -30.0
+    - 150.0
+    orbit_elevation_deg:
+    - 10.0
+    - 75.0
+    orbit_radius_scale:
+    - 0.9
+    - 1.3
+    orbit_offset_deg: 30.0
   reward:
     coverage_gain_scale: 20.0
     step_penalty_after: 30
@@ -65,7 +75,7 @@ env:
     completion_bonus: 1.0
     collision_penalty: -1.0
   episode:
-    max_steps: 50
+    max_steps: 30
     start_pose:
     - 0.0
     - 0.0
@@ -84,14 +94,15 @@ ppo:
   n_steps: 128
   batch_size: 256
   n_epochs: 5
-  learning_rate: 0.0003
-  gamma: 0.99
+  learning_rate: 0.0001
+  gamma: 0.95
   gae_lambda: 0.95
   clip_range: 0.2
   vf_coef: 0.8
-  ent_coef: 0.01
+  ent_coef: 0.0
   max_grad_norm: 1.0
   target_kl: 0.05
+  log_std_init: -1.6
 policy:
   use_grid: true
   use_gray: true
