@@ -5,7 +5,8 @@ An env-step is one drone's view (SB3 counts N x A of them per ``step``). The ref
 same run is Open3D's RaycastingScene (Embree) casting the same camera rays of the same poses: the
 sensor simulation alone, without any mapping or coverage, on one scene.
 
-Run: ``.venv/bin/python benchmarks/env_step.py [--dataset data/default] [--steps 40] [--arch cpu]``
+Run: ``.venv/bin/python benchmarks/env_step.py [--dataset data/default] [--steps 40] [--arch cpu]
+[--action-kind orbit] [--cases a]`` (the orbit action checks 12 legs of its arc per move for collisions).
 (without a dataset folder a tiny procedural one is built in a temporary folder first).
 """
 
@@ -70,11 +71,11 @@ def open3d_reference(env, poses: np.ndarray, repeats: int) -> float:
     return repeats * rays.shape[0] / (time.perf_counter() - start)
 
 
-def run_case(dataset: Path, num_envs: int, depth: int, steps: int) -> float:
+def run_case(dataset: Path, num_envs: int, depth: int, steps: int, action_kind: str = "continuous") -> float:
     from nbvtai.envs import NBVVecEnv
 
     before = rss_mb()
-    vec = NBVVecEnv(dataset, "train", num_envs=num_envs, seed=0, depth_size=depth)
+    vec = NBVVecEnv(dataset, "train", num_envs=num_envs, seed=0, depth_size=depth, action_kind=action_kind)
     core = vec.core
     built = rss_mb()
     rng = np.random.default_rng(0)
@@ -90,7 +91,8 @@ def run_case(dataset: Path, num_envs: int, depth: int, steps: int) -> float:
     rate = env_steps / wall
     rays_per_step = num_envs * depth * depth
     reference = open3d_reference(core, core.poses, repeats=3)
-    print(f"\n(N = {num_envs}, {depth} x {depth} depth): {rate:,.0f} env-steps/s ({wall / steps * 1e3:.1f} ms/step)")
+    print(f"\n(N = {num_envs}, {depth} x {depth} depth, {action_kind} actions): {rate:,.0f} env-steps/s "
+          f"({wall / steps * 1e3:.1f} ms/step)")  # fmt: skip
     print(f"  nbvtai sensor + mapping + coverage: {rays_per_step * steps / wall / 1e6:.2f} M rays/s of whole steps")
     print(f"  reference, Open3D Embree rays only: {reference / 1e6:.2f} M rays/s "
           f"-> {reference / rays_per_step * num_envs:,.0f} env-steps/s if rendering were all")  # fmt: skip
@@ -112,15 +114,19 @@ def main() -> None:
     parser.add_argument("--dataset", default="data/default")
     parser.add_argument("--steps", type=int, default=40)
     parser.add_argument("--arch", default="cpu")
+    parser.add_argument("--action-kind", default="continuous", choices=["continuous", "multidiscrete", "orbit"])
+    parser.add_argument("--cases", default="abc", help="which cases to run: a, b, c (c only off the CPU)")
     args = parser.parse_args()
     from nbvtai import backend
 
     print(f"Taichi arch: {backend.init(args.arch)}")
     dataset = ensure_dataset(args.dataset)
-    run_case(dataset, 16, 128, args.steps)
-    run_case(dataset, 4, 400, max(5, args.steps // 2))
-    if args.arch != "cpu":
-        run_case(dataset, 256, 400, max(5, args.steps // 4))
+    if "a" in args.cases:
+        run_case(dataset, 16, 128, args.steps, args.action_kind)
+    if "b" in args.cases:
+        run_case(dataset, 4, 400, max(5, args.steps // 2), args.action_kind)
+    if "c" in args.cases and args.arch != "cpu":
+        run_case(dataset, 256, 400, max(5, args.steps // 4), args.action_kind)
 
 
 if __name__ == "__main__":
