@@ -135,7 +135,7 @@ class PreprocessReport:
 # ----------------------------------------------------------------------------------------------------
 
 
-def _atomic(path: Path, write: Callable[[Path], None]) -> None:
+def write_atomically(path: Path, write: Callable[[Path], None]) -> None:
     """Write with ``write(tmp)`` to a temporary name beside ``path``, then rename (atomic on POSIX)."""
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}{path.suffix}")
     try:
@@ -153,7 +153,7 @@ def _write_json(path: Path, data: Any) -> None:
             handle.flush()
             os.fsync(handle.fileno())
 
-    _atomic(path, write)
+    write_atomically(path, write)
 
 
 def _read_json(path: Path) -> Any:
@@ -313,12 +313,12 @@ def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) 
         timings["sdf_s"] = time.perf_counter() - t
         t = time.perf_counter()
         mesh.save(scene_dir / "mesh.npz")
-        _atomic(scene_dir / "gt_points.npy", lambda tmp: np.save(tmp, points.astype(np.float32)))
-        _atomic(
+        write_atomically(scene_dir / "gt_points.npy", lambda tmp: np.save(tmp, points.astype(np.float32)))
+        write_atomically(
             scene_dir / "gt_voxels.npz",
             lambda tmp: np.savez_compressed(tmp, keys=keys, origin=origin, voxel_size=np.float64(params.voxel_m)),
         )
-        _atomic(
+        write_atomically(
             scene_dir / "sdf.npz",
             lambda tmp: np.savez_compressed(
                 tmp, distance=field_.values.astype(np.float16), origin=field_.origin, cell_m=np.float32(field_.cell_m)

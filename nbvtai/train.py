@@ -23,6 +23,7 @@ import numpy as np
 import yaml
 
 from nbvtai.config import TrainConfig, load_config, to_dict
+from nbvtai.data import write_atomically
 
 
 def find_run_config(checkpoint: str | Path) -> TrainConfig | None:
@@ -37,15 +38,11 @@ def find_run_config(checkpoint: str | Path) -> TrainConfig | None:
 
 def _atomic_save(model: Any, path: Path) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp.zip")
-    model.save(str(tmp))
-    os.replace(tmp, path)
+    write_atomically(path, lambda tmp: model.save(str(tmp)))
 
 
 def _write_yaml(path: Path, data: dict[str, Any]) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(yaml.safe_dump(data, sort_keys=False))
-    os.replace(tmp, path)
+    write_atomically(path, lambda tmp: tmp.write_text(yaml.safe_dump(data, sort_keys=False)))
 
 
 def save_training_state(model: Any, counters: dict[str, int], path: Path) -> None:
@@ -73,10 +70,12 @@ def save_training_state(model: Any, counters: dict[str, int], path: Path) -> Non
         "python_rng": random.getstate(),
         "counters": dict(counters),
     }
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as handle:
-        pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
-    os.replace(tmp, path)
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as handle:
+            pickle.dump(state, handle, protocol=pickle.HIGHEST_PROTOCOL)
+
+    write_atomically(path, write)
 
 
 def restore_training_state(model: Any, path: Path) -> dict[str, int]:

@@ -199,14 +199,17 @@ class PoseSpace:
         if self.kind == "orbit":
             return self._pose_to_orbit(poses, current, radius)
         poses = np.asarray(poses, dtype=np.float64).copy()
-        span = self.high[4] - self.low[4]
-        poses[..., 4] = self.low[4] + np.mod(poses[..., 4] - self.low[4], span)
+        poses[..., 4] = self._wrap_yaw(poses[..., 4])
         if self.kind == "continuous":
             unit = (poses - self.low) / (self.high - self.low)
             return np.clip(unit * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
         index = np.rint((poses - self.low) / self.step)
         index[..., 4] = np.mod(index[..., 4], self.nvec[4])
         return np.clip(index, 0, self.nvec - 1).astype(np.int64)
+
+    def _wrap_yaw(self, yaw: np.ndarray) -> np.ndarray:
+        """Yaw (radians) wrapped into the bounds' period, [low, low + span)."""
+        return self.low[4] + np.mod(yaw - self.low[4], self.high[4] - self.low[4])
 
     def _orbit_context(self, current: np.ndarray | None, radius: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         if current is None or radius is None:
@@ -224,8 +227,7 @@ class PoseSpace:
         position = np.clip(position, self.low[:3], self.high[:3])
         look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
         pitch = np.clip(look[..., 3] + pitch_offset, self.low[3], self.high[3])
-        span = self.high[4] - self.low[4]
-        yaw = self.low[4] + np.mod(look[..., 4] + yaw_offset - self.low[4], span)
+        yaw = self._wrap_yaw(look[..., 4] + yaw_offset)
         return np.concatenate([position, pitch[..., None], yaw[..., None]], axis=-1).astype(np.float32)
 
     def _pose_to_orbit(self, poses: np.ndarray, current: np.ndarray | None, radius: np.ndarray | None) -> np.ndarray:
