@@ -24,6 +24,12 @@ def save_figure(figure, out: str | Path, dpi: int = 110) -> Path:
     return out
 
 
+def _camera(report: dict[str, Any]) -> str:
+    """The depth resolution and coverage voxel a report was measured with, as a label."""
+    depth, voxel = report.get("depth_resolution"), report.get("coverage_voxel_m")
+    return f"depth {depth[0]}x{depth[1]}, coverage voxel {voxel} m" if depth and voxel else ""
+
+
 def _curves(report: dict[str, Any]) -> tuple[list[str], np.ndarray]:
     """Scene names and the (episodes, T) CR curves of a report, short curves padded with their last value."""
     views = int(report["views"])
@@ -60,6 +66,8 @@ def plot_coverage(
     main = figure.add_subplot(grid[0, :])
     colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     panels = [figure.add_subplot(grid[1 + s // columns, s % columns]) for s in range(len(scenes))] if per_scene else []
+    # Coverage depends on the camera and the voxel (DESIGN.md): reports measured with different ones say so.
+    mixed = len({_camera(r) for r in reports}) > 1
     for k, report in enumerate(reports):
         names, curves = _curves(report)
         views = np.arange(1, curves.shape[1] + 1)
@@ -69,6 +77,8 @@ def plot_coverage(
             f"{report['policy']}  AUC {100 * summary['auc']['mean']:.1f}%  "
             f"FCR {100 * summary['final_coverage']['mean']:.1f}%"
         )
+        if mixed:
+            label += f"  ({_camera(report)})"
         colour = colours[k % len(colours)]
         main.plot(views, 100 * mean, color=colour, label=label, linewidth=2)
         main.fill_between(
@@ -84,9 +94,7 @@ def plot_coverage(
                 axis.tick_params(labelsize=6)
     first = reports[0]
     dataset = Path(str(first.get("dataset", ""))).name
-    depth = first.get("depth_resolution")
-    voxel = first.get("coverage_voxel_m")
-    detail = f"depth {depth[0]}x{depth[1]}, coverage voxel {voxel} m" if depth and voxel else ""
+    detail = "cameras differ: see the legend" if mixed else _camera(first)
     main.set_title(
         title or f"Coverage on {dataset} / {first.get('split', '')} ({first.get('num_scenes', '?')} scenes, {detail})"
     )

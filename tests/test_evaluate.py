@@ -105,3 +105,19 @@ def test_plot_coverage_writes_a_png(uniform_report, tmp_path):
     bad.write_text("{")
     result = runner.invoke(app, ["plot-coverage", str(bad), "--out", str(out)])
     assert result.exit_code == 2 and "bad.json" in result.output
+
+
+def test_plot_coverage_names_the_camera_of_each_report_when_they_differ(uniform_report, tmp_path, monkeypatch):
+    import nbvtai.plotting as plotting
+
+    report = json.loads(Path(uniform_report).read_text())
+    coarse = dict(report, policy="coarse", depth_resolution=[96, 96], coverage_voxel_m=0.3)
+    figures = []
+    monkeypatch.setattr(plotting, "save_figure", lambda figure, out, dpi=110: figures.append(figure) or Path(out))
+    plotting.plot_coverage([report, report], tmp_path / "same.png")
+    plotting.plot_coverage([report, coarse], tmp_path / "mixed.png")
+    same, mixed = ([t.get_text() for t in f.axes[0].get_legend().get_texts()] for f in figures)
+    assert not any("depth" in label for label in same) and "depth" in figures[0].axes[0].get_title()
+    assert "depth 96x96, coverage voxel 0.3 m" in mixed[1] and "cameras differ" in figures[1].axes[0].get_title()
+    depth = report["depth_resolution"]
+    assert f"depth {depth[0]}x{depth[1]}" in mixed[0]
