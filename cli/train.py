@@ -37,7 +37,8 @@ def train_command(
         raise fail(str(error)) from error
     final = summary["final_eval"]
     console.print(
-        f"trained {summary['steps']} steps ({summary['steps_per_second']:.0f} steps/s); "
+        f"at {summary['steps']} steps ({summary['steps_this_run']} in this run, "
+        f"{summary['steps_per_second']:.0f} steps/s); "
         f"test AUC {100 * final['auc']:.1f}%, FCR {100 * final['final_coverage']:.1f}%; checkpoints in {out}"
     )
 
