@@ -2,8 +2,9 @@
 
 Prints, in one run, million rays per second of both on the same camera rays and their ratio, for
 (a) 16 cameras x 128 x 128, (b) 4 x 400 x 400 and (c) 256 x 64 x 64, on a building of boxes (a few
-thousand triangles) and a ~100k-triangle sphere, both at building size; then the BVH build time of a
-~1M-triangle mesh and the scene bank's bytes.
+thousand triangles), a ~100k-triangle sphere and a ~1M-triangle sphere, all at building size; the
+BVH build time of the ~1M-triangle sphere (whose BVH the last table then renders); and the scene
+bank's bytes.
 
     python benchmarks/raycast.py [--arch cpu] [--repeats 5]
 
@@ -84,6 +85,30 @@ def _best_of(function, repeats: int) -> float:
     return min(times)
 
 
+def _compare(mesh: Mesh, bank, repeats: int) -> None:
+    """Print the table of one mesh: nbvtai's and Embree's rate on the same rays of every camera batch."""
+    from nbvtai.sim import Renderer  # after backend.init
+
+    embree = o3d.t.geometry.RaycastingScene()
+    embree.add_triangles(o3d.core.Tensor(mesh.vertices), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+    print(f"\n{mesh.name}: {mesh.num_triangles} triangles, {bank.total_nodes} BVH nodes")
+    print(f"{'case':<24}{'nbvtai Mrays/s':>16}{'Embree Mrays/s':>16}{'ratio':>8}")
+    for name, cameras, side in CASES:
+        renderer = Renderer(bank, width=side, height=side, fov_deg=90.0, gray_size=0)
+        poses = ring_poses(cameras)
+        directions = pixel_directions(poses, side, side, 90.0).reshape(-1, 3)
+        origins = np.broadcast_to(poses[:, None, None, :3], (cameras, side, side, 3)).reshape(-1, 3)
+        rays = o3d.core.Tensor(np.concatenate([origins, directions], axis=1).astype(np.float32))
+        ids = np.zeros(1, dtype=np.int64)
+        renderer.render(poses[None], ids)  # compile and allocate before timing
+        embree.cast_rays(rays)
+        count = cameras * side * side
+        ours = count / _best_of(lambda r=renderer, p=poses, i=ids: r.render(p[None], i), repeats) / 1e6
+        theirs = count / _best_of(lambda s=embree, r=rays: s.cast_rays(r), repeats) / 1e6
+        label = f"({name}) {cameras} x {side}x{side}"
+        print(f"{label:<24}{ours:>16.1f}{theirs:>16.1f}{ours / theirs:>7.2f}x")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--arch", default="auto", help="Taichi arch (auto, cpu, cuda, vulkan)")
@@ -91,38 +116,21 @@ def main() -> None:
     parser.add_argument("--build-triangles", type=int, default=1_000_000, help="triangles of the BVH build test")
     args = parser.parse_args()
     arch = backend.init(args.arch)
-    from nbvtai.sim import Renderer, SceneBank
+    from nbvtai.sim import SceneBank
 
     print(f"nbvtai on {arch}; Open3D {o3d.__version__} RaycastingScene (Embree) on the CPU")
     for mesh in (building_mesh(), sphere_mesh(158)):
-        bank = SceneBank([mesh])
-        embree = o3d.t.geometry.RaycastingScene()
-        embree.add_triangles(o3d.core.Tensor(mesh.vertices), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
-        print(f"\n{mesh.name}: {mesh.num_triangles} triangles, {bank.total_nodes} BVH nodes")
-        print(f"{'case':<24}{'nbvtai Mrays/s':>16}{'Embree Mrays/s':>16}{'ratio':>8}")
-        for name, cameras, side in CASES:
-            renderer = Renderer(bank, width=side, height=side, fov_deg=90.0, gray_size=0)
-            poses = ring_poses(cameras)
-            directions = pixel_directions(poses, side, side, 90.0).reshape(-1, 3)
-            origins = np.broadcast_to(poses[:, None, None, :3], (cameras, side, side, 3)).reshape(-1, 3)
-            rays = o3d.core.Tensor(np.concatenate([origins, directions], axis=1).astype(np.float32))
-            ids = np.zeros(1, dtype=np.int64)
-            renderer.render(poses[None], ids)  # compile and allocate before timing
-            embree.cast_rays(rays)
-            count = cameras * side * side
-            ours = count / _best_of(lambda r=renderer, p=poses, i=ids: r.render(p[None], i), args.repeats) / 1e6
-            theirs = count / _best_of(lambda s=embree, r=rays: s.cast_rays(r), args.repeats) / 1e6
-            label = f"({name}) {cameras} x {side}x{side}"
-            print(f"{label:<24}{ours:>16.1f}{theirs:>16.1f}{ours / theirs:>7.2f}x")
+        _compare(mesh, SceneBank([mesh]), args.repeats)
 
-    # BVH build: a UV sphere of about the requested number of triangles.
+    # BVH build: a UV sphere of about the requested number of triangles, then its ray-cast table.
     resolution = int(np.sqrt(args.build_triangles / 4)) + 1  # a UV sphere has about 4 r^2 triangles
-    big = o3d.geometry.TriangleMesh.create_sphere(1.0, resolution=resolution)
-    corners = np.asarray(big.vertices, np.float32)[np.asarray(big.triangles)]
+    big = sphere_mesh(resolution)
+    corners = big.triangle_vertices()
     start = time.perf_counter()
     bvh = build_bvh(corners)
     elapsed = time.perf_counter() - start
     print(f"\nBVH build: {len(corners)} triangles in {elapsed:.2f} s ({bvh.num_nodes} nodes, depth {bvh.depth})")
+    _compare(big, SceneBank([big], bvhs=[bvh]), args.repeats)
 
     # Scene bank memory: 256 scenes of ~5k triangles (the building, repeated).
     house = building_mesh()
