@@ -10,9 +10,12 @@ that z-depth.
 Traversal: one thread renders an 8 x 8 tile of pixels. It first walks the BVH once with the tile's
 frustum (the cone of its rays, from the shared camera origin) and keeps a *cut*: at most
 ``_CUT_SIZE`` subtrees that hold every hit of the tile's rays, sorted by a lower bound on their
-z-depth. Each ray then walks only those subtrees, in that order, and stops at the first one that lies
-behind its best hit: tiles of sky or ground cost no per-ray node visit at all, and the top levels of
-the tree are visited once per tile instead of once per ray. Inside a subtree a ray walks with a stack:
+z-depth. Each subtree's image-plane rectangle is tested once per column and once per row of the tile
+(a ray's offset a depends on its column only, b on its row only), which gives every column and row a
+bit mask of the subtrees it can see. Each ray then walks only the subtrees of its column mask AND its
+row mask, in that order, and stops at the first one that lies behind its best hit: tiles of sky or
+ground cost no per-ray node visit at all, and the top levels of the tree are visited once per tile
+instead of once per ray. Inside a subtree a ray walks with a stack:
 both children's boxes are tested at the parent with the slab test on a precomputed inverse direction;
 the nearer child is visited first and the farther one pushed with its entry distance, which is
 compared with the best hit when popped, so subtrees behind a found hit are skipped. The ground plane
@@ -52,7 +55,7 @@ _BOX_SLACK = 1.0 + 2.0 * 1.19e-7 * 3
 _TILE = 8
 """Side in pixels of the square tiles of both images; one thread renders a tile, after one frustum walk."""
 _CUT_SIZE = 32
-"""Most subtrees in a tile's frustum cut (the list of BVH nodes that every ray of the tile starts from)."""
+"""Most subtrees in a tile's frustum cut (the BVH nodes the tile's rays start from); at most 32, the bits of a mask."""
 _RECT_SLACK = 1e-5
 """Relative slack on a subtree's image-plane rectangle (its sides are ratios of rounded dot products)."""
 _RECT_MIN_DEPTH = 1e-3
@@ -461,27 +464,32 @@ class Renderer:
         direction,
         near,
         far,
-        a,
-        b,
-        cut_count,
+        entries,
         cut_node: ti.template(),
         cut_bound: ti.template(),
-        cut_rect: ti.template(),
         stack_node: ti.template(),
         stack_entry: ti.template(),
     ):
-        """One camera ray against the ground and the subtrees of its tile's cut: (t, kind, triangle or -1)."""
+        """One camera ray against the ground and the subtrees of its tile's cut: (t, kind, triangle or -1).
+
+        ``entries`` has bit k set when cut entry k's image-plane rectangle holds the ray. The entries
+        are sorted by z-depth bound, so skipping those without the bit keeps the stop at the first one
+        behind the best hit exact.
+        """
         t_max, kind, t_walk = self._ground(origin, direction, near, far, 1)
         inv_direction = self._inverse(direction)
         best_t = t_walk
         best_tri = -1
-        for k in range(cut_count):
-            if cut_bound[k] >= best_t:
-                break
-            if a >= cut_rect[k, 0] and a <= cut_rect[k, 1] and b >= cut_rect[k, 2] and b <= cut_rect[k, 3]:
+        k = 0
+        while entries != 0:
+            if entries & 1:
+                if cut_bound[k] >= best_t:
+                    break
                 best_t, best_tri = self._walk(
                     cut_node[k], origin, direction, inv_direction, near, best_t, best_tri, stack_node, stack_entry
                 )
+            entries >>= ti.u32(1)
+            k += 1
         t, kind = self._resolve(best_t, best_tri, t_max, kind)
         return t, kind, best_tri
 
@@ -546,27 +554,34 @@ class Renderer:
                 stack_node,
                 stack_entry,
             )
-            cut_rect = ti.Matrix([[0.0] * 4] * _CUT_SIZE, dt=ti.f32)
+            # Which cut entries each column and each row of the tile can see: a ray's a depends on
+            # its column only and b on its row only, so the rectangle test of entry k for pixel
+            # (i, j) is bit k of column_entries[j - j0] & row_entries[i - i0], and a ray loops over
+            # the entries it can see instead of testing every rectangle.
+            column_entries = ti.Vector([0] * _TILE, dt=ti.u32)
+            row_entries = ti.Vector([0] * _TILE, dt=ti.u32)
             for k in range(cut_count):
                 a_lo, a_hi, b_lo, b_hi = self._screen_rect(cut_node[k], origin, forward, right, up)
-                cut_rect[k, 0], cut_rect[k, 1], cut_rect[k, 2], cut_rect[k, 3] = a_lo, a_hi, b_lo, b_hi
+                bit = ti.u32(1) << ti.u32(k)
+                for step in range(_TILE):
+                    a, b = pixel_offsets(i0 + step, j0 + step, cols, rows, focal)
+                    if a >= a_lo and a <= a_hi:
+                        column_entries[step] |= bit
+                    if b >= b_lo and b <= b_hi:
+                        row_entries[step] |= bit
             for within in range(_TILE * _TILE):
                 i = i0 + within // _TILE
                 j = j0 + within % _TILE
                 if i < rows and j < cols:
                     direction = pixel_direction(forward, right, up, i, j, cols, rows, focal)
-                    a, b = pixel_offsets(i, j, cols, rows, focal)
                     t, kind, tri = self._cast_cut(
                         origin,
                         direction,
                         near,
                         far,
-                        a,
-                        b,
-                        cut_count,
+                        column_entries[within % _TILE] & row_entries[within // _TILE],
                         cut_node,
                         cut_bound,
-                        cut_rect,
                         stack_node,
                         stack_entry,
                     )
