@@ -1,4 +1,4 @@
-"""The one place where Taichi is initialised.
+"""The one place where Taichi is initialised (and where torch's OpenMP threads are told to sleep when idle).
 
 ``ti.init`` may run only once per process: a second call destroys every Taichi field that exists,
 so every scene bank, grid and buffer would silently become garbage. :func:`init` therefore
@@ -12,7 +12,14 @@ from __future__ import annotations
 import os
 import sys
 
-import taichi as ti
+# Training alternates Taichi kernels and torch operators on the same cores. torch's OpenMP threads
+# (libgomp) spin after every operator by default, taking the cores from whichever process or thread
+# runs next; on a 2-core machine that made each batch-16 policy step about 10 times slower than with
+# sleeping threads. libgomp reads the policy once, when torch loads it, so it is set here, before any
+# module of nbvtai imports torch; a value the user exported wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+import taichi as ti  # noqa: E402
 
 ARCH_CHOICES = ("auto", "cpu", "cuda", "vulkan")
 ARCH_ENV_VAR = "NBVTAI_ARCH"

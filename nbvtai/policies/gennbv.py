@@ -65,6 +65,11 @@ class GenNBVExtractor(BaseFeaturesExtractor):
             with torch.no_grad():
                 flat = self.grid_net(torch.zeros(2, c, x, y, z)).shape[1]
             self.grid_head = nn.Sequential(nn.Linear(flat, embed_dim), nn.ReLU())
+            # Per-channel scale of the observation: the voxel-centre coordinates, then the state unchanged.
+            # A buffer, not a parameter, and not saved: policy files hold the same tensors as before.
+            scale = torch.ones(c)
+            scale[:3] = GRID_COORDINATE_SCALE
+            self.register_buffer("grid_scale", scale, persistent=False)
             branches += 1
         if use_gray:
             m, h, w = spaces["gray"].shape
@@ -89,13 +94,16 @@ class GenNBVExtractor(BaseFeaturesExtractor):
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         parts = []
         if self.use_grid:
-            grid = observations["grid"].float()
-            coords = grid[..., :3] * GRID_COORDINATE_SCALE
-            grid = torch.cat([coords, grid[..., 3:]], dim=-1).permute(0, 4, 1, 2, 3)
+            # One multiply scales the coordinates and keeps the state (x 1.0 is exact), with no slice or
+            # concatenation copies. The (N, X, Y, Z, C) observation permuted to (N, C, X, Y, Z) is already
+            # channels-last in memory, the layout oneDNN's 3D convolutions are fastest in.
+            grid = (observations["grid"].float() * self.grid_scale).permute(0, 4, 1, 2, 3)
             parts.append(self.grid_head(self.grid_net(grid)))
         if self.use_gray:
-            # SB3 already scales uint8 image spaces to [0, 1] (normalize_images=True).
-            parts.append(self.gray_head(self.gray_net(observations["gray"].float())))
+            # SB3 already scales uint8 image spaces to [0, 1] (normalize_images=True). Channels-last input
+            # gives the same values and a faster oneDNN path for the 2D convolutions, above all backwards.
+            gray = observations["gray"].float().contiguous(memory_format=torch.channels_last)
+            parts.append(self.gray_head(self.gray_net(gray)))
         if self.use_poses:
             angles = observations["poses"].float().flatten(1) * math.pi
             step = observations["step"].float().reshape(angles.shape[0], -1)[:, :1]

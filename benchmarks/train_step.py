@@ -1,0 +1,199 @@
+"""Training throughput of ``nbv train`` against the simulator alone, with a breakdown per rollout.
+
+In one process: (i) the env-only rate of a training preset's env (configs/train_cpu.yaml by default): random
+actions through the same SB3 VecEnv (NBVVecEnv in a VecMonitor) that training steps; (ii) the training
+rate of the real training loop (``nbvtai.train.train``, PPO's updates included) over a few rollouts, with
+the periodic evaluations and checkpoints switched off (the final evaluation that ``train`` runs after
+``learn`` is outside the timed rollouts). The first rollout and update are a warm-up and are not counted.
+The ratio of the two is the figure of merit (issue 13 asks for at least 75 %).
+
+Breakdown per rollout + update (wrappers around the training loop's own objects, timed with
+``perf_counter``): the simulator's step (``BatchedNBVEnv.step``), the SB3 adapter around it
+(observation flattening, infos, resets in ``NBVVecEnv.step_wait``), policy inference during the rollout
+(actions, values and the truncated episodes' terminal values), buffer and observation handling
+(numpy -> torch, ``RolloutBuffer.add``/``reset``/returns), and the PPO update split into minibatch
+copies, forward (``evaluate_actions``), backward and the optimizer step (gradient clipping and losses in
+"rest").
+
+Run: ``PYTHONPATH=$PWD .venv/bin/python benchmarks/train_step.py [--dataset data/default] [--rollouts 3]
+[--config configs/train_cpu.yaml]`` (about two minutes on 2 cores at the default three timed rollouts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class Timers:
+    """Seconds spent in wrapped callables, by name; nested wrappers each count their own time."""
+
+    def __init__(self):
+        self.seconds: dict[str, float] = defaultdict(float)
+        self.enabled = True
+
+    def wrap(self, owner, attr: str, name: str) -> None:
+        """Replace ``owner.attr`` (a bound method or function) by a timed one that adds into ``name``."""
+        original = getattr(owner, attr)
+
+        @functools.wraps(original)
+        def timed(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return original(*args, **kwargs)
+            finally:
+                if self.enabled:
+                    self.seconds[name] += time.perf_counter() - start
+
+        setattr(owner, attr, timed)
+
+    def reset(self) -> None:
+        self.seconds.clear()
+
+
+def env_only_rate(config, steps: int, warmup: int = 5) -> float:
+    """Env-steps/s of the training VecEnv under uniform random actions in [-1, 1]."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from nbvtai.envs.sb3 import NBVVecEnv
+
+    vec = VecMonitor(
+        NBVVecEnv(config.dataset, config.train_split, config.num_envs, config.num_drones, config.env, config.seed),
+        info_keywords=("coverage_ratio",),
+    )
+    rng = np.random.default_rng(0)
+    shape = (vec.num_envs,) + vec.action_space.shape
+    vec.reset()
+    for _ in range(warmup):  # kernels compile (or load from the offline cache) here
+        vec.step(rng.uniform(-1, 1, shape).astype(np.float32))
+    start = time.perf_counter()
+    for _ in range(steps):
+        vec.step(rng.uniform(-1, 1, shape).astype(np.float32))
+    wall = time.perf_counter() - start
+    vec.close()
+    return steps * vec.num_envs / wall
+
+
+def instrument(model, timers: Timers) -> None:
+    """Wrap the parts of one PPO model's training loop that the breakdown names; the timers restart when
+    the first (warm-up) update ends."""
+    import torch
+    from stable_baselines3.common import on_policy_algorithm
+
+    vec = model.get_env().venv
+    timers.wrap(vec.core, "step", "rollout: simulator (BatchedNBVEnv.step)")
+    timers.wrap(vec, "step_wait", "step_wait")
+    timers.wrap(model.policy, "forward", "rollout: policy inference")
+    timers.wrap(model.policy, "predict_values", "rollout: policy inference")
+    timers.wrap(on_policy_algorithm, "obs_as_tensor", "rollout: buffer + observations")
+    timers.wrap(model.policy, "obs_to_tensor", "rollout: buffer + observations")
+    buffer = model.rollout_buffer
+    for attr in ("add", "reset", "compute_returns_and_advantage"):
+        timers.wrap(buffer, attr, "rollout: buffer + observations")
+    timers.wrap(buffer, "swap_and_flatten", "update: minibatch copies")
+    timers.wrap(buffer, "_get_samples", "update: minibatch copies")
+    timers.wrap(model.policy, "evaluate_actions", "update: forward")
+    timers.wrap(model.policy.optimizer, "step", "update: optimizer step")
+    timers.wrap(torch.Tensor, "backward", "update: backward")
+    timers.wrap(model, "collect_rollouts", "rollout")
+    timers.wrap(model, "train", "update")
+    update = model.train
+    updates = [0]
+
+    def train_then_restart_after_warmup():
+        update()
+        updates[0] += 1
+        if updates[0] == 1:
+            timers.reset()
+
+    model.train = train_then_restart_after_warmup
+
+
+def training_rate(config, rollouts: int) -> tuple[float, dict[str, float]]:
+    """Env-steps/s of ``nbvtai.train.train`` over ``rollouts`` timed rollouts + updates after one warm-up,
+    and the breakdown in seconds per rollout + update."""
+    import nbvtai.train as training
+
+    steps_per_rollout = config.ppo.n_steps * config.num_envs * config.num_drones
+    config.total_timesteps = (rollouts + 1) * steps_per_rollout
+    timers = Timers()
+    make_model = training.make_model
+
+    def make_instrumented_model(config, vec_env):
+        model = make_model(config, vec_env)
+        instrument(model, timers)
+        return model
+
+    training.make_model = make_instrumented_model
+    try:
+        with tempfile.TemporaryDirectory(prefix="nbv-train-bench-") as run:
+            training.train(config, Path(run) / "run", progress=False)
+    finally:
+        training.make_model = make_model
+    seconds = {name: value / rollouts for name, value in timers.seconds.items()}
+    cycle = seconds["rollout"] + seconds["update"]
+    # The adapter is step_wait less the simulator's step inside it.
+    seconds["rollout: SB3 adapter (NBVVecEnv.step_wait)"] = (
+        seconds.pop("step_wait") - seconds["rollout: simulator (BatchedNBVEnv.step)"]
+    )
+    for stage, rest in (
+        ("rollout", "callbacks, action clipping, episode infos"),
+        ("update", "losses, clipping, logging"),
+    ):
+        named = sum(value for name, value in seconds.items() if name.startswith(f"{stage}:"))
+        seconds[f"{stage}: rest ({rest})"] = seconds.pop(stage) - named
+    return steps_per_rollout / cycle, seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--config", default=str(ROOT / "configs" / "train_cpu.yaml"))
+    parser.add_argument("--dataset", default="data/default")
+    parser.add_argument("--rollouts", type=int, default=3, help="timed rollouts (after one warm-up)")
+    parser.add_argument("--env-steps", type=int, default=64, help="VecEnv steps of the env-only rate")
+    args = parser.parse_args()
+
+    # nbvtai.backend first, as in ``nbv train``: it sets torch's OpenMP wait policy, which torch reads
+    # when it loads.
+    from nbvtai import backend  # isort: skip
+
+    import torch
+
+    from nbvtai.config import TrainConfig, load_config
+
+    config = load_config(args.config, TrainConfig)
+    config.dataset = args.dataset
+    config.eval_every = 0
+    config.eval_scenes = min(2, config.num_envs)  # train()'s final evaluation, outside the timing
+    config.checkpoint_every = 10**12
+    print(f"Taichi arch: {backend.init(config.env.arch)}")
+    cam, ppo = config.env.camera, config.ppo
+    print(f"preset {Path(args.config).name}: {config.num_envs} envs x {config.num_drones} drones, "
+          f"{cam.depth_width} x {cam.depth_height} depth, {config.env.action.kind} action, n_steps {ppo.n_steps}, "
+          f"batch {ppo.batch_size}, {ppo.n_epochs} epochs")  # fmt: skip
+
+    env_rate = env_only_rate(config, args.env_steps)
+    train_rate, seconds = training_rate(config, args.rollouts)
+    steps = ppo.n_steps * config.num_envs * config.num_drones
+    cycle = steps / train_rate
+    print(f"\nenv only (random actions, same VecEnv): {env_rate:8.1f} env-steps/s")
+    print(
+        f"training (nbvtai.train, PPO updates):   {train_rate:8.1f} env-steps/s over {args.rollouts} rollouts "
+        f"of {steps} steps (torch threads {torch.get_num_threads()}, interop {torch.get_num_interop_threads()})"
+    )
+    print(f"ratio training / env only:              {100 * train_rate / env_rate:8.1f} %  (target >= 75 %)")
+    print(f"\nper rollout + update ({cycle:.2f} s):")
+    for name in sorted(seconds, key=lambda n: (not n.startswith("rollout"), n)):
+        print(f"  {name:55s} {seconds[name]:7.2f} s  {100 * seconds[name] / cycle:5.1f} %")
+
+
+if __name__ == "__main__":
+    main()
