@@ -16,7 +16,8 @@ copies, forward (``evaluate_actions``), backward and the optimizer step (gradien
 "rest").
 
 Run: ``PYTHONPATH=$PWD .venv/bin/python benchmarks/train_step.py [--dataset data/default] [--rollouts 3]
-[--config configs/train_cpu.yaml]`` (about two minutes on 2 cores at the default three timed rollouts).
+[--config configs/train_cpu.yaml]`` (a couple of minutes on an idle 2-core machine at the default three
+timed rollouts). The wrappers, ``torch.Tensor.backward``'s among them, stay in place until the process ends.
 """
 
 from __future__ import annotations
