@@ -235,10 +235,9 @@ class BatchedNBVEnv:
         frame = self.renderer.render(self.poses, self.scene_ids)
         self._last_frame = frame
         clock = self._tick("render", clock)
-        gain = self.coverage.update(frame, self.poses, self.scene_ids, env_mask=env_mask)
-        clock = self._tick("coverage", clock)
-        self.occupancy.integrate(frame, self.poses, env_mask=env_mask)
-        clock = self._tick("occupancy", clock)
+        # One pass over the depth pixels for both coverage and the occupancy grids.
+        gain = self.coverage.update(frame, self.poses, self.scene_ids, env_mask=env_mask, occupancy=self.occupancy)
+        clock = self._tick("coverage+occupancy", clock)
         gray = frame["gray"]
         self.gray_stack[env_mask] = np.roll(self.gray_stack[env_mask], -1, axis=2)
         self.gray_stack[env_mask, :, -1] = gray[env_mask]

@@ -33,6 +33,7 @@ from nbvtai.config import CoverageConfig
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M, POINT_DEDUP_M, PointAccumulator, voxel_cells
 from nbvtai.sim.fields import FieldGroup
 from nbvtai.sim.frame import HIT_BUILDING, check_env_idx, check_frame, env_mask_array, pixel_ray
+from nbvtai.sim.occupancy import WALK_NONE
 from nbvtai.sim.voxel_funcs import bit_is_set, set_bit_once
 
 _MAX_KEY = 2**31 - 1
@@ -210,7 +211,9 @@ class CoverageTracker:
         self._counts = np.asarray(state["observed_count"], dtype=np.int64).copy()
         self._accumulators = copy.deepcopy(state["accumulators"])
 
-    def update(self, frame: dict, poses: Any, scene_ids: Any = None, env_mask: Any = None) -> np.ndarray:
+    def update(
+        self, frame: dict, poses: Any, scene_ids: Any = None, env_mask: Any = None, occupancy: Any = None
+    ) -> np.ndarray:
         """Mark the GT voxels that this frame's building hits land in; return the (N,) gain in coverage ratio.
 
         Args:
@@ -219,11 +222,16 @@ class CoverageTracker:
             scene_ids: (N,) scene of each env, or None for those given to :meth:`reset`. An env that
                 was never reset is assigned its scene here; one that was reset to another scene is an error.
             env_mask: (N,) bool, count only these envs' views (default: all), e.g. after a partial reset.
+            occupancy: an :class:`nbvtai.sim.occupancy.OccupancyGrid` of the same N envs to integrate the
+                frame into in the same pass, which reads and back-projects each depth pixel once for both;
+                the grid ends as ``occupancy.integrate(frame, poses, env_mask)`` would leave it.
 
         Returns:
             (N,) float64 coverage-ratio gain of this frame (observed GT voxels new in it / all GT voxels).
         """
         checked = check_frame(frame, poses, self.num_envs)
+        if occupancy is not None and occupancy.num_envs != checked.depth.shape[0]:
+            raise ValueError(f"occupancy holds {occupancy.num_envs} grids, the frame {checked.depth.shape[0]} envs")
         num_envs = checked.depth.shape[0]
         if self.num_envs is None:
             self._allocate(num_envs)
@@ -245,7 +253,13 @@ class CoverageTracker:
             raise ValueError("scene_ids is required: some envs have no scene yet (reset them or pass scene_ids)")
         before = self._counts.copy()
         mask = env_mask_array(env_mask, num_envs)
-        self._update_kernel(mask, checked.depth, checked.hit_kind, checked.cameras, checked.focal_px)
+        grid_args = (False, None, 0, 0, 0.0)
+        if occupancy is not None:
+            grid_args = (True, occupancy, int(occupancy.integrate_ground), int(occupancy.carve_misses))
+            grid_args += (occupancy.miss_range_m,)
+        self._update_kernel(mask, checked.depth, checked.hit_kind, checked.cameras, checked.focal_px, *grid_args)
+        if occupancy is not None:
+            occupancy.apply_counts()
         self._counts = self._observed_count.to_numpy().astype(np.int64)
         if self.keep_points:
             self._keep_points(checked, mask)
@@ -336,11 +350,12 @@ class CoverageTracker:
         out: ti.types.ndarray(dtype=ti.f32, ndim=5),
     ):
         num_envs, num_drones, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
-        for e, a, i, j in ti.ndrange(num_envs, num_drones, height, width):
-            origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
-            point = origin + depth[e, a, i, j] * direction
-            for k in ti.static(range(3)):
-                out[e, a, i, j, k] = point[k]
+        for e, a, i in ti.ndrange(num_envs, num_drones, height):
+            for j in range(width):  # serial within the row, as in _update_kernel
+                origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
+                point = origin + depth[e, a, i, j] * direction
+                for k in ti.static(range(3)):
+                    out[e, a, i, j, k] = point[k]
 
     @ti.kernel
     def _reset_kernel(
@@ -391,6 +406,15 @@ class CoverageTracker:
             index = self._gt_index(scene, origin + t * direction)
         return index
 
+    @ti.func
+    def _mark_point(self, e: ti.i32, scene: ti.i32, point):
+        """Mark the GT voxel (of env ``e``'s ``scene``) holding world ``point`` (metres) observed, counting it once."""
+        index = self._gt_index(scene, point)
+        # Nested, not `and`: with short_circuit_operators off Taichi evaluates both sides, and -1 is no bit.
+        if index >= 0:
+            if set_bit_once(self._observed, e * self._words_per_env, index) != 0:
+                ti.atomic_add(self._observed_count[e], 1)
+
     @ti.kernel
     def _update_kernel(
         self,
@@ -399,15 +423,33 @@ class CoverageTracker:
         hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
         cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
         fx: ti.f32,
+        with_occupancy: ti.template(),
+        occupancy: ti.template(),
+        integrate_ground: ti.i32,
+        carve_misses: ti.i32,
+        miss_range_m: ti.f32,
     ):
+        """Coverage of the frame; ``with_occupancy`` also counts its rays into ``occupancy`` (None otherwise)."""
         num_envs, num_drones, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
-        for e, a, i, j in ti.ndrange(num_envs, num_drones, height, width):
+        # Parallel over envs x drones x image rows, each row's pixels in a serial inner loop: an iteration
+        # of a parallel loop costs ~100 ns on the CPU backend, more than most pixels' work.
+        for e, a, i in ti.ndrange(num_envs, num_drones, height):
+            scene = self._env_scene[e]
             if env_mask[e] != 0:
-                index = self._building_hit_index(depth, hit_kind, cameras, fx, e, a, i, j)
-                # Nested, not `and`: with short_circuit_operators off Taichi evaluates both sides, and -1 is no bit.
-                if index >= 0:
-                    if set_bit_once(self._observed, e * self._words_per_env, index) != 0:
-                        ti.atomic_add(self._observed_count[e], 1)
+                for j in range(width):
+                    t = depth[e, a, i, j]
+                    kind = ti.i32(hit_kind[e, a, i, j])
+                    covers = ti.i32(t > 0.0 and kind == HIT_BUILDING and scene >= 0)
+                    walk = WALK_NONE
+                    if ti.static(with_occupancy):
+                        walk = occupancy.pixel_walk(t, kind, integrate_ground, carve_misses)
+                    if covers != 0 or walk != WALK_NONE:
+                        origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
+                        if covers != 0:
+                            self._mark_point(e, scene, origin + t * direction)
+                        if ti.static(with_occupancy):
+                            if walk != WALK_NONE:
+                                occupancy.count_pixel(e, origin, direction, t, walk, miss_range_m)
 
     @ti.kernel
     def _candidate_gain_kernel(
@@ -422,10 +464,11 @@ class CoverageTracker:
         num_envs, num_candidates, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
         for w in range(num_envs * num_candidates * self._words_per_env):
             seen[w] = 0
-        for e, c, i, j in ti.ndrange(num_envs, num_candidates, height, width):
-            index = self._building_hit_index(depth, hit_kind, cameras, fx, e, c, i, j)
-            # Already observed by the env: no gain. The env's bitset is only read here.
-            if index >= 0:
-                if bit_is_set(self._observed, e * self._words_per_env, index) == 0:
-                    if set_bit_once(seen, (e * num_candidates + c) * self._words_per_env, index) != 0:
-                        ti.atomic_add(counts[e, c], 1)
+        for e, c, i in ti.ndrange(num_envs, num_candidates, height):
+            for j in range(width):  # serial within the row, as in _update_kernel
+                index = self._building_hit_index(depth, hit_kind, cameras, fx, e, c, i, j)
+                # Already observed by the env: no gain. The env's bitset is only read here.
+                if index >= 0:
+                    if bit_is_set(self._observed, e * self._words_per_env, index) == 0:
+                        if set_bit_once(seen, (e * num_candidates + c) * self._words_per_env, index) != 0:
+                            ti.atomic_add(counts[e, c], 1)

@@ -50,6 +50,12 @@ from nbvtai.sim.voxel_funcs import dda_step, segment_setup, voxel_state, walk_st
 
 DIRTY_BLOCK = 8
 """Edge in voxels of the blocks whose 'touched this frame' flag lets the update skip untouched space."""
+WALK_NONE = 0
+"""A pixel whose ray the grid does not integrate (sky, or ground unless ``integrate_ground``)."""
+WALK_HIT = 1
+"""A pixel whose ray is walked to its hit point: ``l_free`` on the way, ``l_occ`` at the end."""
+WALK_MISS = 2
+"""A miss carved to ``miss_range_m`` (``carve_misses``): ``l_free`` only."""
 
 
 @ti.data_oriented
@@ -214,6 +220,14 @@ class OccupancyGrid:
             int(self.carve_misses),
             self.miss_range_m,
         )
+        self.apply_counts()
+
+    def apply_counts(self) -> None:
+        """Add the ray counts of the frame just counted to the log-odds and clamp (the second, per-voxel pass).
+
+        :meth:`integrate` calls it; so does a kernel of another owner that counts a frame's rays into
+        this grid with :meth:`count_pixel` (``CoverageTracker.update(..., occupancy=grid)``).
+        """
         self._apply_counts_kernel(self.l_free, self.l_occ, self.l_min, self.l_max)
 
     def log_odds(self) -> np.ndarray:
@@ -339,6 +353,32 @@ class OccupancyGrid:
             length += 1
         return length, occupied_end
 
+    @ti.func
+    def pixel_walk(self, t: ti.f32, kind: ti.i32, integrate_ground: ti.i32, carve_misses: ti.i32) -> ti.i32:
+        """How :meth:`count_pixel` treats a pixel of z-depth ``t`` metres and hit ``kind``.
+
+        :data:`WALK_HIT`: a hit of an integrated kind, walked to its hit point; :data:`WALK_MISS`: a miss
+        (``t`` = 0) carved to the miss range when ``carve_misses``; :data:`WALK_NONE`: nothing to count.
+        """
+        walk = WALK_NONE
+        if t > 0.0 and (kind == HIT_BUILDING or (kind == HIT_GROUND and integrate_ground != 0)):
+            walk = WALK_HIT
+        elif t == 0.0 and carve_misses != 0:
+            walk = WALK_MISS
+        return walk
+
+    @ti.func
+    def count_pixel(self, e: ti.i32, origin, direction, t: ti.f32, walk: ti.i32, miss_range_m: ti.f32):
+        """Count the ray of one depth pixel of env ``e`` into this frame's counts (:meth:`apply_counts` applies them).
+
+        ``origin`` and ``direction`` are the pixel's :func:`nbvtai.sim.frame.pixel_ray`, ``t`` its z-depth
+        in metres and ``walk`` its :meth:`pixel_walk` (not :data:`WALK_NONE`).
+        """
+        end = origin + t * direction
+        if walk == WALK_MISS:
+            end = origin + (miss_range_m / direction.norm()) * direction
+        self._walk(e, origin, end, ti.i32(walk == WALK_HIT), False, 0, self._free_count)
+
     @ti.kernel
     def _count_rays_kernel(
         self,
@@ -352,18 +392,17 @@ class OccupancyGrid:
         miss_range_m: ti.f32,
     ):
         num_envs, num_drones, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
-        # One launch over all envs x drones x pixels: the outermost loop is the parallel one.
-        for e, a, i, j in ti.ndrange(num_envs, num_drones, height, width):
-            t = depth[e, a, i, j]
-            kind = ti.i32(hit_kind[e, a, i, j])
-            hit = t > 0.0 and (kind == HIT_BUILDING or (kind == HIT_GROUND and integrate_ground != 0))
-            miss = t == 0.0 and carve_misses != 0
-            if env_mask[e] != 0 and (hit or miss):
-                origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
-                end = origin + t * direction
-                if miss:
-                    end = origin + (miss_range_m / direction.norm()) * direction
-                self._walk(e, origin, end, ti.i32(hit), False, 0, self._free_count)
+        # One launch over all envs x drones x image rows, each row's pixels in a serial inner loop: an
+        # iteration of a parallel loop costs ~100 ns on the CPU backend, more than most pixels' work.
+        for e, a, i in ti.ndrange(num_envs, num_drones, height):
+            if env_mask[e] != 0:
+                for j in range(width):
+                    t = depth[e, a, i, j]
+                    kind = ti.i32(hit_kind[e, a, i, j])
+                    walk = self.pixel_walk(t, kind, integrate_ground, carve_misses)
+                    if walk != WALK_NONE:
+                        origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
+                        self.count_pixel(e, origin, direction, t, walk, miss_range_m)
 
     @ti.kernel
     def _trace_kernel(
@@ -406,27 +445,31 @@ class OccupancyGrid:
 
     @ti.kernel
     def _clear_kernel(self, env_idx: ti.types.ndarray(dtype=ti.i32, ndim=1)):
-        for r, x, y, z in ti.ndrange(env_idx.shape[0], self.shape[0], self.shape[1], self.shape[2]):
-            self._log_odds[env_idx[r], x, y, z] = 0.0
+        for r, x in ti.ndrange(env_idx.shape[0], self.shape[0]):
+            for y, z in ti.ndrange(self.shape[1], self.shape[2]):
+                self._log_odds[env_idx[r], x, y, z] = 0.0
 
     @ti.kernel
     def _states_kernel(self, out: ti.types.ndarray(dtype=ti.i8, ndim=4), occupied: ti.f32, free: ti.f32):
-        for e, x, y, z in self._log_odds:
-            out[e, x, y, z] = ti.i8(voxel_state(self._log_odds[e, x, y, z], occupied, free))
+        # Parallel over (env, x), serial over y and z: a parallel iteration costs more than a voxel's work.
+        for e, x in ti.ndrange(self.num_envs, self.shape[0]):
+            for y, z in ti.ndrange(self.shape[1], self.shape[2]):
+                out[e, x, y, z] = ti.i8(voxel_state(self._log_odds[e, x, y, z], occupied, free))
 
     @ti.kernel
     def _observation_kernel(
         self, out: ti.types.ndarray(dtype=ti.f32, ndim=5), probability: ti.i32, occupied: ti.f32, free: ti.f32
     ):
-        for e, x, y, z in self._log_odds:
-            centre = self._lower[e] + (ti.math.vec3(x, y, z) + 0.5) * self._voxel_size[e]
-            value = self._log_odds[e, x, y, z]
-            channel = 0.0
-            if probability != 0:
-                channel = 1.0 / (1.0 + ti.exp(-value))
-            else:
-                channel = ti.f32(voxel_state(value, occupied, free))
-            out[e, x, y, z, 0] = centre[0]
-            out[e, x, y, z, 1] = centre[1]
-            out[e, x, y, z, 2] = centre[2]
-            out[e, x, y, z, 3] = channel
+        for e, x in ti.ndrange(self.num_envs, self.shape[0]):
+            for y, z in ti.ndrange(self.shape[1], self.shape[2]):
+                centre = self._lower[e] + (ti.math.vec3(x, y, z) + 0.5) * self._voxel_size[e]
+                value = self._log_odds[e, x, y, z]
+                channel = 0.0
+                if probability != 0:
+                    channel = 1.0 / (1.0 + ti.exp(-value))
+                else:
+                    channel = ti.f32(voxel_state(value, occupied, free))
+                out[e, x, y, z, 0] = centre[0]
+                out[e, x, y, z, 1] = centre[1]
+                out[e, x, y, z, 2] = centre[2]
+                out[e, x, y, z, 3] = channel
