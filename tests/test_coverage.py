@@ -149,6 +149,38 @@ def test_update_matches_numpy_reference():
     np.testing.assert_allclose(gain, expected / gt_counts[scene_ids])
 
 
+@pytest.mark.parametrize("ground_and_misses", [False, True])
+def test_update_with_occupancy_matches_update_then_integrate(ground_and_misses):
+    """The env's one pass over the pixels leaves coverage and grids bit for bit as the two separate calls do."""
+    from nbvtai.sim import OccupancyGrid
+
+    rng = np.random.default_rng(13)
+    gt_points = [rng.uniform(-1, 1, (3000, 3)), rng.uniform(-1, 1, (2000, 3)) * [1, 1, 0.5]]
+    n, a = 3, 2
+    scene_ids = np.array([0, 1, 0])
+    mask = np.array([True, False, True])  # env 1 takes no view
+    bounds = np.array([[-2.0, -2.0, -2.0], [2.0, 2.0, 2.0]])
+    extras = {"integrate_ground": ground_and_misses, "carve_misses": ground_and_misses, "miss_range_m": 5.0}
+    grids = [OccupancyGrid(n, (10, 10, 10), bounds=bounds, **extras) for _ in range(2)]
+    trackers = [CoverageTracker(gt_points, voxel_size=0.1) for _ in range(2)]
+    for _ in range(2):  # the second frame lands on the first one's state
+        positions = rng.normal(size=(n, a, 3))
+        positions = 3.0 * positions / np.linalg.norm(positions, axis=-1, keepdims=True)
+        poses = look_at_pose(positions, rng.uniform(-0.3, 0.3, (n, a, 3))).astype(F32)
+        depth = rng.uniform(1.5, 4.5, (n, a, 48, 40)).astype(F32)
+        kind = rng.choice(np.array([0, 1, 2, 2, 2], np.uint8), (n, a, 48, 40))
+        depth[kind == 0] = 0
+        frame = {"depth": depth, "hit_kind": kind, "fov_deg": 70.0}
+        fused_gain = trackers[0].update(frame, poses, scene_ids, env_mask=mask, occupancy=grids[0])
+        gain = trackers[1].update(frame, poses, scene_ids, env_mask=mask)
+        grids[1].integrate(frame, poses, env_mask=mask)
+        np.testing.assert_array_equal(fused_gain, gain)
+        np.testing.assert_array_equal(trackers[0].state()["observed"], trackers[1].state()["observed"])
+        assert grids[0].log_odds().tobytes() == grids[1].log_odds().tobytes()
+    assert trackers[0].observed_voxels()[[0, 2]].min() > 20 and trackers[0].observed_voxels()[1] == 0
+    assert np.count_nonzero(grids[0].log_odds()[[0, 2]]) > 200 and not grids[0].log_odds()[1].any()
+
+
 def test_reconstructed_points_are_building_hits_deduplicated():
     cov = CoverageTracker([wall_gt()], voxel_size=0.1, keep_points=True)
     frame, poses = crafted_frame([(0.0, 0.5, 0.5), (0.0, 0.5, 0.5)])  # two drones see the same 16 points

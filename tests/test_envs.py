@@ -67,6 +67,26 @@ def test_core_partial_reset_keeps_other_envs(core):
     assert after[1] == pytest.approx(fresh.coverage.ratio()[0])
 
 
+def test_core_partial_reset_renders_only_the_reset_envs(core, monkeypatch):
+    core.reset(seed=0, scene_ids=[0, 1, 2])
+    core.step(_action_for(core, 11.0, 0.0, 6.0, 20, 180))
+    rendered = []
+    render = core.renderer.render
+
+    def counting(poses, scene_ids):
+        rendered.append(len(scene_ids))
+        return render(poses, scene_ids)
+
+    monkeypatch.setattr(core.renderer, "render", counting)
+    core.reset(env_idx=[1], scene_ids=[0])
+    assert rendered == [1]
+    # The others' frame is their latest view, which is what rendering them again gives.
+    full = render(core.poses, core.scene_ids)
+    for key in ("depth", "hit_kind", "triangle_id", "gray"):
+        np.testing.assert_array_equal(core.last_frame[key], full[key])
+    np.testing.assert_array_equal(core.observations()["drone_0"]["grid"], core.occupancy.observation())
+
+
 def test_core_shared_coverage_of_two_drones(nbv_dataset):
     poses = [(11.0, 0.0, 5.0, 15, 180), (-11.0, 0.0, 5.0, 15, 0)]
     single = []

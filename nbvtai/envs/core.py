@@ -146,10 +146,14 @@ class BatchedNBVEnv:
         self._terminated = np.zeros(n, bool)
         self._truncated = np.zeros(n, bool)
         self._rng = np.random.default_rng(seed)
-        self._obs_cache: dict[str, np.ndarray] | None = None
+        x, y, z = cfg.occupancy.shape
+        # The grid observation of every env, refreshed for the envs whose grid a view or a reset changed.
+        self._grid_obs = self.occupancy.observation(out=np.empty((n, x, y, z, 4), np.float32))
         self.stage_seconds: dict[str, float] = {}
-        """Wall seconds spent per simulator stage since construction (render, occupancy, coverage, ...)."""
+        """Wall seconds spent per simulator stage since construction (render, coverage+occupancy, observation...)."""
         self._last_frame: dict[str, Any] | None = None
+        self._last_scene_ids = self.scene_ids.copy()
+        """The scene of each env when ``_last_frame`` was rendered."""
 
     # ---------------------------------------------------------------- spaces
     def observation_space(self, agent: str | None = None) -> spaces.Dict:
@@ -230,9 +234,9 @@ class BatchedNBVEnv:
         return collided.reshape(n, a, legs).any(axis=-1), length
 
     def _take_views(self, env_mask: np.ndarray) -> np.ndarray:
-        """Render all envs, integrate the views of ``env_mask`` envs, return their coverage gain (N,)."""
+        """Take the views of the ``env_mask`` envs (render, coverage, grids, image stacks); return the (N,) gain."""
         clock = time.perf_counter()
-        frame = self.renderer.render(self.poses, self.scene_ids)
+        frame = self._render(env_mask)
         self._last_frame = frame
         clock = self._tick("render", clock)
         # One pass over the depth pixels for both coverage and the occupancy grids.
@@ -243,8 +247,35 @@ class BatchedNBVEnv:
         self.gray_stack[env_mask, :, -1] = gray[env_mask]
         if self.config.episode.include_depth:
             self.depth_obs[env_mask] = _resize_depth(frame["depth"][env_mask], self.depth_obs.shape[-1])
-        self._obs_cache = None
+        self.occupancy.observation(out=self._grid_obs, env_mask=env_mask)
+        self._tick("observation", clock)
         return gain
+
+    def _render(self, env_mask: np.ndarray) -> dict[str, Any]:
+        """The frame of every env's current poses, rendering only the ``env_mask`` envs where that suffices.
+
+        A partial reset takes views in a few envs only; the others' latest frame was rendered from their
+        current poses and scenes (checked here), so it is reused instead of rendered again.
+        """
+        last = self._last_frame
+        idx = np.flatnonzero(env_mask)
+        others = ~env_mask
+        if (
+            last is None
+            or idx.size in (0, self.num_envs)
+            or not np.array_equal(last["poses"][others], self.poses[others])
+            or not np.array_equal(self._last_scene_ids[others], self.scene_ids[others])
+        ):
+            frame = self.renderer.render(self.poses, self.scene_ids)
+        else:
+            part = self.renderer.render(self.poses[idx], self.scene_ids[idx])
+            frame = dict(part)
+            for key, value in part.items():
+                if isinstance(value, np.ndarray):
+                    frame[key] = last[key].copy()
+                    frame[key][idx] = value
+        self._last_scene_ids = self.scene_ids.copy()
+        return frame
 
     def _tick(self, stage: str, since: float) -> float:
         now = time.perf_counter()
@@ -459,7 +490,7 @@ class BatchedNBVEnv:
         self._rng.bit_generator.state = state["rng"]
         self.occupancy.set_state(state["occupancy"])
         self.coverage.set_state(state["coverage"])
-        self._obs_cache = None
+        self.occupancy.observation(out=self._grid_obs)
 
     def observations(self) -> dict[str, dict[str, np.ndarray]]:
         """Current observations keyed by agent: dicts of fresh (N, ...) arrays (the grid is the scene's)."""
@@ -469,9 +500,7 @@ class BatchedNBVEnv:
         return out
 
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
-        if self._obs_cache is None:
-            self._obs_cache = {"grid": self.occupancy.observation()}
-        grid = self._obs_cache["grid"]
+        grid = self._grid_obs
         history = self.pose_space.normalize(self.pose_history)
         slots = np.arange(self.max_steps)[None, :] < np.minimum(self.step_count, self.max_steps)[:, None]
         history = np.where(slots[:, None, :, None], history, 0.0).astype(np.float32)

@@ -31,9 +31,9 @@ import taichi as ti
 from nbvtai import backend
 from nbvtai.config import CoverageConfig
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M, POINT_DEDUP_M, PointAccumulator, voxel_cells
+from nbvtai.sim.camera import pixel_direction
 from nbvtai.sim.fields import FieldGroup
-from nbvtai.sim.frame import HIT_BUILDING, check_env_idx, check_frame, env_mask_array, pixel_ray
-from nbvtai.sim.occupancy import WALK_NONE
+from nbvtai.sim.frame import HIT_BUILDING, check_env_idx, check_frame, env_mask_array, pixel_ray, view_camera
 from nbvtai.sim.voxel_funcs import bit_is_set, set_bit_once
 
 _MAX_KEY = 2**31 - 1
@@ -429,27 +429,33 @@ class CoverageTracker:
         carve_misses: ti.i32,
         miss_range_m: ti.f32,
     ):
-        """Coverage of the frame; ``with_occupancy`` also counts its rays into ``occupancy`` (None otherwise)."""
+        """Coverage of the frame; ``with_occupancy`` also counts its rays into ``occupancy`` (None otherwise).
+
+        One launch; each thread takes an image row, whose pixels are read from memory once and walked
+        by two serial loops, the grid's and then the coverage's. One loop sharing a single hit point
+        would be cheaper by a little, but not bit for bit the same: the compiler rounds
+        ``origin + t * direction`` differently where the value has one use and where it has two
+        (fast math lets it contract and reassociate), and one pixel in about 10^5 then lands in
+        another GT voxel than :meth:`update` alone puts it in.
+        """
         num_envs, num_drones, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
         # Parallel over envs x drones x image rows, each row's pixels in a serial inner loop: an iteration
         # of a parallel loop costs ~100 ns on the CPU backend, more than most pixels' work.
         for e, a, i in ti.ndrange(num_envs, num_drones, height):
             scene = self._env_scene[e]
             if env_mask[e] != 0:
+                if ti.static(with_occupancy):
+                    occupancy.count_row(
+                        depth, hit_kind, cameras, fx, e, a, i, integrate_ground, carve_misses, miss_range_m
+                    )
+                origin, forward, right, up = view_camera(cameras, e, a)
                 for j in range(width):
                     t = depth[e, a, i, j]
-                    kind = ti.i32(hit_kind[e, a, i, j])
-                    covers = ti.i32(t > 0.0 and kind == HIT_BUILDING and scene >= 0)
-                    walk = WALK_NONE
-                    if ti.static(with_occupancy):
-                        walk = occupancy.pixel_walk(t, kind, integrate_ground, carve_misses)
-                    if covers != 0 or walk != WALK_NONE:
-                        origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
-                        if covers != 0:
-                            self._mark_point(e, scene, origin + t * direction)
-                        if ti.static(with_occupancy):
-                            if walk != WALK_NONE:
-                                occupancy.count_pixel(e, origin, direction, t, walk, miss_range_m)
+                    if t > 0.0 and ti.i32(hit_kind[e, a, i, j]) == HIT_BUILDING and scene >= 0:
+                        direction = pixel_direction(
+                            forward, right, up, ti.f32(i), ti.f32(j), ti.f32(width), ti.f32(height), fx
+                        )
+                        self._mark_point(e, scene, origin + t * direction)
 
     @ti.kernel
     def _candidate_gain_kernel(

@@ -9,8 +9,8 @@ A frame is the dict that ``Renderer.render(poses, scene_ids)`` returns. The cons
 
 together with the poses (N, A, 5) (x, y, z in metres, pitch and yaw in radians) the frame was rendered
 from. :func:`check_frame` validates all of that on the host (one cheap numpy pass) so that the kernels
-never see NaN or a shape they would index out of; :func:`pixel_ray` is the kernels' shared ray set-up;
-:func:`check_env_idx` checks the env indices that a reset names.
+never see NaN or a shape they would index out of; :func:`pixel_ray` and :func:`view_camera` are the
+kernels' shared ray set-up; :func:`check_env_idx` checks the env indices that a reset names.
 """
 
 from typing import Any, NamedTuple
@@ -104,18 +104,28 @@ def camera_frames(poses: np.ndarray) -> np.ndarray:
 
 
 @ti.func
+def view_camera(cameras: ti.template(), e: ti.i32, a: ti.i32):
+    """Origin (metres), forward, right and up (ti.math.vec3 each) of drone (e, a) from :func:`camera_frames`' array.
+
+    Kernels that walk an image row by row read them once per row (see :func:`pixel_ray`).
+    """
+    origin = ti.math.vec3(cameras[e, a, 0, 0], cameras[e, a, 0, 1], cameras[e, a, 0, 2])
+    forward = ti.math.vec3(cameras[e, a, 1, 0], cameras[e, a, 1, 1], cameras[e, a, 1, 2])
+    right = ti.math.vec3(cameras[e, a, 2, 0], cameras[e, a, 2, 1], cameras[e, a, 2, 2])
+    up = ti.math.vec3(cameras[e, a, 3, 0], cameras[e, a, 3, 1], cameras[e, a, 3, 2])
+    return origin, forward, right, up
+
+
+@ti.func
 def pixel_ray(
     cameras: ti.template(), e: ti.i32, a: ti.i32, i: ti.i32, j: ti.i32, width: ti.i32, height: ti.i32, fx: ti.f32
 ):
     """Origin (metres) and direction (unit component along the optical axis) of pixel (i, j) of drone (e, a).
 
     ``cameras`` is the (N, A, 4, 3) float32 ndarray of :func:`camera_frames`; ``origin + z_depth * direction``
-    is the pixel's hit point.
+    is the pixel's hit point. The same as :func:`view_camera` followed by ``pixel_direction``.
     """
-    origin = ti.math.vec3(cameras[e, a, 0, 0], cameras[e, a, 0, 1], cameras[e, a, 0, 2])
-    forward = ti.math.vec3(cameras[e, a, 1, 0], cameras[e, a, 1, 1], cameras[e, a, 1, 2])
-    right = ti.math.vec3(cameras[e, a, 2, 0], cameras[e, a, 2, 1], cameras[e, a, 2, 2])
-    up = ti.math.vec3(cameras[e, a, 3, 0], cameras[e, a, 3, 1], cameras[e, a, 3, 2])
+    origin, forward, right, up = view_camera(cameras, e, a)
     direction = pixel_direction(forward, right, up, ti.f32(i), ti.f32(j), ti.f32(width), ti.f32(height), fx)
     return origin, direction
 

@@ -44,18 +44,16 @@ import taichi as ti
 
 from nbvtai import backend
 from nbvtai.config import OccupancyConfig
+from nbvtai.sim.camera import pixel_direction
 from nbvtai.sim.fields import FieldGroup
-from nbvtai.sim.frame import HIT_BUILDING, HIT_GROUND, check_env_idx, check_frame, env_mask_array, pixel_ray
+from nbvtai.sim.frame import HIT_BUILDING, HIT_GROUND, check_env_idx, check_frame, env_mask_array, view_camera
 from nbvtai.sim.voxel_funcs import dda_step, segment_setup, voxel_state, walk_steps
 
 DIRTY_BLOCK = 8
 """Edge in voxels of the blocks whose 'touched this frame' flag lets the update skip untouched space."""
-WALK_NONE = 0
-"""A pixel whose ray the grid does not integrate (sky, or ground unless ``integrate_ground``)."""
-WALK_HIT = 1
-"""A pixel whose ray is walked to its hit point: ``l_free`` on the way, ``l_occ`` at the end."""
-WALK_MISS = 2
-"""A miss carved to ``miss_range_m`` (``carve_misses``): ``l_free`` only."""
+FLAGGED_GRID_VOXELS = 32**3
+"""Grids of more voxels than this flag the blocks their rays touch; smaller ones (the paper's 20^3) are
+swept whole by the per-voxel update, which costs less than flagging a block at every step of every ray."""
 
 
 @ti.data_oriented
@@ -125,6 +123,7 @@ class OccupancyGrid:
         self._occupied_count = fields.scalar(ti.i32, grid_shape)
         # Blocks a ray touched this frame: the per-voxel update visits only those (a 128^3 grid is mostly
         # untouched by one frame, and a full sweep would cost as much as the rays themselves).
+        self._flag_blocks = shape[0] * shape[1] * shape[2] > FLAGGED_GRID_VOXELS
         blocks = tuple(-(-s // DIRTY_BLOCK) for s in shape)
         self._dirty = fields.scalar(ti.i32, (self.num_envs, *blocks))
         self._lower = fields.vector(3, ti.f32, self.num_envs)
@@ -226,7 +225,7 @@ class OccupancyGrid:
         """Add the ray counts of the frame just counted to the log-odds and clamp (the second, per-voxel pass).
 
         :meth:`integrate` calls it; so does a kernel of another owner that counts a frame's rays into
-        this grid with :meth:`count_pixel` (``CoverageTracker.update(..., occupancy=grid)``).
+        this grid with :meth:`count_row` (``CoverageTracker.update(..., occupancy=grid)``).
         """
         self._apply_counts_kernel(self.l_free, self.l_occ, self.l_min, self.l_max)
 
@@ -240,20 +239,25 @@ class OccupancyGrid:
         self._states_kernel(out, self.occupied_threshold, self.free_threshold)
         return out
 
-    def observation(self, probability: bool = False, out: np.ndarray | None = None) -> np.ndarray:
+    def observation(self, probability: bool = False, out: np.ndarray | None = None, env_mask: Any = None) -> np.ndarray:
         """The paper's (N, X, Y, Z, 4) float32 tensor: voxel centre x, y, z in metres and the state.
 
         Args:
             probability: put the occupancy probability 1 / (1 + exp(-L)) in channel 3 instead of the
                 state (-1 free, 0 unknown, 1 occupied).
             out: optional preallocated C-contiguous (N, X, Y, Z, 4) float32 array to fill and return.
+            env_mask: (N,) bool, fill only these envs' entries of ``out`` (default: all); the others keep
+                what ``out`` held, so a caller that keeps ``out`` refreshes only the grids that changed.
         """
         expected = (self.num_envs, *self.shape, 4)
         if out is None:
+            if env_mask is not None:
+                raise ValueError("env_mask needs the out array whose other envs it keeps")
             out = np.empty(expected, dtype=np.float32)
         elif out.shape != expected or out.dtype != np.float32 or not out.flags.c_contiguous:
             raise ValueError(f"out must be a C-contiguous float32 array of shape {expected}")
-        self._observation_kernel(out, int(probability), self.occupied_threshold, self.free_threshold)
+        mask = env_mask_array(env_mask, self.num_envs)
+        self._observation_kernel(out, mask, int(probability), self.occupied_threshold, self.free_threshold)
         return out
 
     def trace(self, env: int, origins: Any, ends: Any, end_is_hit: bool = True) -> list[tuple[np.ndarray, bool]]:
@@ -327,7 +331,8 @@ class OccupancyGrid:
     @ti.func
     def _count(self, e: ti.i32, v, counts: ti.template()):
         """One more ray in voxel ``v`` of env ``e`` in ``counts`` (free or occupied) this frame."""
-        self._mark_dirty(e, v)
+        if ti.static(self._flag_blocks):
+            self._mark_dirty(e, v)
         ti.atomic_add(counts[e, v[0], v[1], v[2]], 1)
 
     @ti.func
@@ -354,30 +359,38 @@ class OccupancyGrid:
         return length, occupied_end
 
     @ti.func
-    def pixel_walk(self, t: ti.f32, kind: ti.i32, integrate_ground: ti.i32, carve_misses: ti.i32) -> ti.i32:
-        """How :meth:`count_pixel` treats a pixel of z-depth ``t`` metres and hit ``kind``.
+    def count_row(
+        self,
+        depth: ti.template(),
+        hit_kind: ti.template(),
+        cameras: ti.template(),
+        fx: ti.f32,
+        e: ti.i32,
+        a: ti.i32,
+        i: ti.i32,
+        integrate_ground: ti.i32,
+        carve_misses: ti.i32,
+        miss_range_m: ti.f32,
+    ):
+        """Count the rays of image row ``i`` of view (e, a) into this frame's counts, pixel after pixel.
 
-        :data:`WALK_HIT`: a hit of an integrated kind, walked to its hit point; :data:`WALK_MISS`: a miss
-        (``t`` = 0) carved to the miss range when ``carve_misses``; :data:`WALK_NONE`: nothing to count.
+        ``depth``, ``hit_kind`` and ``cameras`` are a checked frame's arrays (:func:`nbvtai.sim.frame.check_frame`).
+        Hits of an integrated kind are walked to their hit point, misses (depth 0) to ``miss_range_m``
+        metres when ``carve_misses``; :meth:`apply_counts` applies the counts once the frame is counted.
         """
-        walk = WALK_NONE
-        if t > 0.0 and (kind == HIT_BUILDING or (kind == HIT_GROUND and integrate_ground != 0)):
-            walk = WALK_HIT
-        elif t == 0.0 and carve_misses != 0:
-            walk = WALK_MISS
-        return walk
-
-    @ti.func
-    def count_pixel(self, e: ti.i32, origin, direction, t: ti.f32, walk: ti.i32, miss_range_m: ti.f32):
-        """Count the ray of one depth pixel of env ``e`` into this frame's counts (:meth:`apply_counts` applies them).
-
-        ``origin`` and ``direction`` are the pixel's :func:`nbvtai.sim.frame.pixel_ray`, ``t`` its z-depth
-        in metres and ``walk`` its :meth:`pixel_walk` (not :data:`WALK_NONE`).
-        """
-        end = origin + t * direction
-        if walk == WALK_MISS:
-            end = origin + (miss_range_m / direction.norm()) * direction
-        self._walk(e, origin, end, ti.i32(walk == WALK_HIT), False, 0, self._free_count)
+        width, height = depth.shape[3], depth.shape[2]
+        origin, forward, right, up = view_camera(cameras, e, a)
+        for j in range(width):
+            t = depth[e, a, i, j]
+            kind = ti.i32(hit_kind[e, a, i, j])
+            hit = t > 0.0 and (kind == HIT_BUILDING or (kind == HIT_GROUND and integrate_ground != 0))
+            miss = t == 0.0 and carve_misses != 0
+            if hit or miss:
+                direction = pixel_direction(forward, right, up, ti.f32(i), ti.f32(j), ti.f32(width), ti.f32(height), fx)
+                end = origin + t * direction
+                if miss:
+                    end = origin + (miss_range_m / direction.norm()) * direction
+                self._walk(e, origin, end, ti.i32(hit), False, 0, self._free_count)
 
     @ti.kernel
     def _count_rays_kernel(
@@ -391,18 +404,11 @@ class OccupancyGrid:
         carve_misses: ti.i32,
         miss_range_m: ti.f32,
     ):
-        num_envs, num_drones, height, width = depth.shape[0], depth.shape[1], depth.shape[2], depth.shape[3]
         # One launch over all envs x drones x image rows, each row's pixels in a serial inner loop: an
         # iteration of a parallel loop costs ~100 ns on the CPU backend, more than most pixels' work.
-        for e, a, i in ti.ndrange(num_envs, num_drones, height):
+        for e, a, i in ti.ndrange(depth.shape[0], depth.shape[1], depth.shape[2]):
             if env_mask[e] != 0:
-                for j in range(width):
-                    t = depth[e, a, i, j]
-                    kind = ti.i32(hit_kind[e, a, i, j])
-                    walk = self.pixel_walk(t, kind, integrate_ground, carve_misses)
-                    if walk != WALK_NONE:
-                        origin, direction = pixel_ray(cameras, e, a, i, j, width, height, fx)
-                        self.count_pixel(e, origin, direction, t, walk, miss_range_m)
+                self.count_row(depth, hit_kind, cameras, fx, e, a, i, integrate_ground, carve_misses, miss_range_m)
 
     @ti.kernel
     def _trace_kernel(
@@ -425,8 +431,11 @@ class OccupancyGrid:
     def _apply_counts_kernel(self, l_free: ti.f32, l_occ: ti.f32, l_min: ti.f32, l_max: ti.f32):
         # Parallel over (env, block); each touched block's voxels are updated serially by one thread.
         for e, bx, by, bz in self._dirty:
-            if self._dirty[e, bx, by, bz] != 0:
+            touched = 1  # every block of a grid that flags none (see FLAGGED_GRID_VOXELS)
+            if ti.static(self._flag_blocks):
+                touched = self._dirty[e, bx, by, bz]
                 self._dirty[e, bx, by, bz] = 0
+            if touched != 0:
                 x0, y0, z0 = bx * DIRTY_BLOCK, by * DIRTY_BLOCK, bz * DIRTY_BLOCK
                 x1 = ti.min(x0 + DIRTY_BLOCK, self.shape[0])
                 y1 = ti.min(y0 + DIRTY_BLOCK, self.shape[1])
@@ -458,9 +467,16 @@ class OccupancyGrid:
 
     @ti.kernel
     def _observation_kernel(
-        self, out: ti.types.ndarray(dtype=ti.f32, ndim=5), probability: ti.i32, occupied: ti.f32, free: ti.f32
+        self,
+        out: ti.types.ndarray(dtype=ti.f32, ndim=5),
+        env_mask: ti.types.ndarray(dtype=ti.u8, ndim=1),
+        probability: ti.i32,
+        occupied: ti.f32,
+        free: ti.f32,
     ):
         for e, x in ti.ndrange(self.num_envs, self.shape[0]):
+            if env_mask[e] == 0:
+                continue
             for y, z in ti.ndrange(self.shape[1], self.shape[2]):
                 centre = self._lower[e] + (ti.math.vec3(x, y, z) + 0.5) * self._voxel_size[e]
                 value = self._log_odds[e, x, y, z]
