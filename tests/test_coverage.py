@@ -127,17 +127,21 @@ def reference_observed(gt_points, voxel_size, origin, frame, poses, scene_ids):
     return np.array(counts)
 
 
-def test_update_matches_numpy_reference():
-    rng = np.random.default_rng(11)
-    gt_points = [rng.uniform(-1, 1, (3000, 3)), rng.uniform(-1, 1, (1500, 3)) * [1, 1, 0.5]]
-    n, a = 3, 2
+def views_around_origin(rng, n, a, height, width):
+    """n x a views from 3 m off the origin looking near it, random z-depth 1.5 to 4.5 m and hit kinds (fov 70)."""
     positions = rng.normal(size=(n, a, 3))
     positions = 3.0 * positions / np.linalg.norm(positions, axis=-1, keepdims=True)
     poses = look_at_pose(positions, rng.uniform(-0.3, 0.3, (n, a, 3))).astype(F32)
-    depth = rng.uniform(1.5, 4.5, (n, a, 32, 32)).astype(F32)
-    kind = rng.choice(np.array([0, 1, 2, 2, 2], np.uint8), (n, a, 32, 32))
+    depth = rng.uniform(1.5, 4.5, (n, a, height, width)).astype(F32)
+    kind = rng.choice(np.array([0, 1, 2, 2, 2], np.uint8), (n, a, height, width))
     depth[kind == 0] = 0
-    frame = {"depth": depth, "hit_kind": kind, "fov_deg": 70.0}
+    return {"depth": depth, "hit_kind": kind, "fov_deg": 70.0}, poses
+
+
+def test_update_matches_numpy_reference():
+    rng = np.random.default_rng(11)
+    gt_points = [rng.uniform(-1, 1, (3000, 3)), rng.uniform(-1, 1, (1500, 3)) * [1, 1, 0.5]]
+    frame, poses = views_around_origin(rng, 3, 2, 32, 32)
     scene_ids = np.array([0, 1, 0])
     cov = CoverageTracker(gt_points, voxel_size=0.1)
     gain = cov.update(frame, poses, scene_ids)
@@ -156,7 +160,7 @@ def test_update_with_occupancy_matches_update_then_integrate(ground_and_misses):
 
     rng = np.random.default_rng(13)
     gt_points = [rng.uniform(-1, 1, (3000, 3)), rng.uniform(-1, 1, (2000, 3)) * [1, 1, 0.5]]
-    n, a = 3, 2
+    n = 3
     scene_ids = np.array([0, 1, 0])
     mask = np.array([True, False, True])  # env 1 takes no view
     bounds = np.array([[-2.0, -2.0, -2.0], [2.0, 2.0, 2.0]])
@@ -164,13 +168,7 @@ def test_update_with_occupancy_matches_update_then_integrate(ground_and_misses):
     grids = [OccupancyGrid(n, (10, 10, 10), bounds=bounds, **extras) for _ in range(2)]
     trackers = [CoverageTracker(gt_points, voxel_size=0.1) for _ in range(2)]
     for _ in range(2):  # the second frame lands on the first one's state
-        positions = rng.normal(size=(n, a, 3))
-        positions = 3.0 * positions / np.linalg.norm(positions, axis=-1, keepdims=True)
-        poses = look_at_pose(positions, rng.uniform(-0.3, 0.3, (n, a, 3))).astype(F32)
-        depth = rng.uniform(1.5, 4.5, (n, a, 48, 40)).astype(F32)
-        kind = rng.choice(np.array([0, 1, 2, 2, 2], np.uint8), (n, a, 48, 40))
-        depth[kind == 0] = 0
-        frame = {"depth": depth, "hit_kind": kind, "fov_deg": 70.0}
+        frame, poses = views_around_origin(rng, n, 2, 48, 40)
         fused_gain = trackers[0].update(frame, poses, scene_ids, env_mask=mask, occupancy=grids[0])
         gain = trackers[1].update(frame, poses, scene_ids, env_mask=mask)
         grids[1].integrate(frame, poses, env_mask=mask)
