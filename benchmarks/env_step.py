@@ -3,7 +3,9 @@
 Cases: (a) N = 16 envs at 128 x 128 depth (CPU-sized), (b) N = 4 at 400 x 400 (the paper's camera).
 An env-step is one drone's view (SB3 counts N x A of them per ``step``). The reference measured in the
 same run is Open3D's RaycastingScene (Embree) casting the same camera rays of the same poses: the
-sensor simulation alone, without any mapping or coverage, on one scene.
+sensor simulation alone, without any mapping or coverage, on one scene. The breakdown lists the core's
+stages (render; coverage+occupancy, one pass over the depth pixels; observation; collision), the core's
+other host work, and the SB3 adapter's own share of ``VecEnv.step``.
 
 Run: ``.venv/bin/python benchmarks/env_step.py [--dataset data/default] [--steps 40] [--arch cpu]
 [--action-kind orbit] [--cases a]`` (the orbit action checks 12 legs of its arc per move for collisions).
@@ -71,6 +73,27 @@ def open3d_reference(env, poses: np.ndarray, repeats: int) -> float:
     return repeats * rays.shape[0] / (time.perf_counter() - start)
 
 
+def time_core_calls(core) -> list[float]:
+    """Wrap the core's ``step`` and ``reset`` so that the seconds spent in them add up in the returned list.
+
+    The rest of a ``VecEnv.step`` is the SB3 adapter's own work (flattening observations, infos).
+    """
+    total = [0.0]
+
+    def timed(method):
+        def call(*args, **kwargs):
+            start = time.perf_counter()
+            try:
+                return method(*args, **kwargs)
+            finally:
+                total[0] += time.perf_counter() - start
+
+        return call
+
+    core.step, core.reset = timed(core.step), timed(core.reset)
+    return total
+
+
 def run_case(dataset: Path, num_envs: int, depth: int, steps: int, action_kind: str = "continuous") -> float:
     from nbvtai.envs import NBVVecEnv
 
@@ -82,11 +105,13 @@ def run_case(dataset: Path, num_envs: int, depth: int, steps: int, action_kind: 
     vec.reset()
     for _ in range(3):  # compile and warm up
         vec.step(rng.uniform(-1, 1, (vec.num_envs, 5)).astype(np.float32))
+    core_seconds = time_core_calls(core)
     core.stage_seconds.clear()
     start = time.perf_counter()
     for _ in range(steps):
         vec.step(rng.uniform(-1, 1, (vec.num_envs, 5)).astype(np.float32))
     wall = time.perf_counter() - start
+    adapter = wall - core_seconds[0]
     env_steps = steps * vec.num_envs
     rate = env_steps / wall
     rays_per_step = num_envs * depth * depth
@@ -96,12 +121,11 @@ def run_case(dataset: Path, num_envs: int, depth: int, steps: int, action_kind: 
     print(f"  nbvtai sensor + mapping + coverage: {rays_per_step * steps / wall / 1e6:.2f} M rays/s of whole steps")
     print(f"  reference, Open3D Embree rays only: {reference / 1e6:.2f} M rays/s "
           f"-> {reference / rays_per_step * num_envs:,.0f} env-steps/s if rendering were all")  # fmt: skip
-    other = wall - sum(core.stage_seconds.values())
-    for stage, seconds in sorted(core.stage_seconds.items(), key=lambda kv: -kv[1]):
-        print(f"  {stage:12s} {seconds / steps * 1e3:8.2f} ms/step  {100 * seconds / wall:5.1f} %")
-    print(
-        f"  {'other':12s} {other / steps * 1e3:8.2f} ms/step  {100 * other / wall:5.1f} %  (actions, rewards, adapters)"
-    )
+    other = wall - sum(core.stage_seconds.values()) - adapter
+    rows = sorted(core.stage_seconds.items(), key=lambda kv: -kv[1])
+    rows += [("other", other, "  (actions, rewards, infos)"), ("SB3 adapter", adapter, "  (flattening, infos)")]
+    for stage, seconds, *note in rows:
+        print(f"  {stage:18s} {seconds / steps * 1e3:8.2f} ms/step  {100 * seconds / wall:5.1f} %{''.join(note)}")
     print(f"  memory: {built - before:.0f} MB resident for the env (scene bank {core.scene_bank.nbytes / 1e6:.1f} MB, "
           f"distance fields {core.collision.nbytes / 1e6:.1f} MB for {len(core.scene_names)} scenes)")  # fmt: skip
     print(f"  per-env state: {per_env_bytes(core) / 1e6:.2f} MB (grid, coverage bits, frame and observation buffers)")

@@ -1,5 +1,7 @@
 """Rays integrated per second by OccupancyGrid, next to a numpy reference; coverage points per second.
 
+Also the env's fused pass (``CoverageTracker.update(..., occupancy=grid)``) beside the two separate calls.
+
 Synthetic but realistic frames: a 15 x 15 x 8 m box building on the ground, cameras on a ring at 12 m
 looking at it, depth from an analytic ray-box test. The grid bounds are the building's box plus 0.5 m,
 as in GenNBV. "Rays" are the integrated rays (building hits); pixels per second are printed too.
@@ -159,6 +161,21 @@ def main() -> None:
         print(
             f"coverage {n} envs x {size}x{size}: {points / seconds / 1e6:.1f} M building points/s "
             f"({n * size * size / seconds / 1e6:.1f} M pixels/s), CR {tracker.ratio().mean():.3f}"
+        )
+        # The env's step: coverage and the 20^3 grids of the same frame, one pass against two calls.
+        grid = OccupancyGrid(n, (20, 20, 20), bounds=GRID_BOUNDS)
+
+        def separate(tracker=tracker, grid=grid, frame=frame, poses=poses) -> None:
+            tracker.update(frame, poses)
+            grid.integrate(frame, poses)
+
+        def fused(tracker=tracker, grid=grid, frame=frame, poses=poses) -> None:
+            tracker.update(frame, poses, occupancy=grid)
+
+        separate_s, fused_s = time_best(separate, args.repeats), time_best(fused, args.repeats)
+        print(
+            f"  coverage + occupancy 20^3: {fused_s * 1e3:.2f} ms in one pass (update(..., occupancy=grid)), "
+            f"{separate_s * 1e3:.2f} ms as update then integrate"
         )
 
 
