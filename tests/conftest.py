@@ -22,6 +22,9 @@ def taichi_cpu() -> str:
     from nbvtai import backend
 
     cache = Path(os.environ.get("NBVTAI_TEST_TI_CACHE", Path(tempfile.gettempdir()) / "nbvtai-test-ti-cache"))
+    # Under pytest-xdist (`make test` runs two workers) each worker process keeps its own cache, so that
+    # no two processes write one cache file at the same time.
+    cache = cache / os.environ.get("PYTEST_XDIST_WORKER", "main")
     cache.mkdir(parents=True, exist_ok=True)
     return backend.init("cpu", offline_cache_path=str(cache))
 
