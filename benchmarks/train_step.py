@@ -5,7 +5,7 @@ actions through the same SB3 VecEnv (NBVVecEnv in a VecMonitor) that training st
 rate of the real training loop (``nbvtai.train.train``, PPO's updates included) over a few rollouts, with
 the periodic evaluations and checkpoints switched off (the final evaluation that ``train`` runs after
 ``learn`` is outside the timed rollouts). The first rollout and update are a warm-up and are not counted.
-The ratio of the two is the figure of merit (issue 13 asks for at least 75 %).
+The ratio of the two is the figure of merit (the target is at least 75 %).
 
 Breakdown per rollout + update (wrappers around the training loop's own objects, timed with
 ``perf_counter``): the simulator's step (``BatchedNBVEnv.step``), the SB3 adapter around it
