@@ -78,6 +78,7 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
     assert report["depth_resolution"] == [32, 32]
 
 
+@pytest.mark.slow  # four training runs with their envs (about 2 minutes); `pytest -m slow` runs it
 def test_resume_gives_the_weights_of_an_uninterrupted_run(nbv_dataset, tmp_path):
     import torch
 
