@@ -237,7 +237,6 @@ class BatchedNBVEnv:
         """Take the views of the ``env_mask`` envs (render, coverage, grids, image stacks); return the (N,) gain."""
         clock = time.perf_counter()
         frame = self._render(env_mask)
-        self._last_frame = frame
         clock = self._tick("render", clock)
         # One pass over the depth pixels for both coverage and the occupancy grids.
         gain = self.coverage.update(frame, self.poses, self.scene_ids, env_mask=env_mask, occupancy=self.occupancy)
@@ -254,8 +253,9 @@ class BatchedNBVEnv:
     def _render(self, env_mask: np.ndarray) -> dict[str, Any]:
         """The frame of every env's current poses, rendering only the ``env_mask`` envs where that suffices.
 
-        A partial reset takes views in a few envs only; the others' latest frame was rendered from their
-        current poses and scenes (checked here), so it is reused instead of rendered again.
+        The frame is kept as ``_last_frame``, with the scenes it shows. A partial reset takes views in a
+        few envs only; the others' latest frame was rendered from their current poses and scenes (checked
+        here), so it is reused instead of rendered again.
         """
         last = self._last_frame
         idx = np.flatnonzero(env_mask)
@@ -274,7 +274,7 @@ class BatchedNBVEnv:
                 if isinstance(value, np.ndarray):
                     frame[key] = last[key].copy()
                     frame[key][idx] = value
-        self._last_scene_ids = self.scene_ids.copy()
+        self._last_frame, self._last_scene_ids = frame, self.scene_ids.copy()
         return frame
 
     def _tick(self, stage: str, since: float) -> float:
