@@ -49,7 +49,9 @@ def preprocess(
     out: Path = typer.Option(..., "--out", "-o", help="Dataset folder to write (created if missing)."),
     recipe: Path | None = typer.Option(None, help="Build the dataset a recipe describes (e.g. datasets/default.yaml)."),
     procedural: str | None = typer.Option(None, help="Add procedural buildings: 'houses'."),
-    count: int = typer.Option(0, help="Number of procedural buildings (the --split test share from unseen families)."),
+    count: int = typer.Option(
+        0, help="Number of procedural buildings (the --split test share from unseen families, val from seen ones)."
+    ),
     up_axis: str = typer.Option(_DEFAULT.up_axis, help="Up axis of the input files: z, y or x."),
     size: str = typer.Option(
         ",".join(f"{v:g}" for v in _DEFAULT.size_m), help="Target box X,Y,Z in metres; meshes are scaled to fit it."
@@ -58,7 +60,7 @@ def preprocess(
     voxel: float = typer.Option(_DEFAULT.voxel_m, help="Ground-truth voxel size in metres."),
     sdf_cell: float = typer.Option(_DEFAULT.sdf_cell_m, help="Distance-field cell size in metres."),
     sampler: str = typer.Option(_DEFAULT.sampler, help="GT sampler: poisson (Open3D, the paper's) or blue-noise."),
-    split: str = typer.Option(DEFAULT_SPLIT, help="Split fractions by name hash; train/ and test/ folders win."),
+    split: str = typer.Option(DEFAULT_SPLIT, help="Split fractions by name hash; train/, val/ and test/ folders win."),
     seed: int = typer.Option(_DEFAULT.seed, help="Seed of the split, the sampler and the generator."),
     workers: int = typer.Option(1, help="Scenes processed in parallel processes."),
     strict: bool = typer.Option(False, help="Stop at the first bad mesh."),

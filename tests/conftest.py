@@ -31,12 +31,12 @@ def taichi_cpu() -> str:
 
 @pytest.fixture(scope="session")
 def nbv_dataset(tmp_path_factory) -> Path:
-    """A tiny procedural dataset (3 train + 2 test houses, few GT points) built once per test session."""
+    """A tiny procedural dataset (3 train + 2 val + 2 test houses, few GT points) built once per test session."""
     from nbvtai.data import PreprocessParams, procedural_jobs, run_jobs
 
     out = tmp_path_factory.mktemp("nbv-dataset")
     params = PreprocessParams(points=4000, sampler="blue-noise", seed=0)
-    report = run_jobs(procedural_jobs(3, 2, seed=0), out, params, workers=1, progress=False)
+    report = run_jobs(procedural_jobs(3, 2, seed=0, val=2), out, params, workers=1, progress=False)
     assert not report.failed, report.failed
     return out
 

@@ -143,6 +143,69 @@ def test_preprocess_procedural_splits_use_unseen_families(tmp_path):
     assert train <= set(TRAIN_FAMILIES) and test <= set(TEST_FAMILIES) and not train & test
 
 
+def test_procedural_val_split_adds_houses_and_leaves_train_and_test_as_they_were():
+    # The reference: what the train and test jobs were before val existed, straight from the generator.
+    old_train = [(s.name, s.seed) for s in house_specs(256, 0, TRAIN_FAMILIES)]
+    old_test = [(s.name, s.seed) for s in house_specs(50, 0, TEST_FAMILIES)]
+    jobs = procedural_jobs(256, 50, seed=0, val=32)
+    by_split = {split: [(j.name, j.spec.seed) for j in jobs if j.split == split] for split in ("train", "val", "test")}
+    assert by_split["train"] == old_train and by_split["test"] == old_test
+    assert [(j.name, j.spec.seed) for j in procedural_jobs(256, 50, seed=0)] == old_train + old_test
+    val = by_split["val"]
+    assert len(val) == 32 and len(set(val)) == 32
+    names, seeds = {n for n, _ in val}, {s for _, s in val}
+    for other in (old_train, old_test):
+        assert not names & {n for n, _ in other} and not seeds & {s for _, s in other}
+    families = {j.spec.family for j in jobs if j.split == "val"}
+    assert families == set(TRAIN_FAMILIES)  # 32 houses reach every training family, and only those
+
+
+def test_default_and_tiny_recipes_have_a_val_split():
+    datasets = Path(__file__).parents[1] / "datasets"
+    default, tiny = load_recipe(datasets / "default.yaml").procedural, load_recipe(datasets / "tiny.yaml").procedural
+    assert (default.train, default.val, default.test) == (256, 32, 50)
+    assert (tiny.train, tiny.val, tiny.test) == (16, 4, 8)
+
+
+def test_default_file_split_has_val_and_keeps_every_test_file_in_test():
+    names = [f"mesh_{i:04d}" for i in range(2000)]
+    new = [hash_split(n, parse_split(DEFAULT_SPLIT), seed=0) for n in names]
+    old = [hash_split(n, parse_split("train=0.8,test=0.2"), seed=0) for n in names]
+    assert [n == "test" for n in new] == [o == "test" for o in old]
+    assert all(o == "train" for n, o in zip(new, old) if n == "val")
+    assert 0.08 < new.count("val") / len(names) < 0.12
+
+
+def test_preprocess_procedural_count_takes_the_val_share_from_the_training_families(monkeypatch):
+    from nbvtai.data import pipeline
+
+    seen = []
+    monkeypatch.setattr(pipeline, "run_jobs", lambda jobs, *args, **kwargs: seen.extend(jobs))
+    pipeline.preprocess([], "unused", procedural_count=10)  # DEFAULT_SPLIT: 0.7 / 0.1 / 0.2
+    counts = {split: sum(j.split == split for j in seen) for split in ("train", "val", "test")}
+    assert counts == {"train": 7, "val": 1, "test": 2}
+    assert {j.spec.family for j in seen if j.split != "test"} <= set(TRAIN_FAMILIES)
+
+
+def test_recipe_rerun_with_val_adds_the_val_scenes_and_leaves_the_others(tmp_path):
+    recipe, out = tmp_path / "r.yaml", tmp_path / "d"
+    common = "points: 800\nsdf_cell_m: 1.0\nsampler: blue-noise\n"
+    recipe.write_text("procedural: {kind: houses, train: 2, test: 1}\n" + common)
+    args = ["preprocess", "--recipe", str(recipe), "--out", str(out), "--no-progress"]
+    assert CliRunner().invoke(app, args).exit_code == 0
+    before = Dataset(out)
+    metas = {name: (out / name / "meta.json").read_bytes() for name in before.scenes()}
+    recipe.write_text("procedural: {kind: houses, train: 2, val: 2, test: 1}\n" + common)
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    after = Dataset(out)
+    assert after.splits == ["test", "train", "val"] and len(after.scenes("val")) == 2
+    assert after.scenes("train") == before.scenes("train") and after.scenes("test") == before.scenes("test")
+    for name, meta in metas.items():  # skipped, not rebuilt
+        assert (out / name / "meta.json").read_bytes() == meta
+    assert set(after.scenes("val")).isdisjoint(before.scenes())
+
+
 def test_preprocess_parallel_workers(tmp_path):
     params = PreprocessParams(points=1000, sampler="blue-noise", sdf_cell_m=1.0)
     report = run_jobs(procedural_jobs(2, 1, seed=4), tmp_path, params, workers=2, progress=False)

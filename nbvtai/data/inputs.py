@@ -61,7 +61,7 @@ def find_mesh_files(inputs: Iterable[str | Path]) -> list[tuple[Path, Path]]:
 
 
 def file_jobs(inputs: Iterable[str | Path], split: str | None = DEFAULT_SPLIT, seed: int = 0) -> list[SceneJob]:
-    """Jobs for mesh files; the split comes from a ``train/`` or ``test/`` folder on the path, else from the hash."""
+    """Jobs for mesh files; the split is a ``train/``, ``val/`` or ``test/`` folder on the path, else the hash."""
     fractions = parse_split(split) if split else {"train": 1.0}
     files = find_mesh_files(inputs)
     stems: dict[str, int] = {}
@@ -83,8 +83,16 @@ def file_jobs(inputs: Iterable[str | Path], split: str | None = DEFAULT_SPLIT, s
     return jobs
 
 
-def procedural_jobs(train: int, test: int, seed: int = 0) -> list[SceneJob]:
-    """Jobs for procedural houses: ``train`` from the training families, ``test`` from the unseen test families."""
-    jobs = [SceneJob(s.name, "train", spec=s) for s in procedural.house_specs(train, seed, procedural.TRAIN_FAMILIES)]
+def procedural_jobs(train: int, test: int, seed: int = 0, val: int = 0) -> list[SceneJob]:
+    """Jobs for procedural houses: ``train`` and ``val`` from the training families, ``test`` from the unseen ones.
+
+    The validation houses are the specs that follow the training houses in the same round-robin over the
+    training families, so they are new seeds of those families, and the first ``train`` specs (names and
+    seeds) are the same whatever ``val`` is: adding a validation split to a dataset leaves its training
+    and test scenes as they were.
+    """
+    seen = procedural.house_specs(train + val, seed, procedural.TRAIN_FAMILIES)
+    jobs = [SceneJob(s.name, "train", spec=s) for s in seen[:train]]
+    jobs += [SceneJob(s.name, "val", spec=s) for s in seen[train:]]
     jobs += [SceneJob(s.name, "test", spec=s) for s in procedural.house_specs(test, seed, procedural.TEST_FAMILIES)]
     return jobs

@@ -195,9 +195,10 @@ def preprocess(
         points: ground-truth points per scene.
         voxel: ground-truth voxel edge in metres.
         sdf_cell: distance-field cell edge in metres.
-        split: fractions such as ``"train=0.8,test=0.2"`` (hash of name and seed); ``train/`` and ``test/``
-            folders on a file's path take precedence. Procedural houses: the test share of the count, drawn
-            from the unseen test families.
+        split: fractions such as ``"train=0.7,val=0.1,test=0.2"`` (hash of name and seed); ``train/``,
+            ``val/`` and ``test/`` folders on a file's path take precedence. Procedural houses: the test
+            share of the count is drawn from the unseen test families, the val share from the training
+            families.
         seed: seed of the split, the sampler and the generator.
         workers: parallel processes.
         strict: stop at the first failure.
@@ -218,7 +219,8 @@ def preprocess(
     if procedural_count:
         fractions = parse_split(split or DEFAULT_SPLIT)
         test = int(round(procedural_count * fractions.get("test", 0.0)))
-        jobs += procedural_jobs(procedural_count - test, test, seed)
+        val = min(int(round(procedural_count * fractions.get("val", 0.0))), procedural_count - test)
+        jobs += procedural_jobs(procedural_count - test - val, test, seed, val)
     if not jobs:
         raise DatasetError("no inputs: name mesh files, folders or globs, or ask for procedural houses")
     return run_jobs(jobs, out_dir, params, workers=workers, strict=strict, progress=progress)

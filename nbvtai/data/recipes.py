@@ -27,6 +27,8 @@ class ProceduralRecipe:
     """The generator: 'houses' (nbvtai.geometry.procedural)."""
     train: int = 0
     """Houses of the training families, in the train split."""
+    val: int = 0
+    """Further houses of the training families (seeds no training house has), in the val split."""
     test: int = 0
     """Houses of the unseen test families, in the test split."""
 
@@ -44,7 +46,7 @@ class Recipe(PreprocessParams):
     inputs: tuple[str, ...] = ()
     """Mesh files, folders or globs; relative paths from the recipe's folder."""
     split: str | None = DEFAULT_SPLIT
-    """Split fractions of the mesh files (``train/`` and ``test/`` folders on a path take precedence)."""
+    """Split fractions of the mesh files (``train/``, ``val/`` and ``test/`` folders on a path take precedence)."""
 
     @property
     def params(self) -> PreprocessParams:
@@ -70,7 +72,7 @@ def build_recipe(
     base = Path(recipe_path).parent
     inputs = [str(p) if Path(p).is_absolute() else str(base / p) for p in recipe.inputs]
     jobs = file_jobs(inputs, recipe.split, params.seed) if inputs else []
-    jobs += procedural_jobs(recipe.procedural.train, recipe.procedural.test, params.seed)
+    jobs += procedural_jobs(recipe.procedural.train, recipe.procedural.test, params.seed, recipe.procedural.val)
     if not jobs:
         raise DatasetError(f"{recipe_path}: the recipe names no inputs and no procedural houses")
     extra = {"recipe": {"path": str(recipe_path), "name": recipe.name or Path(recipe_path).stem}}

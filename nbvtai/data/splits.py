@@ -1,15 +1,20 @@
-"""Splits: fractions such as ``"train=0.8,test=0.2"`` and the split of a scene, drawn from a hash of its name."""
+"""Splits: fractions such as ``"train=0.7,val=0.1,test=0.2"`` and the split of a scene drawn from a hash of its name."""
 
 from __future__ import annotations
 
 import hashlib
 
-DEFAULT_SPLIT = "train=0.8,test=0.2"
-"""Split fractions of mesh files outside ``train/`` or ``test/`` folders, and of procedural houses."""
+DEFAULT_SPLIT = "train=0.7,val=0.1,test=0.2"
+"""Split fractions of mesh files outside ``train/``, ``val/`` or ``test/`` folders, and of procedural houses.
+
+The order matters: :func:`hash_split` walks the fractions cumulatively, so with val between train and test
+a file is in test exactly when it was under the earlier ``"train=0.8,test=0.2"``; val takes an eighth of
+the former training files.
+"""
 
 
 def parse_split(text: str) -> dict[str, float]:
-    """Parse ``"train=0.8,test=0.2"`` into fractions that sum to 1."""
+    """Parse ``"train=0.7,val=0.1,test=0.2"`` into fractions that sum to 1 (in the order given)."""
     fractions: dict[str, float] = {}
     for item in text.split(","):
         if not item.strip():
