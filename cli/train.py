@@ -24,7 +24,8 @@ def train_command(
     steps: int = typer.Option(None, "--steps", help="Override the config's total_timesteps (env steps)."),
     dataset: Path = typer.Option(None, "--dataset", help="Override the config's dataset folder."),
 ) -> None:
-    """Train GenNBV with Stable-Baselines3's PPO on the batched environment; keep the best checkpoint by AUC.
+    """Train GenNBV with Stable-Baselines3's PPO on the batched environment; keep the best checkpoint by its AUC
+    on the config's eval_split (val by default).
 
     Checkpoints are weights-only (safetensors tensors, JSON and npz state): nothing in the run folder is unpickled.
     """
@@ -43,7 +44,8 @@ def train_command(
     console.print(
         f"at {summary['steps']} steps ({summary['steps_this_run']} in this run, "
         f"{summary['steps_per_second']:.0f} steps/s); "
-        f"test AUC {100 * final['auc']:.1f}%, FCR {100 * final['final_coverage']:.1f}%; checkpoints in {out}"
+        f"{summary['eval_split']} AUC {100 * final['auc']:.1f}%, FCR {100 * final['final_coverage']:.1f}%; "
+        f"checkpoints in {out}"
     )
 
 
@@ -52,7 +54,8 @@ def plot_training_command(
     run: Path = typer.Argument(..., help="Run folder of nbv train."),
     out: Path = typer.Option(Path("training.png"), "--out", help="Picture to write (PNG)."),
 ) -> None:
-    """Plot a training run's learning curves: returns, coverage, and test AUC / FCR against env steps."""
+    """Plot a training run's learning curves: returns, coverage, and the AUC / FCR of its periodic evaluations
+    (on its eval_split) against env steps."""
     from nbvtai.plotting import plot_training
 
     try:

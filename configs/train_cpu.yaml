@@ -7,13 +7,18 @@
 #   zero action circles it, where the paper's box starts a policy inside the building.
 # - Exploration: a small initial standard deviation (0.2 of the box: 6.5 degrees of elevation, 18 of azimuth
 #   step) and no entropy bonus. Evaluation uses the deterministic mean; with a wide Gaussian (0.37) the
-#   noise itself spread the views over elevations, and the mean learnt one ring at 25 degrees (AUC 83.8 %,
-#   FCR 91.7 % after 100k steps), so the spread has to come from the mean.
+#   noise itself spread the views over elevations while the mean learnt a single ring at 25 degrees, so
+#   the spread has to come from the mean.
 # - Episodes of T = 30 views, the evaluation protocol for houses. At 0.3 m voxels nearly every policy ends
 #   near 96 % coverage, so the return (20 x the gain) hardly tells a good order of views from a poor one;
 #   gamma 0.95 weighs early gains as AUC does (AUC weighs the gain of view t by (T - t + 1) / T), and the
-#   released learning rate (1e-4) keeps the policy from drifting on the weak signal (at 3e-4 the test
-#   AUC peaked after 150k steps and fell from there).
+#   released learning rate (1e-4) keeps the policy from drifting on the weak signal (at 3e-4 the
+#   evaluation AUC peaked early and fell from there).
+# - Selection: the periodic evaluation, and with it best.safetensors, runs on the val split (TrainConfig's
+#   eval_split), all 32 val houses of datasets/default.yaml: the first 16 by name would come from only
+#   three of the six families. The test split is left for one `nbv eval` after training.
+# These values were chosen before the val split existed, by comparing evaluations on the test split; they
+# are to be re-checked on val, and no test figure of those comparisons is quoted here.
 dataset: data/default
 num_envs: 16
 total_timesteps: 1000000
@@ -22,7 +27,8 @@ device: cpu
 checkpoint_every: 50000
 eval_every: 50000
 eval_views: 30
-eval_scenes: 16
+eval_scenes: 0
+eval_split: val
 env:
   arch: cpu
   camera: {depth_width: 96, depth_height: 96, fov_deg: 90.0, gray_size: 64}

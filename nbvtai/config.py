@@ -527,8 +527,9 @@ class TrainConfig:
     """Dataset folder written by ``nbv preprocess`` (relative paths from the working directory)."""
     train_split: str = "train"
     """Split the training envs draw scenes from."""
-    eval_split: str = "test"
-    """Split of the periodic evaluation."""
+    eval_split: str = "val"
+    """Split of the periodic evaluation, which picks the best checkpoint: the validation split, so that the
+    test split is measured once, after every choice (``nbv eval``)."""
     num_envs: Annotated[int, AtLeast(1)] = 256
     """Scenes simulated at once (SB3 sees num_envs x num_drones sub-environments)."""
     num_drones: Annotated[int, AtLeast(1)] = 1

@@ -114,10 +114,11 @@ def plot_coverage(
 
 def plot_training(run_dir: str | Path, out: str | Path) -> Path:
     """Learning curves of a ``nbv train`` run: episode reward and final coverage of training episodes,
-    and the test-split AUC / FCR of the periodic evaluations, against env steps."""
+    and the AUC / FCR of the periodic evaluations (on the run's ``eval_split``), against env steps."""
     import csv
 
     import matplotlib
+    import yaml
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -148,6 +149,8 @@ def plot_training(run_dir: str | Path, out: str | Path) -> Path:
     left.legend(loc="upper left", fontsize=8)
     twin.legend(loc="lower right", fontsize=8)
     left.set_title("training")
+    run_config = run / "config.yaml"
+    split = (yaml.safe_load(run_config.read_text()) or {}).get("eval_split") if run_config.is_file() else None
     evals = run / "eval.csv"
     if evals.is_file():
         with open(evals) as handle:
@@ -156,7 +159,7 @@ def plot_training(run_dir: str | Path, out: str | Path) -> Path:
         right.plot(x, [100 * float(p["auc"]) for p in points], "o-", label="AUC")
         right.plot(x, [100 * float(p["final_coverage"]) for p in points], "s-", label="FCR")
         right.legend(loc="lower right")
-    right.set_title("evaluation on the test split")
+    right.set_title(f"evaluation on the {split} split" if split else "periodic evaluation")
     right.set_xlabel("env steps")
     right.set_ylabel("%")
     right.set_ylim(0, 100)

@@ -5,7 +5,8 @@ A run folder holds ``config.yaml`` (the resolved :class:`TrainConfig`), ``checkp
 ``checkpoints/step_<N>.safetensors``) with ``checkpoints/last_state.json`` and ``last_state.npz`` (the
 episodes in progress and the random generators, so that ``--resume`` continues exactly as an
 uninterrupted run would), ``best.safetensors`` (best AUC of the periodic evaluation on
-``config.eval_split``), ``logs/`` (SB3's CSV ``progress.csv`` and TensorBoard events) and ``eval.csv``
+``config.eval_split``, the validation split by default, so that the test split stays unseen by every
+choice), ``logs/`` (SB3's CSV ``progress.csv`` and TensorBoard events) and ``eval.csv``
 (one row per evaluation).
 
 Nothing in a run folder is pickled, so resuming or evaluating a run from elsewhere runs no code of
@@ -398,6 +399,32 @@ def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int, c
     return NBVTrainCallback()
 
 
+def check_eval_split(config: TrainConfig) -> None:
+    """Fail at once, before any env is built, when the dataset has no scenes in ``config.eval_split``.
+
+    Raises:
+        DatasetError: the dataset is missing, or its split is empty; the message names the dataset, the
+            split and how to add it.
+    """
+    from nbvtai.data import Dataset, DatasetError
+
+    data, split = Dataset(config.dataset), config.eval_split
+    if data.manifest["splits"].get(split):
+        return
+    recipe = (data.manifest.get("recipe") or {}).get("path")
+    if recipe:
+        how = f"give {recipe} a {split} split (procedural houses: `val: N` under `procedural:`, as in "
+        how += f"datasets/default.yaml) and rerun `nbv preprocess --recipe {recipe} --out {config.dataset}`, "
+        how += "which adds those scenes and skips the others"
+    else:
+        how = f"rerun `nbv preprocess` with a --split that names {split} (the default train=0.7,val=0.1,test=0.2)"
+        how += f" or with the files in a {split}/ folder"
+    raise DatasetError(
+        f"{config.dataset}: no scenes in eval_split {split!r} (splits: {', '.join(data.splits) or 'none'}); "
+        f"to add them, {how}; or set eval_split in the training config"
+    )
+
+
 def train(
     config: TrainConfig | str | Path,
     out_dir: str | Path,
@@ -405,7 +432,8 @@ def train(
     progress: bool = True,
     total_timesteps: int | None = None,
 ) -> dict[str, Any]:
-    """Train (or resume) a GenNBV policy; return a summary (steps, wall time, steps/s, last evaluation).
+    """Train (or resume) a GenNBV policy; return a summary (steps, wall time, steps/s, the split evaluated on
+    and its last evaluation).
 
     Args:
         config: a :class:`TrainConfig` or a YAML file of one.
@@ -433,6 +461,7 @@ def train(
         raise FileNotFoundError(f"{last}: no checkpoint to resume from{hint}")
     if not resume and (last.is_file() or earlier.is_file()):
         raise FileExistsError(f"{out}: holds a run already; pass --resume to continue it or choose another --out")
+    check_eval_split(config)
     counters: dict[str, int] = {}
     state = last.with_name(LAST_STATE)
     # Both read (and checked) before the envs are built: a broken file fails at once.
@@ -479,6 +508,7 @@ def train(
         "steps_this_run": int(model.num_timesteps - start),
         "wall_time_s": wall,
         "steps_per_second": (model.num_timesteps - start) / max(wall, 1e-9),
+        "eval_split": config.eval_split,
         "final_eval": final,
         "best_auc": float(callback.best_auc),
     }

@@ -7,6 +7,7 @@ import yaml
 from typer.testing import CliRunner
 
 from cli.main import app
+from nbvtai.data import Dataset
 
 runner = CliRunner()
 
@@ -34,6 +35,16 @@ def _config(tmp_path, dataset):
     return path
 
 
+def _auc_of(checkpoint, dataset, split, tmp_path):
+    """The mean AUC of ``nbv eval`` of a checkpoint on a split, with the smoke config's 4 views."""
+    out = tmp_path / f"{checkpoint.stem}_{split}.json"
+    args = ["eval", "--checkpoint", str(checkpoint), "--dataset", str(dataset), "--split", split]
+    result = runner.invoke(app, [*args, "--views", "4", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    report = json.loads(out.read_text())
+    return report["summary"]["auc"]["mean"], {e["scene"] for e in report["episodes"]}
+
+
 def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
     config, run = _config(tmp_path, nbv_dataset), tmp_path / "run"
     result = runner.invoke(app, ["train", "--config", str(config), "--out", str(run)])
@@ -42,8 +53,17 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
              "summary.yaml")  # fmt: skip
     for name in names:
         assert (run / name).is_file(), name
-    assert yaml.safe_load((run / "summary.yaml").read_text())["steps"] == 128
+    summary = yaml.safe_load((run / "summary.yaml").read_text())
+    assert summary["steps"] == 128 and summary["eval_split"] == "val"  # TrainConfig's default
     assert len((run / "eval.csv").read_text().splitlines()) >= 2
+    assert "val AUC" in result.output and "test AUC" not in result.output
+    # The periodic evaluations ran on val, and best.safetensors is the checkpoint of the best of them: nbv eval
+    # of it on val gives the best AUC of eval.csv again, and on test another number.
+    aucs = [float(row.split(",")[1]) for row in (run / "eval.csv").read_text().splitlines()[1:]]
+    best, scenes = _auc_of(run / "best.safetensors", nbv_dataset, "val", tmp_path)
+    assert scenes == set(Dataset(nbv_dataset).scenes("val"))
+    assert best == pytest.approx(max(aucs), abs=1e-5) and summary["best_auc"] == pytest.approx(max(aucs), abs=1e-9)
+    assert _auc_of(run / "best.safetensors", nbv_dataset, "test", tmp_path)[0] != pytest.approx(best, abs=1e-3)
 
     # A second run into the same folder must not overwrite it.
     result = runner.invoke(app, ["train", "--config", str(config), "--out", str(run)])
@@ -62,7 +82,9 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
     exported = tmp_path / "shipped" / "policy.safetensors"
     result = runner.invoke(app, ["export-policy", str(run / "best.safetensors"), "--out", str(exported)])
     assert result.exit_code == 0, result.output
-    assert exported.stat().st_size < (run / "best.safetensors").stat().st_size / 2
+    # float16 tensors without the optimizer's: under half of a checkpoint that has Adam's state. (best.safetensors
+    # may have none: the first evaluation runs before PPO's first update, and val can rank it best.)
+    assert exported.stat().st_size < (run / "checkpoints" / "last.safetensors").stat().st_size / 2
     assert exported.with_suffix(".yaml").is_file()
 
     report_path = tmp_path / "learned.json"
@@ -76,6 +98,22 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
     assert report["policy"] == "policy" and len(report["episodes"]) == 2
     # The checkpoint's own env config (32 x 32 depth) is used when no --config is given.
     assert report["depth_resolution"] == [32, 32]
+
+
+def test_training_on_a_dataset_without_its_eval_split_says_how_to_add_it(nbv_dataset, tmp_path):
+    manifest = json.loads((nbv_dataset / "manifest.json").read_text())
+    del manifest["splits"]["val"]
+    manifest["recipe"] = {"path": "datasets/tiny.yaml", "name": "tiny"}
+    old = tmp_path / "old"
+    old.mkdir()
+    (old / "manifest.json").write_text(json.dumps(manifest))
+    config = _config(tmp_path, old)
+    result = runner.invoke(app, ["train", "--config", str(config), "--out", str(tmp_path / "run")])
+    assert result.exit_code == 2
+    message = " ".join(result.output.split())
+    assert f"{old}: no scenes in eval_split 'val' (splits: test, train)" in message
+    assert f"nbv preprocess --recipe datasets/tiny.yaml --out {old}" in message and "val: N" in message
+    assert not (tmp_path / "run").exists()  # failed before anything was written
 
 
 @pytest.mark.slow  # four training runs with their envs (about 2 minutes); `pytest -m slow` runs it
