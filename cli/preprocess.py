@@ -48,6 +48,9 @@ def preprocess(
     inputs: list[str] = typer.Argument(None, help="Mesh files (OBJ, PLY, STL, OFF, GLB/GLTF), folders or globs."),
     out: Path = typer.Option(..., "--out", "-o", help="Dataset folder to write (created if missing)."),
     recipe: Path | None = typer.Option(None, help="Build the dataset a recipe describes (e.g. datasets/default.yaml)."),
+    root: Path | None = typer.Option(
+        None, help="With --recipe: the folder of your download of the recipe's dataset (datasets/houses3k.yaml)."
+    ),
     procedural: str | None = typer.Option(None, help="Add procedural buildings: 'houses'."),
     count: int = typer.Option(
         0, help="Number of procedural buildings (the --split test share from unseen families, val from seen ones)."
@@ -76,9 +79,11 @@ def preprocess(
         raise fail(f"--procedural must be 'houses', got {procedural!r}")
     if procedural and count <= 0:
         raise fail("--procedural houses needs --count N (N > 0)")
+    if root is not None and recipe is None:
+        raise fail("--root goes with --recipe: it is the download folder of the files a recipe names")
     try:
         if recipe is not None:
-            report = data.build_recipe(recipe, out, workers=workers, strict=strict, progress=progress)
+            report = data.build_recipe(recipe, out, workers=workers, strict=strict, progress=progress, root=root)
         else:
             report = data.preprocess(
                 inputs or [],

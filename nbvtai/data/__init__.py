@@ -3,6 +3,7 @@
 - :mod:`~nbvtai.data.params`: the folder format, the errors and :class:`PreprocessParams` (every default);
 - :mod:`~nbvtai.data.splits`: split fractions and the hash split of a scene;
 - :mod:`~nbvtai.data.inputs`: mesh files and procedural houses as scene jobs;
+- :mod:`~nbvtai.data.downloads`: the files of a downloaded dataset (Houses3K, OmniObject3D) by split;
 - :mod:`~nbvtai.data.scene`: one scene's folder, written atomically;
 - :mod:`~nbvtai.data.pipeline`: all scenes in parallel, the manifest, :func:`preprocess`;
 - :mod:`~nbvtai.data.recipes`: ``datasets/*.yaml``, loaded strictly;
@@ -10,6 +11,7 @@
 """
 
 from nbvtai.data.dataset import Dataset
+from nbvtai.data.downloads import FileSet, download_jobs
 from nbvtai.data.inputs import SceneJob, file_jobs, find_mesh_files, procedural_jobs
 from nbvtai.data.params import (
     ARRAY_FILES,
@@ -21,7 +23,7 @@ from nbvtai.data.params import (
     PreprocessParams,
 )
 from nbvtai.data.pipeline import PreprocessReport, preprocess, run_jobs, write_manifest
-from nbvtai.data.recipes import ProceduralRecipe, Recipe, build_recipe, load_recipe
+from nbvtai.data.recipes import ProceduralRecipe, Recipe, build_recipe, load_recipe, recipe_jobs
 from nbvtai.data.scene import SceneResult, array_file_sha256, process_scene, scene_is_complete
 from nbvtai.data.splits import DEFAULT_SPLIT, hash_split, parse_split
 
@@ -33,6 +35,7 @@ __all__ = [
     "SCENE_FILES",
     "Dataset",
     "DatasetError",
+    "FileSet",
     "PreprocessError",
     "PreprocessParams",
     "PreprocessReport",
@@ -42,6 +45,7 @@ __all__ = [
     "SceneResult",
     "array_file_sha256",
     "build_recipe",
+    "download_jobs",
     "file_jobs",
     "find_mesh_files",
     "hash_split",
@@ -50,6 +54,7 @@ __all__ = [
     "preprocess",
     "procedural_jobs",
     "process_scene",
+    "recipe_jobs",
     "run_jobs",
     "scene_is_complete",
     "write_manifest",

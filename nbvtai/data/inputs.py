@@ -40,6 +40,11 @@ class SceneJob:
         return digest.hexdigest()
 
 
+def scene_name(text: str) -> str:
+    """A scene (folder) name from a file's name: letters, digits, '-', '_' and '.'; anything else becomes '_'."""
+    return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in text)
+
+
 def find_mesh_files(inputs: Iterable[str | Path]) -> list[tuple[Path, Path]]:
     """Mesh files named by ``inputs`` (files, folders searched recursively, or globs), each with its root."""
     found: list[tuple[Path, Path]] = []
@@ -72,7 +77,7 @@ def file_jobs(inputs: Iterable[str | Path], split: str | None = DEFAULT_SPLIT, s
         name = file.stem
         if stems[name] > 1:  # the same stem in several folders: tell them apart by the path
             name = f"{name}_{hashlib.sha256(str(file.resolve()).encode()).hexdigest()[:8]}"
-        name = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
+        name = scene_name(name)
         if name in names:
             continue
         names.add(name)

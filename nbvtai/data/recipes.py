@@ -3,6 +3,11 @@
 A recipe is loaded strictly by :func:`nbvtai.config.load_config`, as the configs are: a misspelt key is
 a :class:`nbvtai.config.ConfigError` that names the key and the file. Every preprocessing parameter a
 recipe leaves out is :class:`PreprocessParams`'s default.
+
+Inputs come from three places: procedural houses (``procedural``), mesh files split by folder or hash
+(``inputs``, relative to the recipe's folder), and the files of a dataset the user downloaded
+(``files``, relative to ``root``, the download folder, which ``nbv preprocess --root`` gives; see
+:mod:`nbvtai.data.downloads`).
 """
 
 from __future__ import annotations
@@ -13,7 +18,8 @@ from pathlib import Path
 from typing import Literal
 
 from nbvtai.config import load_config
-from nbvtai.data.inputs import file_jobs, procedural_jobs
+from nbvtai.data.downloads import FileSet, download_jobs
+from nbvtai.data.inputs import SceneJob, file_jobs, procedural_jobs
 from nbvtai.data.params import DatasetError, PreprocessParams
 from nbvtai.data.pipeline import PreprocessReport, run_jobs
 from nbvtai.data.splits import DEFAULT_SPLIT
@@ -47,6 +53,11 @@ class Recipe(PreprocessParams):
     """Mesh files, folders or globs; relative paths from the recipe's folder."""
     split: str | None = DEFAULT_SPLIT
     """Split fractions of the mesh files (``train/``, ``val/`` and ``test/`` folders on a path take precedence)."""
+    root: str = ""
+    """The download folder that ``files`` lie in; ``nbv preprocess --root`` overrides it (relative paths from
+    the recipe's folder here, from the working directory on the command line)."""
+    files: tuple[FileSet, ...] = ()
+    """Mesh files of a downloaded dataset by split, found under ``root`` (see :mod:`nbvtai.data.downloads`)."""
 
     @property
     def params(self) -> PreprocessParams:
@@ -63,17 +74,47 @@ def load_recipe(path: str | Path) -> Recipe:
     return load_config(path, Recipe)
 
 
-def build_recipe(
-    recipe_path: str | Path, out_dir: str | Path, workers: int = 1, strict: bool = False, progress: bool = True
-) -> PreprocessReport:
-    """Build (or complete) the dataset that a recipe describes in ``out_dir``."""
-    recipe = load_recipe(recipe_path)
+def recipe_jobs(recipe: Recipe, source: str | Path, root: str | Path | None = None) -> list[SceneJob]:
+    """The scene jobs of a recipe loaded from the file ``source``; ``root`` overrides the recipe's ``root``.
+
+    Raises:
+        DatasetError: the recipe names no inputs; its ``files`` have no download folder, or the folder
+            lacks some of them (the message names the folder, what was expected and what is there).
+    """
     params = recipe.params
-    base = Path(recipe_path).parent
+    base = Path(source).parent
     inputs = [str(p) if Path(p).is_absolute() else str(base / p) for p in recipe.inputs]
     jobs = file_jobs(inputs, recipe.split, params.seed) if inputs else []
+    if recipe.files:
+        name = recipe.name or Path(source).stem
+        if root is None and not recipe.root:
+            raise DatasetError(
+                f"{source}: the recipe reads the files of your {name} download; name its folder with --root "
+                f"(nbv preprocess --recipe {source} --root FOLDER --out DATASET)"
+            )
+        folder = Path(root) if root is not None else base / Path(recipe.root).expanduser()
+        jobs += download_jobs(folder, recipe.files, name, str(source))
     jobs += procedural_jobs(recipe.procedural.train, recipe.procedural.test, params.seed, recipe.procedural.val)
     if not jobs:
-        raise DatasetError(f"{recipe_path}: the recipe names no inputs and no procedural houses")
+        raise DatasetError(f"{source}: the recipe names no inputs and no procedural houses")
+    return jobs
+
+
+def build_recipe(
+    recipe_path: str | Path,
+    out_dir: str | Path,
+    workers: int = 1,
+    strict: bool = False,
+    progress: bool = True,
+    root: str | Path | None = None,
+) -> PreprocessReport:
+    """Build (or complete) the dataset that a recipe describes in ``out_dir``.
+
+    ``root`` is the download folder of a recipe with ``files`` (``nbv preprocess --root``); it overrides
+    the recipe's ``root``.
+    """
+    recipe = load_recipe(recipe_path)
+    jobs = recipe_jobs(recipe, recipe_path, root)
     extra = {"recipe": {"path": str(recipe_path), "name": recipe.name or Path(recipe_path).stem}}
+    params = recipe.params
     return run_jobs(jobs, out_dir, params, workers=workers, strict=strict, progress=progress, extra_manifest=extra)
