@@ -126,7 +126,11 @@ class OccupancyConfig:
     l_free: Annotated[float, AtMost(0.0)] = -0.01
     """Log-odds added to every voxel a ray passes through (log p(z|v=0) of the supplement)."""
     l_occ: Annotated[float, Above(0.0)] = 0.2
-    """Log-odds added to the voxel of the hit point (C' x 0.01 with C' = 20)."""
+    """Log-odds added to the voxel of the hit point (C' x 0.01 with C' = 20); ignored when
+    ``occupancy_ratio`` is set."""
+    occupancy_ratio: Annotated[float | None, Above(0.0)] = None
+    """The supplement's C': when set, the hit voxel gets l_occ = C' x |l_free| and the ``l_occ`` key is
+    ignored; None: ``l_occ`` as given."""
     l_min: Annotated[float, AtMost(0.0)] = -2.0
     """Lower clamp of the log-odds."""
     l_max: Annotated[float, AtLeast(0.0)] = 3.5
@@ -139,6 +143,17 @@ class OccupancyConfig:
     """Also integrate rays that hit the ground plane (the paper integrates building hits only)."""
     carve_misses: bool = False
     """Also carve free space along rays that hit nothing, up to the far distance."""
+    observation: Literal["state", "probability", "both"] = "state"
+    """What the grid observation holds after the voxel centre x, y, z: 'state' the state in {-1, 0, 1}
+    (the released code's), 'probability' the occupancy probability 1 / (1 + exp(-L)) (the supplement's
+    "occupancy possibility"), 'both' the state and then the probability (5 channels)."""
+
+    @property
+    def hit_log_odds(self) -> float:
+        """The log-odds the hit voxel of a ray gets: C' x |l_free| when ``occupancy_ratio`` is set, else ``l_occ``."""
+        if self.occupancy_ratio is None:
+            return self.l_occ
+        return self.occupancy_ratio * abs(self.l_free)
 
 
 @dataclass

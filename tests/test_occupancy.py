@@ -399,3 +399,46 @@ def test_large_grid_matches_reference():
     grid.integrate(frame, poses)
     expected = reference_grid(bounds, (128, 128, 128), reference_rays(frame, poses), **EXACT)
     np.testing.assert_array_equal(grid.log_odds(), expected)
+
+
+# ------------------------------------------------------------------------------------ C' and the channels
+
+
+def test_occupancy_ratio_sets_the_hit_log_odds_from_l_free():
+    # The supplement's C' = 20 with |log p(z|v=0)| = 0.01 gives the default l_occ; l_occ is ignored then.
+    config = OccupancyConfig(l_free=-0.0625, l_occ=9.0, occupancy_ratio=4.0)
+    assert config.hit_log_odds == 0.25
+    assert OccupancyConfig(l_occ=0.3).hit_log_odds == 0.3
+    rng = np.random.default_rng(11)
+    frame, poses = random_frame(rng, n=2, a=1, h=6, w=6)
+    bounds = np.array([[-6.0, -6.0, 0.0], [6.0, 6.0, 7.0]])
+    grid = OccupancyGrid.from_config(2, config, bounds=bounds)
+    grid.integrate(frame, poses)
+    rays = reference_rays(frame, poses)
+    expected = reference_grid(np.stack([bounds] * 2), config.shape, rays, -0.0625, 0.25, -2.0, 3.5)
+    np.testing.assert_array_equal(grid.log_odds(), expected)
+    assert (expected > 0).any()
+
+
+@pytest.mark.parametrize("values", ["probability", "both"])
+def test_probability_channel_matches_numpy_on_the_log_odds(values):
+    rng = np.random.default_rng(12)
+    frame, poses = random_frame(rng, n=2, a=2, h=8, w=8)
+    bounds = np.array([[-6.0, -6.0, 0.0], [6.0, 6.0, 7.0]])
+    grid = OccupancyGrid(2, (6, 5, 4), bounds=bounds, observation=values)
+    state_grid = OccupancyGrid(2, (6, 5, 4), bounds=bounds)
+    for g in (grid, state_grid):
+        g.integrate(frame, poses)
+    obs, state_obs = grid.observation(), state_grid.observation()
+    assert obs.shape == (2, 6, 5, 4, grid.observation_channels) and obs.dtype == np.float32
+    assert grid.observation_channels == {"probability": 4, "both": 5}[values]
+    log_odds = grid.log_odds().astype(np.float64)
+    assert (log_odds > 0).any() and (log_odds < 0).any()
+    np.testing.assert_allclose(obs[..., -1], 1.0 / (1.0 + np.exp(-log_odds)), rtol=1e-6, atol=0)
+    # The centres, and with 'both' the state, are those of the state observation, bit for bit.
+    shared = 4 if values == "both" else 3
+    np.testing.assert_array_equal(obs[..., :shared], state_obs[..., :shared])
+    if values == "both":
+        np.testing.assert_array_equal(obs[..., 3], grid.states().astype(F32))
+    with pytest.raises(ValueError, match="observation must be one of"):
+        OccupancyGrid(1, (2, 2, 2), bounds=bounds, observation="odds")

@@ -146,9 +146,8 @@ class BatchedNBVEnv:
         self._terminated = np.zeros(n, bool)
         self._truncated = np.zeros(n, bool)
         self._rng = np.random.default_rng(seed)
-        x, y, z = cfg.occupancy.shape
         # The grid observation of every env, refreshed for the envs whose grid a view or a reset changed.
-        self._grid_obs = self.occupancy.observation(out=np.empty((n, x, y, z, 4), np.float32))
+        self._grid_obs = self.occupancy.observation()
         self.stage_seconds: dict[str, float] = {}
         """Wall seconds spent per simulator stage since construction (render, coverage+occupancy, observation...)."""
         self._last_frame: dict[str, Any] | None = None
@@ -162,8 +161,11 @@ class BatchedNBVEnv:
         x, y, z = cfg.occupancy.shape
         m, g = cfg.episode.gray_history, cfg.camera.gray_size
         entries: dict[str, spaces.Space] = {
-            # Voxel centres in metres (within the workspace) and the state in [-1, 1].
-            "grid": spaces.Box(-GRID_LIMIT_M, GRID_LIMIT_M, shape=(x, y, z, 4), dtype=np.float32),
+            # Voxel centres in metres (within the workspace), then the state in [-1, 1] and / or the
+            # probability in [0, 1] (occupancy.observation).
+            "grid": spaces.Box(
+                -GRID_LIMIT_M, GRID_LIMIT_M, shape=(x, y, z, self.occupancy.observation_channels), dtype=np.float32
+            ),
             "gray": spaces.Box(0, 255, shape=(m, g, g), dtype=np.uint8),
             "poses": spaces.Box(-1.0, 1.0, shape=(self.max_steps, 5), dtype=np.float32),
             "step": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),

@@ -51,6 +51,9 @@ from nbvtai.sim.voxel_funcs import dda_step, segment_setup, voxel_state, walk_st
 
 DIRTY_BLOCK = 8
 """Edge in voxels of the blocks whose 'touched this frame' flag lets the update skip untouched space."""
+OBSERVATION_CHANNELS = {"state": 4, "probability": 4, "both": 5}
+"""Channels of the grid observation for each choice of ``OccupancyConfig.observation`` (voxel centre x, y, z
+first); :meth:`OccupancyGrid.observation`'s kernel numbers the choices in this order."""
 FLAGGED_GRID_VOXELS = 32**3
 """Grids of more voxels than this flag the blocks their rays touch; smaller ones (the paper's 20^3) are
 swept whole by the per-voxel update, which costs less than flagging a block at every step of every ray."""
@@ -72,6 +75,8 @@ class OccupancyGrid:
         integrate_ground: also integrate rays that hit the ground (the paper integrates building hits only).
         carve_misses: also carve free space along rays that hit nothing, up to ``miss_range_m``.
         miss_range_m: Euclidean length in metres of a carved miss (the camera's far distance).
+        observation: what :meth:`observation` gives after the voxel centre: 'state' (-1 free, 0 unknown,
+            1 occupied), 'probability' (1 / (1 + exp(-L))) or 'both' (the state, then the probability).
     """
 
     def __init__(
@@ -88,6 +93,7 @@ class OccupancyGrid:
         integrate_ground: bool = False,
         carve_misses: bool = False,
         miss_range_m: float = 50.0,
+        observation: str = "state",
     ) -> None:
         backend.ensure_initialized()
         if int(num_envs) < 1:
@@ -101,6 +107,8 @@ class OccupancyGrid:
             raise ValueError(f"free_threshold {free_threshold} exceeds occupied_threshold {occupied_threshold}")
         if not miss_range_m > 0.0:
             raise ValueError(f"miss_range_m must be positive, got {miss_range_m}")
+        if observation not in OBSERVATION_CHANNELS:
+            raise ValueError(f"observation must be one of {', '.join(OBSERVATION_CHANNELS)}, got {observation!r}")
         if bounds is None:
             raise ValueError("bounds is required: (N, 2, 3) min and max corner of each grid in metres")
         self.num_envs = int(num_envs)
@@ -114,6 +122,7 @@ class OccupancyGrid:
         self.integrate_ground = bool(integrate_ground)
         self.carve_misses = bool(carve_misses)
         self.miss_range_m = float(miss_range_m)
+        self.observation_values = observation
 
         grid_shape = (self.num_envs, *shape)
         fields = FieldGroup()
@@ -137,13 +146,17 @@ class OccupancyGrid:
     def from_config(
         cls, num_envs: int, config: OccupancyConfig, bounds: Any, miss_range_m: float = 50.0
     ) -> "OccupancyGrid":
-        """Build a grid from an :class:`OccupancyConfig` (bounds are computed by the caller, see its ``bounds``)."""
+        """Build a grid from an :class:`OccupancyConfig` (bounds are computed by the caller, see its ``bounds``).
+
+        The hit voxel's log-odds is the config's ``hit_log_odds`` (C' x |l_free| when ``occupancy_ratio``
+        is set).
+        """
         return cls(
             num_envs,
             shape=config.shape,
             bounds=bounds,
             l_free=config.l_free,
-            l_occ=config.l_occ,
+            l_occ=config.hit_log_odds,
             l_min=config.l_min,
             l_max=config.l_max,
             occupied_threshold=config.occupied_threshold,
@@ -151,6 +164,7 @@ class OccupancyGrid:
             integrate_ground=config.integrate_ground,
             carve_misses=config.carve_misses,
             miss_range_m=miss_range_m,
+            observation=config.observation,
         )
 
     # ----------------------------------------------------------------------------------- host API
@@ -239,17 +253,25 @@ class OccupancyGrid:
         self._states_kernel(out, self.occupied_threshold, self.free_threshold)
         return out
 
+    @property
+    def observation_channels(self) -> int:
+        """Channels of :meth:`observation`: the voxel centre x, y, z, then the state and / or the probability."""
+        return OBSERVATION_CHANNELS[self.observation_values]
+
     def observation(self, probability: bool = False, out: np.ndarray | None = None, env_mask: Any = None) -> np.ndarray:
-        """The paper's (N, X, Y, Z, 4) float32 tensor: voxel centre x, y, z in metres and the state.
+        """The paper's (N, X, Y, Z, C) float32 tensor: voxel centre x, y, z in metres, then the grid's
+        ``observation_values``: the state (-1 free, 0 unknown, 1 occupied; C = 4), the occupancy probability
+        1 / (1 + exp(-L)) (C = 4), or both, state first (C = 5).
 
         Args:
-            probability: put the occupancy probability 1 / (1 + exp(-L)) in channel 3 instead of the
-                state (-1 free, 0 unknown, 1 occupied).
-            out: optional preallocated C-contiguous (N, X, Y, Z, 4) float32 array to fill and return.
+            probability: give the probability in channel 3 instead of the state, whatever the grid's
+                ``observation_values`` (C = 4).
+            out: optional preallocated C-contiguous (N, X, Y, Z, C) float32 array to fill and return.
             env_mask: (N,) bool, fill only these envs' entries of ``out`` (default: all); the others keep
                 what ``out`` held, so a caller that keeps ``out`` refreshes only the grids that changed.
         """
-        expected = (self.num_envs, *self.shape, 4)
+        values = "probability" if probability else self.observation_values
+        expected = (self.num_envs, *self.shape, OBSERVATION_CHANNELS[values])
         if out is None:
             if env_mask is not None:
                 raise ValueError("env_mask needs the out array whose other envs it keeps")
@@ -257,7 +279,8 @@ class OccupancyGrid:
         elif out.shape != expected or out.dtype != np.float32 or not out.flags.c_contiguous:
             raise ValueError(f"out must be a C-contiguous float32 array of shape {expected}")
         mask = env_mask_array(env_mask, self.num_envs)
-        self._observation_kernel(out, mask, int(probability), self.occupied_threshold, self.free_threshold)
+        mode = list(OBSERVATION_CHANNELS).index(values)
+        self._observation_kernel(out, mask, mode, self.occupied_threshold, self.free_threshold)
         return out
 
     def trace(self, env: int, origins: Any, ends: Any, end_is_hit: bool = True) -> list[tuple[np.ndarray, bool]]:
@@ -470,22 +493,21 @@ class OccupancyGrid:
         self,
         out: ti.types.ndarray(dtype=ti.f32, ndim=5),
         env_mask: ti.types.ndarray(dtype=ti.u8, ndim=1),
-        probability: ti.i32,
+        mode: ti.i32,
         occupied: ti.f32,
         free: ti.f32,
     ):
+        # mode: 0 the state, 1 the probability, 2 both (the order of OBSERVATION_CHANNELS).
         for e, x in ti.ndrange(self.num_envs, self.shape[0]):
             if env_mask[e] == 0:
                 continue
             for y, z in ti.ndrange(self.shape[1], self.shape[2]):
                 centre = self._lower[e] + (ti.math.vec3(x, y, z) + 0.5) * self._voxel_size[e]
                 value = self._log_odds[e, x, y, z]
-                channel = 0.0
-                if probability != 0:
-                    channel = 1.0 / (1.0 + ti.exp(-value))
-                else:
-                    channel = ti.f32(voxel_state(value, occupied, free))
                 out[e, x, y, z, 0] = centre[0]
                 out[e, x, y, z, 1] = centre[1]
                 out[e, x, y, z, 2] = centre[2]
-                out[e, x, y, z, 3] = channel
+                if mode != 1:
+                    out[e, x, y, z, 3] = ti.f32(voxel_state(value, occupied, free))
+                if mode != 0:
+                    out[e, x, y, z, 3 + mode // 2] = 1.0 / (1.0 + ti.exp(-value))
