@@ -532,6 +532,10 @@ class PolicyConfig:
     """Width of every branch and of the mixed state."""
     head_layers: Annotated[tuple[int, ...], AtLeast(1)] = (256, 256, 256)
     """Hidden layers of the policy and value heads (a 3-layer MLP in the paper)."""
+    pose_encoding: Literal["sincos", "distinct"] = "distinct"
+    """Code of the pose history: 'distinct' gives distinct poses distinct codes and masks empty slots
+    (``nbvtai.policies.gennbv.encode_poses``); 'sincos' is sin/cos of pi x each normalised value, where
+    -1 and +1 share a code and an empty slot reads as the box centre, kept for policies trained with it."""
 
 
 @dataclass

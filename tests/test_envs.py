@@ -35,6 +35,17 @@ def test_core_reset_observation_layout(core):
     assert all(space[k].contains(o[k][0]) for k in o)
 
 
+def test_core_pose_mask_marks_the_flown_history_slots(core):
+    obs, _ = core.reset(seed=1)
+    np.testing.assert_array_equal(obs["drone_0"]["pose_mask"], np.tile([1, 0, 0, 0, 0, 0], (3, 1)))
+    obs, *_ = core.step(_action_for(core, 11.0, 0.0, 6.0, 20, 180))
+    mask = obs["drone_0"]["pose_mask"]
+    assert mask.dtype == np.float32
+    np.testing.assert_array_equal(mask, np.tile([1, 1, 0, 0, 0, 0], (3, 1)))
+    # The mask and the history agree: the flown slots hold the poses, the others zeros.
+    assert np.count_nonzero(obs["drone_0"]["poses"][:, 2:]) == 0 and np.count_nonzero(obs["drone_0"]["poses"][:, 1])
+
+
 def test_core_is_deterministic(nbv_dataset):
     def run():
         env = BatchedNBVEnv(nbv_dataset, "train", num_envs=2, seed=3, **SMALL)
@@ -234,7 +245,7 @@ def test_sb3_vecenv_terminal_observation_and_auto_reset(nbv_dataset):
     assert dones.all()
     for info in infos:
         assert info["TimeLimit.truncated"] is True
-        assert set(info["terminal_observation"]) == {"grid", "gray", "poses", "step"}
+        assert set(info["terminal_observation"]) == {"grid", "gray", "poses", "pose_mask", "step"}
         assert info["terminal_observation"]["step"][0] == pytest.approx(1.0)
     assert obs["step"][:, 0] == pytest.approx(np.full(4, 1.0 / 6.0))  # already reset: view 1 of 6
     assert vec.get_attr("num_drones") == [2] * 4

@@ -5,7 +5,7 @@ import pytest
 import torch
 from gymnasium import spaces
 
-from nbvtai.policies.gennbv import GenNBVExtractor, policy_kwargs
+from nbvtai.policies.gennbv import GenNBVExtractor, encode_poses, policy_kwargs, pose_code_size
 
 
 def _space(grid=(20, 20, 20), gray=(5, 64, 64), steps=100):
@@ -14,6 +14,7 @@ def _space(grid=(20, 20, 20), gray=(5, 64, 64), steps=100):
             "grid": spaces.Box(-np.inf, np.inf, shape=grid + (4,), dtype=np.float32),
             "gray": spaces.Box(0, 255, shape=gray, dtype=np.uint8),
             "poses": spaces.Box(-1.0, 1.0, shape=(steps, 5), dtype=np.float32),
+            "pose_mask": spaces.Box(0.0, 1.0, shape=(steps,), dtype=np.float32),
             "step": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
         }
     )
@@ -66,7 +67,7 @@ def test_gennbv_extractor_computes_the_plain_formulation():
 
     torch.manual_seed(0)
     space = _space(steps=30)
-    extractor = GenNBVExtractor(space).eval()
+    extractor = GenNBVExtractor(space, pose_encoding="sincos").eval()
     rng = np.random.default_rng(1)
     grid = rng.uniform(-12, 12, (4, 20, 20, 20, 4)).astype(np.float32)
     grid[..., 3] = rng.integers(-1, 2, grid.shape[:-1])
@@ -91,3 +92,76 @@ def test_gennbv_extractor_computes_the_plain_formulation():
     torch.testing.assert_close(features, plain, rtol=1e-5, atol=1e-5)
     # The scale is a constant of the network, not a weight: policy files hold the same tensors as before.
     assert "grid_scale" not in extractor.state_dict()
+
+
+# ------------------------------------------------------------------------------------------- pose code
+
+
+def _history(poses, filled):
+    """A batch of one history of ``len(poses)`` slots, the first ``filled`` of them flown."""
+    poses = torch.as_tensor(np.asarray(poses, np.float32))[None]
+    mask = (torch.arange(poses.shape[1]) < filled).float()[None]
+    return poses, torch.full((1, 1), filled / poses.shape[1]), mask
+
+
+@pytest.mark.parametrize("coordinate", range(5))
+def test_distinct_code_tells_the_two_ends_of_every_coordinate_apart(coordinate):
+    # x = -8 m and x = +8 m (or pitch -90 and +90 degrees) are -1 and +1 after normalisation.
+    low, high = np.zeros((3, 5)), np.zeros((3, 5))
+    low[0, coordinate], high[0, coordinate] = -1.0, 1.0
+    code_low = encode_poses(*_history(low, 1), encoding="distinct")
+    code_high = encode_poses(*_history(high, 1), encoding="distinct")
+    assert code_low.shape == (1, pose_code_size(3, 5, "distinct"))
+    # sin(pi v / 2) is -1 against +1: the codes differ by 2 in that entry.
+    assert (code_low - code_high).abs().max().item() == pytest.approx(2.0)
+    # The code that came before could not tell them apart.
+    sincos_low = encode_poses(*_history(low, 1), encoding="sincos")
+    sincos_high = encode_poses(*_history(high, 1), encoding="sincos")
+    torch.testing.assert_close(sincos_low, sincos_high, atol=1e-6, rtol=0)
+
+
+def test_distinct_code_is_injective_on_random_poses():
+    rng = np.random.default_rng(2)
+    poses = rng.uniform(-1, 1, (200, 5))
+    codes = [encode_poses(*_history(p[None], 1), encoding="distinct") for p in poses]
+    codes = torch.cat(codes).numpy()
+    # Each value is recovered from its (sin, cos) pair of pi v / 2: the code is a one-to-one map.
+    recovered = np.arctan2(codes[:, 0:20:4], codes[:, 1:20:4]) * 2.0 / np.pi
+    np.testing.assert_allclose(recovered, poses, atol=1e-5)
+
+
+def test_empty_slots_code_as_zeros_apart_from_their_mask():
+    rng = np.random.default_rng(3)
+    poses = rng.uniform(-1, 1, (4, 5))
+    code = encode_poses(*_history(poses, 2), encoding="distinct")[0].numpy()
+    per_value, mask, step = code[: 4 * 5 * 4].reshape(4, 5, 4), code[80:84], code[84:]
+    np.testing.assert_array_equal(per_value[2:], 0.0)
+    np.testing.assert_array_equal(mask, [1, 1, 0, 0])
+    assert step == pytest.approx([0.5])
+    # sin^2 + cos^2 = 1 for both angles of every value of a flown slot.
+    np.testing.assert_allclose((per_value[:2] ** 2).reshape(2, 5, 2, 2).sum(-1), 1.0, rtol=1e-6)
+
+
+def test_masked_code_does_not_depend_on_what_an_empty_slot_holds():
+    rng = np.random.default_rng(4)
+    poses = rng.uniform(-1, 1, (6, 5))
+    other = poses.copy()
+    other[3:] = rng.uniform(-1, 1, (3, 5))  # slots 3..5 are empty: anything may be stored there
+    first = encode_poses(*_history(poses, 3), encoding="distinct")
+    second = encode_poses(*_history(other, 3), encoding="distinct")
+    torch.testing.assert_close(first, second, rtol=0, atol=0)
+    # An empty slot and a slot flown at the box centre (stored as zeros alike) no longer look the same.
+    centre = np.zeros((6, 5))
+    empty = encode_poses(*_history(centre, 3), encoding="distinct")[:, :-1]  # the step differs anyway
+    flown = encode_poses(*_history(centre, 4), encoding="distinct")[:, :-1]
+    assert not torch.equal(empty, flown)
+
+
+def test_distinct_code_needs_the_pose_mask():
+    space = _space()
+    del space.spaces["pose_mask"]
+    with pytest.raises(ValueError, match="pose_mask"):
+        GenNBVExtractor(space)
+    GenNBVExtractor(space, pose_encoding="sincos")  # the code of the first trained policies needs none
+    with pytest.raises(ValueError, match="pose_encoding"):
+        GenNBVExtractor(_space(), pose_encoding="fourier")

@@ -168,6 +168,8 @@ class BatchedNBVEnv:
             ),
             "gray": spaces.Box(0, 255, shape=(m, g, g), dtype=np.uint8),
             "poses": spaces.Box(-1.0, 1.0, shape=(self.max_steps, 5), dtype=np.float32),
+            # 1 for the history slots that hold a pose of this episode, 0 for the empty ones.
+            "pose_mask": spaces.Box(0.0, 1.0, shape=(self.max_steps,), dtype=np.float32),
             "step": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
         }
         if cfg.episode.include_depth:
@@ -506,6 +508,7 @@ class BatchedNBVEnv:
         history = self.pose_space.normalize(self.pose_history)
         slots = np.arange(self.max_steps)[None, :] < np.minimum(self.step_count, self.max_steps)[:, None]
         history = np.where(slots[:, None, :, None], history, 0.0).astype(np.float32)
+        pose_mask = slots.astype(np.float32)
         step = (np.minimum(self.step_count, self.max_steps) / self.max_steps).astype(np.float32)[:, None]
         out = {}
         for a, agent in enumerate(self.possible_agents):
@@ -514,6 +517,7 @@ class BatchedNBVEnv:
                 "grid": grid.copy(),
                 "gray": self.gray_stack[:, a].copy(),
                 "poses": history[:, a].copy(),
+                "pose_mask": pose_mask.copy(),
                 "step": step.copy(),
             }
             if self.config.episode.include_depth:

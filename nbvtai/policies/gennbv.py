@@ -5,11 +5,14 @@ BatchNorm and ReLU, flattened, Linear -> 256), the semantic source f^S (the last
 two Conv2d layers, flattened, Linear -> 256) and the action history (sin/cos encoded poses,
 Linear -> 256) are concatenated and mixed by Linear -> 256. Any source can be switched off, so the
 paper's ablation (grid / pose / grayscale, alone and in pairs) can be rerun.
+
+The pose history is encoded by :func:`encode_poses` (``PolicyConfig.pose_encoding``).
 """
 
 from __future__ import annotations
 
 import math
+import typing
 
 import gymnasium
 import torch
@@ -18,12 +21,49 @@ from torch import nn
 
 from nbvtai.config import PolicyConfig
 
+POSE_ENCODINGS: tuple[str, ...] = typing.get_args(typing.get_type_hints(PolicyConfig)["pose_encoding"])
+"""The codes of the pose history, the choices of ``PolicyConfig.pose_encoding`` (see :func:`encode_poses`)."""
+
+
+def pose_code_size(steps: int, dims: int, encoding: str) -> int:
+    """Length of :func:`encode_poses`' code of a history of ``steps`` slots of ``dims`` values."""
+    if encoding == "sincos":
+        return steps * dims * 2 + 1
+    return steps * dims * 4 + steps + 1
+
+
+def encode_poses(poses: torch.Tensor, step: torch.Tensor, mask: torch.Tensor | None, encoding: str) -> torch.Tensor:
+    """The code (B, :func:`pose_code_size`) of a pose history: ``poses`` (B, T, 5) normalised to [-1, 1],
+    ``step`` (B, 1) views taken / max_steps, ``mask`` (B, T) 1 for the slots holding a pose of the episode.
+
+    'distinct': for each value v, sin(pi v / 2) and cos(pi v / 2) (an angle in [-pi/2, pi/2], which no two
+    values share, so x = -8 m and x = +8 m, or pitch -90 and +90 degrees, get different codes), then
+    sin(pi v) and cos(pi v) (the periodic code, under which yaw's two ends, one direction, agree); each times
+    the slot's mask, so an empty slot codes as zeros whatever it stores; then the mask itself and the step.
+    'sincos': sin(pi v) and cos(pi v) of every value and the step, without a mask (what the first trained
+    policies saw: -1 and +1 share a code, and an empty slot reads as a pose at the box centre).
+    """
+    values = poses.float()
+    step = step.float().reshape(values.shape[0], -1)[:, :1]
+    if encoding == "sincos":
+        angles = values.flatten(1) * math.pi
+        return torch.cat([torch.sin(angles), torch.cos(angles), step], dim=1)
+    if encoding != "distinct":
+        raise ValueError(f"pose encoding must be one of {', '.join(POSE_ENCODINGS)}, got {encoding!r}")
+    if mask is None:
+        raise ValueError("the 'distinct' pose encoding needs the observation's pose_mask")
+    mask = mask.float().reshape(values.shape[:2])
+    half, full = values * (math.pi / 2.0), values * math.pi
+    code = torch.stack([torch.sin(half), torch.cos(half), torch.sin(full), torch.cos(full)], dim=-1)
+    code = code * mask[:, :, None, None]
+    return torch.cat([code.flatten(1), mask, step], dim=1)
+
 GRID_COORDINATE_SCALE = 0.1
 """Voxel-centre coordinates (metres, about +-12) are scaled to about +-1 before the convolutions."""
 
 
 class GenNBVExtractor(BaseFeaturesExtractor):
-    """Features of an NBV observation dict (``grid``, ``gray``, ``poses``, ``step``).
+    """Features of an NBV observation dict (``grid``, ``gray``, ``poses``, ``pose_mask``, ``step``).
 
     Args:
         observation_space: the env's Dict space (one drone).
@@ -31,6 +71,7 @@ class GenNBVExtractor(BaseFeaturesExtractor):
         use_gray: include f^S, the grayscale-views branch.
         use_poses: include the action-history branch.
         embed_dim: width of every branch and of the mixed state (256 in the paper).
+        pose_encoding: the code of the pose history, 'distinct' or 'sincos' (see :func:`encode_poses`).
         grid_channels: channels of the two Conv3d layers.
         gray_channels: channels of the two Conv2d layers.
     """
@@ -42,13 +83,17 @@ class GenNBVExtractor(BaseFeaturesExtractor):
         use_gray: bool = True,
         use_poses: bool = True,
         embed_dim: int = 256,
+        pose_encoding: str = "distinct",
         grid_channels: tuple[int, int] = (16, 32),
         gray_channels: tuple[int, int] = (16, 32),
     ):
         if not (use_grid or use_gray or use_poses):
             raise ValueError("GenNBVExtractor: switch on at least one of use_grid, use_gray, use_poses")
         super().__init__(observation_space, features_dim=embed_dim)
+        if pose_encoding not in POSE_ENCODINGS:
+            raise ValueError(f"pose_encoding must be one of {', '.join(POSE_ENCODINGS)}, got {pose_encoding!r}")
         self.use_grid, self.use_gray, self.use_poses = use_grid, use_gray, use_poses
+        self.pose_encoding = pose_encoding
         spaces = observation_space.spaces
         branches = 0
         if use_grid:
@@ -86,8 +131,9 @@ class GenNBVExtractor(BaseFeaturesExtractor):
             branches += 1
         if use_poses:
             steps, dims = spaces["poses"].shape
-            # sin/cos of each normalised pose value (x pi) plus the normalised step count.
-            self.pose_head = nn.Sequential(nn.Linear(steps * dims * 2 + 1, embed_dim), nn.ReLU())
+            if pose_encoding == "distinct" and "pose_mask" not in spaces:
+                raise ValueError("the 'distinct' pose encoding needs a pose_mask entry in the observation space")
+            self.pose_head = nn.Sequential(nn.Linear(pose_code_size(steps, dims, pose_encoding), embed_dim), nn.ReLU())
             branches += 1
         self.mix = nn.Sequential(nn.Linear(branches * embed_dim, embed_dim), nn.ReLU())
 
@@ -105,9 +151,10 @@ class GenNBVExtractor(BaseFeaturesExtractor):
             gray = observations["gray"].float().contiguous(memory_format=torch.channels_last)
             parts.append(self.gray_head(self.gray_net(gray)))
         if self.use_poses:
-            angles = observations["poses"].float().flatten(1) * math.pi
-            step = observations["step"].float().reshape(angles.shape[0], -1)[:, :1]
-            parts.append(self.pose_head(torch.cat([torch.sin(angles), torch.cos(angles), step], dim=1)))
+            code = encode_poses(
+                observations["poses"], observations["step"], observations.get("pose_mask"), self.pose_encoding
+            )
+            parts.append(self.pose_head(code))
         return self.mix(torch.cat(parts, dim=1))
 
 
@@ -118,6 +165,7 @@ def policy_kwargs(
     embed_dim: int = 256,
     head_layers: tuple[int, ...] = (256, 256, 256),
     log_std_init: float = 0.0,
+    pose_encoding: str = "distinct",
 ) -> dict:
     """``policy_kwargs`` for SB3's ``PPO("MultiInputPolicy", ...)`` with the GenNBV extractor and heads.
 
@@ -131,6 +179,7 @@ def policy_kwargs(
             "use_gray": use_gray,
             "use_poses": use_poses,
             "embed_dim": embed_dim,
+            "pose_encoding": pose_encoding,
         },
         "net_arch": {"pi": list(head_layers), "vf": list(head_layers)},
         "log_std_init": log_std_init,
@@ -146,4 +195,5 @@ def network_kwargs(network: PolicyConfig, log_std_init: float = 0.0) -> dict:
         embed_dim=network.embed_dim,
         head_layers=tuple(network.head_layers),
         log_std_init=log_std_init,
+        pose_encoding=network.pose_encoding,
     )

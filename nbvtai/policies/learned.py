@@ -77,11 +77,13 @@ class LearnedPolicy(Planner):
         self.check_env(env)
 
     def check_env(self, env: Any) -> None:
-        """Raise a ValueError naming the first observation entry whose shape the policy was not trained on."""
+        """Raise a ValueError naming the first observation entry of the policy's that the env lacks or gives
+        in another shape. Entries the policy was not trained on (one added to the env later, such as
+        ``pose_mask``) are not its input and pass; :meth:`act` leaves them out."""
         trained = self.network.observation_space.spaces
         given = env.observation_space().spaces
-        for key in sorted(set(trained) | set(given)):
-            shape_trained = trained[key].shape if key in trained else None
+        for key in sorted(trained):
+            shape_trained = trained[key].shape
             shape_given = given[key].shape if key in given else None
             if shape_trained != shape_given:
                 raise ValueError(
@@ -93,7 +95,8 @@ class LearnedPolicy(Planner):
         if observations is None:
             observations = env.observations()
         agents = env.possible_agents
-        keys = observations[agents[0]].keys()
+        # Only the entries the network was trained on: an env may give more than an older policy knows.
+        keys = [key for key in observations[agents[0]] if key in self.network.observation_space.spaces]
         flat = {
             key: np.stack([observations[a][key] for a in agents], axis=1).reshape(
                 (env.num_envs * env.num_drones,) + observations[agents[0]][key].shape[1:]
@@ -292,9 +295,13 @@ def read_policy_file(path: str | Path) -> PolicyFile:
                          f"expected {POLICY_FORMAT!r})")  # fmt: skip
     try:
         groups = header.get("optimizer_param_groups")
+        network = json.loads(header["network"])
+        # Files written before the pose encoding was a setting hold networks trained on the 'sincos' code.
+        if isinstance(network, dict):
+            network.setdefault("pose_encoding", "sincos")
         return PolicyFile(
             path=path,
-            settings=from_dict(PolicyConfig, json.loads(header["network"]), source=f"{path}: header 'network'"),
+            settings=from_dict(PolicyConfig, network, source=f"{path}: header 'network'"),
             observation_space=space_from_json(json.loads(header["observation_space"])),
             action_space=space_from_json(json.loads(header["action_space"])),
             num_timesteps=int(header["num_timesteps"]),

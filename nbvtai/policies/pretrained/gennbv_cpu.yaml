@@ -112,3 +112,4 @@ policy:
   - 256
   - 256
   - 256
+  pose_encoding: sincos  # the code it was trained on; its file's header predates the key and reads as sincos

@@ -1,0 +1,78 @@
+"""Policies trained before the pose encoding and the pose mask existed keep loading and acting as before."""
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from gymnasium import spaces
+
+from nbvtai.config import PolicyConfig, TrainConfig, load_config
+from nbvtai.policies.learned import LearnedPolicy, build_network, read_policy_file, save_policy
+
+PRETRAINED = Path(__file__).parent.parent / "nbvtai" / "policies" / "pretrained"
+
+
+def _space(with_mask: bool, steps: int = 4) -> spaces.Dict:
+    entries = {
+        "grid": spaces.Box(-100.0, 100.0, shape=(4, 4, 4, 4), dtype=np.float32),
+        "poses": spaces.Box(-1.0, 1.0, shape=(steps, 5), dtype=np.float32),
+        "step": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
+    }
+    if with_mask:
+        entries["pose_mask"] = spaces.Box(0.0, 1.0, shape=(steps,), dtype=np.float32)
+    return spaces.Dict(entries)
+
+
+def test_a_header_without_pose_encoding_reads_as_sincos():
+    shipped = read_policy_file(PRETRAINED / "gennbv_cpu.safetensors")
+    assert shipped.settings.pose_encoding == "sincos"
+    assert "pose_mask" not in shipped.observation_space.spaces
+    # The yaml beside it says the same for its readers.
+    assert load_config(PRETRAINED / "gennbv_cpu.yaml", TrainConfig).policy.pose_encoding == "sincos"
+    assert load_config(PRETRAINED / "training" / "config.yaml", TrainConfig).policy.pose_encoding == "sincos"
+
+
+def test_a_written_pose_encoding_is_read_back(tmp_path):
+    settings = PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,))
+    network = build_network(settings, _space(True), spaces.Box(-1.0, 1.0, (5,), np.float32))
+    path = save_policy(tmp_path / "p.safetensors", network, settings)
+    assert json.loads(_header(path)["network"])["pose_encoding"] == "distinct"
+    assert read_policy_file(path).settings.pose_encoding == "distinct"
+
+
+def _header(path):
+    from safetensors import safe_open
+
+    with safe_open(str(path), framework="pt") as handle:
+        return handle.metadata()
+
+
+class _Env:
+    """The little of an env that LearnedPolicy reads: its observation space, agents and batch sizes."""
+
+    possible_agents = ["drone_0"]
+    num_envs, num_drones = 2, 1
+
+    def __init__(self, space):
+        self.space = space
+
+    def observation_space(self):
+        return self.space
+
+
+def test_an_old_policy_accepts_entries_it_was_not_trained_on_and_refuses_missing_ones():
+    settings = PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,), pose_encoding="sincos")
+    network = build_network(settings, _space(False), spaces.Box(-1.0, 1.0, (5,), np.float32))
+    policy = LearnedPolicy(network)
+    env = _Env(_space(True))
+    policy.check_env(env)  # pose_mask is new to it: not its input
+    rng = np.random.default_rng(0)
+    observations = {"drone_0": {key: rng.uniform(0, 1, (2, *sub.shape)).astype(np.float32)
+                                for key, sub in env.space.spaces.items()}}  # fmt: skip
+    without_mask = {"drone_0": {k: v for k, v in observations["drone_0"].items() if k != "pose_mask"}}
+    np.testing.assert_array_equal(policy.act(env, observations), policy.act(env, without_mask))
+    with pytest.raises(ValueError, match="'step'"):
+        policy.check_env(_Env(spaces.Dict({k: v for k, v in _space(True).spaces.items() if k != "step"})))
+    with pytest.raises(ValueError, match="'poses'"):
+        policy.check_env(_Env(_space(True, steps=6)))
