@@ -238,8 +238,12 @@ class EpisodeConfig:
 
 @dataclass
 class CollisionConfig:
-    """The drone as a sphere moving along straight segments."""
+    """The drone as a sphere, checked along its move or at its new pose."""
 
+    check: Literal["path", "pose"] = "path"
+    """'path': the sphere flies the move (the straight segment, or the orbit's arc) and collides where any
+    point of it comes too close; 'pose': the drone is teleported (the paper and its code), so only the new
+    pose is tested, against the building (closer than the radius, or inside it) and the ground."""
     drone_radius_m: Annotated[float, Above(0.0)] = 0.3
     """Radius of the drone's sphere in metres."""
     on_collision: Literal["terminate", "refuse"] = "terminate"

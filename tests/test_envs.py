@@ -178,7 +178,26 @@ def test_core_bad_dataset_is_a_clear_error(tmp_path, nbv_dataset):
         BatchedNBVEnv(nbv_dataset, "train", num_envs=1, depth_sise=32)
 
 
-def test_multidiscrete_actions_reach_the_released_grid(nbv_dataset):
+def test_multidiscrete_grid_of_the_released_bounds_is_the_released_grid():
+    from nbvtai.config import ActionConfig, EnvConfig
+    from nbvtai.envs.actions import PoseSpace
+
+    # The released code's bounds and steps: x, y in [-8, 8] m, z in [0.1, 10.1] m, 0.2 m; pitch [-90, 90]
+    # in 15 degree steps; yaw [0, 360) in 30 degree steps (360 is 0 again).
+    action = ActionConfig(kind="multidiscrete", x_m=(-8.0, 8.0), y_m=(-8.0, 8.0), z_m=(0.1, 10.1),
+                          pitch_deg=(-90.0, 90.0), yaw_deg=(0.0, 360.0))  # fmt: skip
+    space = PoseSpace(EnvConfig(action=action))
+    assert space.nvec.tolist() == [81, 81, 51, 13, 12]
+    assert space.action_space().nvec.tolist() == [81, 81, 51, 13, 12]
+    last, _ = space.to_pose(space.nvec - 1)
+    np.testing.assert_allclose(last[:3], [8.0, 8.0, 10.1], atol=1e-5)
+    assert np.degrees(last[3:]) == pytest.approx([90.0, 330.0], abs=1e-4)
+    # A yaw of 360 degrees is the grid's yaw index 0.
+    assert space.to_action(np.array([0.0, 0.0, 10.1, math.pi / 2, 2 * math.pi]))[4] == 0
+
+
+def test_multidiscrete_actions_reach_the_grid_of_the_default_bounds(nbv_dataset):
+    # nbvtai's default bounds (x, y in [-12, 12] m, z in [0.1, 12] m) with the released steps.
     env = BatchedNBVEnv(nbv_dataset, "train", num_envs=1, seed=0, action_kind="multidiscrete", **SMALL)
     space = env.action_space("drone_0")
     assert space.nvec.tolist() == [121, 121, 60, 13, 12]

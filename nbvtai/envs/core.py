@@ -32,6 +32,7 @@ from nbvtai.envs.actions import PoseSpace
 from nbvtai.geometry.spherical import HEMISPHERE_CLEARANCE_M, HEMISPHERE_MIN_RADIUS_M, hemisphere_radius_m
 from nbvtai.sim.collision import CollisionChecker
 from nbvtai.sim.coverage import CoverageTracker
+from nbvtai.sim.interior import BuildingInterior
 from nbvtai.sim.occupancy import OccupancyGrid
 from nbvtai.sim.raycast import Renderer
 from nbvtai.sim.scene_bank import SceneBank
@@ -121,6 +122,8 @@ class BatchedNBVEnv:
             keep_points=keep_points,
         )
         self.collision = CollisionChecker.from_config([self.dataset.sdf(name) for name in names], cfg.collision)
+        # The distance field is unsigned: tests of a pose alone (teleports, random starts) also ask this.
+        self.interior = BuildingInterior(self.renderer, meshes)
 
         n, a, m, g, t = (
             self.num_envs,
@@ -205,7 +208,8 @@ class BatchedNBVEnv:
         return poses.astype(np.float32)
 
     def _random_free_poses(self, env_idx: np.ndarray, tries: int = 64) -> np.ndarray:
-        """Uniform poses in the bounds whose position is clear of the building (resampled until free)."""
+        """Uniform poses in the bounds whose position is clear of the building and the ground and not inside
+        the building (resampled until free)."""
         count = len(env_idx)
         poses = np.zeros((count, self.num_drones, 5), np.float64)
         pending = np.ones((count, self.num_drones), bool)
@@ -213,28 +217,38 @@ class BatchedNBVEnv:
             sample = self._rng.uniform(self.pose_space.low, self.pose_space.high, size=(count, self.num_drones, 5))
             poses = np.where(pending[..., None], sample, poses)
             positions = poses[..., :3].astype(np.float32)
-            collided, _ = self.collision.check(positions, positions, self.scene_ids[env_idx])
-            pending = collided
+            pending = self._pose_collides(positions, self.scene_ids[env_idx])
             if not pending.any():
                 break
         return poses
 
-    def _move_collides(self, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(N, A) whether each drone's move from ``start`` to ``end`` (N, A, 3) hits the building or the ground,
-        and (N, A) the length of the path in metres.
+    def _pose_collides(self, positions: np.ndarray, scene_ids: np.ndarray) -> np.ndarray:
+        """(N, A) whether the drone's sphere at ``positions`` (N, A, 3) metres touches the building or the
+        ground, or lies inside the building, in the scenes ``scene_ids`` (N,)."""
+        touches, _ = self.collision.check(positions, positions, scene_ids)
+        return touches | self.interior.contains(positions, scene_ids)
 
-        Box actions fly the straight segment; orbit actions fly around the building (``PoseSpace.orbit_path``).
+    def _move_collides(self, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N, A) whether each drone's move from ``start`` to ``end`` (N, A, 3) collides, and (N, A) the length
+        of the move's path in metres.
+
+        ``collision.check`` 'path': box actions fly the straight segment, orbit actions an arc around the
+        building (``PoseSpace.orbit_path``), and a move collides where its path touches the building or the
+        ground. 'pose': the drone is teleported, and only the new pose is tested (:meth:`_pose_collides`);
+        the length is still that of the path, the distance between the poses the reports compare.
         """
-        if self.pose_space.kind != "orbit":
-            length = np.linalg.norm(np.asarray(end, np.float64) - start, axis=-1)
-            return self.collision.check(start, end, self.scene_ids)[0], length
         n, a = start.shape[:2]
-        path = self.pose_space.orbit_path(start, end)
+        if self.pose_space.kind != "orbit":
+            path = np.stack([np.asarray(start, np.float64), np.asarray(end, np.float64)], axis=-2)
+        else:
+            path = self.pose_space.orbit_path(start, end)
+        length = np.linalg.norm(np.diff(path, axis=-2), axis=-1).sum(axis=-1)
+        if self.config.collision.check == "pose":
+            return self._pose_collides(end, self.scene_ids), length
         legs = path.shape[-2] - 1
         collided, _ = self.collision.check(
             path[:, :, :-1].reshape(n, a * legs, 3), path[:, :, 1:].reshape(n, a * legs, 3), self.scene_ids
         )
-        length = np.linalg.norm(np.diff(path, axis=-2), axis=-1).sum(axis=-1)
         return collided.reshape(n, a, legs).any(axis=-1), length
 
     def _take_views(self, env_mask: np.ndarray) -> np.ndarray:
