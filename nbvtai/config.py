@@ -126,7 +126,11 @@ class OccupancyConfig:
     l_free: Annotated[float, AtMost(0.0)] = -0.01
     """Log-odds added to every voxel a ray passes through (log p(z|v=0) of the supplement)."""
     l_occ: Annotated[float, Above(0.0)] = 0.2
-    """Log-odds added to the voxel of the hit point (C' x 0.01 with C' = 20)."""
+    """Log-odds added to the voxel of the hit point (C' x 0.01 with C' = 20); ignored when
+    ``occupancy_ratio`` is set."""
+    occupancy_ratio: Annotated[float | None, Above(0.0)] = None
+    """The supplement's C': when set, the hit voxel gets l_occ = C' x |l_free| and the ``l_occ`` key is
+    ignored; None: ``l_occ`` as given."""
     l_min: Annotated[float, AtMost(0.0)] = -2.0
     """Lower clamp of the log-odds."""
     l_max: Annotated[float, AtLeast(0.0)] = 3.5
@@ -139,6 +143,17 @@ class OccupancyConfig:
     """Also integrate rays that hit the ground plane (the paper integrates building hits only)."""
     carve_misses: bool = False
     """Also carve free space along rays that hit nothing, up to the far distance."""
+    observation: Literal["state", "probability", "both"] = "state"
+    """What the grid observation holds after the voxel centre x, y, z: 'state' the state in {-1, 0, 1}
+    (the released code's), 'probability' the occupancy probability 1 / (1 + exp(-L)) (the supplement's
+    "occupancy possibility"), 'both' the state and then the probability (5 channels)."""
+
+    @property
+    def hit_log_odds(self) -> float:
+        """The log-odds the hit voxel of a ray gets: C' x |l_free| when ``occupancy_ratio`` is set, else ``l_occ``."""
+        if self.occupancy_ratio is None:
+            return self.l_occ
+        return self.occupancy_ratio * abs(self.l_free)
 
 
 @dataclass
@@ -223,8 +238,12 @@ class EpisodeConfig:
 
 @dataclass
 class CollisionConfig:
-    """The drone as a sphere moving along straight segments."""
+    """The drone as a sphere, checked along its move or at its new pose."""
 
+    check: Literal["path", "pose"] = "path"
+    """'path': the sphere flies the move (the straight segment, or the orbit's arc) and collides where any
+    point of it comes too close; 'pose': the drone is teleported (the paper and its code), so only the new
+    pose is tested, against the building (closer than the radius, or inside it) and the ground."""
     drone_radius_m: Annotated[float, Above(0.0)] = 0.3
     """Radius of the drone's sphere in metres."""
     on_collision: Literal["terminate", "refuse"] = "terminate"
@@ -517,6 +536,10 @@ class PolicyConfig:
     """Width of every branch and of the mixed state."""
     head_layers: Annotated[tuple[int, ...], AtLeast(1)] = (256, 256, 256)
     """Hidden layers of the policy and value heads (a 3-layer MLP in the paper)."""
+    pose_encoding: Literal["sincos", "distinct"] = "distinct"
+    """Code of the pose history: 'distinct' gives distinct poses distinct codes and masks empty slots
+    (``nbvtai.policies.gennbv.encode_poses``); 'sincos' is sin/cos of pi x each normalised value, where
+    -1 and +1 share a code and an empty slot reads as the box centre, kept for policies trained with it."""
 
 
 @dataclass

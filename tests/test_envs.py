@@ -35,6 +35,17 @@ def test_core_reset_observation_layout(core):
     assert all(space[k].contains(o[k][0]) for k in o)
 
 
+def test_core_pose_mask_marks_the_flown_history_slots(core):
+    obs, _ = core.reset(seed=1)
+    np.testing.assert_array_equal(obs["drone_0"]["pose_mask"], np.tile([1, 0, 0, 0, 0, 0], (3, 1)))
+    obs, *_ = core.step(_action_for(core, 11.0, 0.0, 6.0, 20, 180))
+    mask = obs["drone_0"]["pose_mask"]
+    assert mask.dtype == np.float32
+    np.testing.assert_array_equal(mask, np.tile([1, 1, 0, 0, 0, 0], (3, 1)))
+    # The mask and the history agree: the flown slots hold the poses, the others zeros.
+    assert np.count_nonzero(obs["drone_0"]["poses"][:, 2:]) == 0 and np.count_nonzero(obs["drone_0"]["poses"][:, 1])
+
+
 def test_core_is_deterministic(nbv_dataset):
     def run():
         env = BatchedNBVEnv(nbv_dataset, "train", num_envs=2, seed=3, **SMALL)
@@ -167,7 +178,26 @@ def test_core_bad_dataset_is_a_clear_error(tmp_path, nbv_dataset):
         BatchedNBVEnv(nbv_dataset, "train", num_envs=1, depth_sise=32)
 
 
-def test_multidiscrete_actions_reach_the_released_grid(nbv_dataset):
+def test_multidiscrete_grid_of_the_released_bounds_is_the_released_grid():
+    from nbvtai.config import ActionConfig, EnvConfig
+    from nbvtai.envs.actions import PoseSpace
+
+    # The released code's bounds and steps: x, y in [-8, 8] m, z in [0.1, 10.1] m, 0.2 m; pitch [-90, 90]
+    # in 15 degree steps; yaw [0, 360) in 30 degree steps (360 is 0 again).
+    action = ActionConfig(kind="multidiscrete", x_m=(-8.0, 8.0), y_m=(-8.0, 8.0), z_m=(0.1, 10.1),
+                          pitch_deg=(-90.0, 90.0), yaw_deg=(0.0, 360.0))  # fmt: skip
+    space = PoseSpace(EnvConfig(action=action))
+    assert space.nvec.tolist() == [81, 81, 51, 13, 12]
+    assert space.action_space().nvec.tolist() == [81, 81, 51, 13, 12]
+    last, _ = space.to_pose(space.nvec - 1)
+    np.testing.assert_allclose(last[:3], [8.0, 8.0, 10.1], atol=1e-5)
+    assert np.degrees(last[3:]) == pytest.approx([90.0, 330.0], abs=1e-4)
+    # A yaw of 360 degrees is the grid's yaw index 0.
+    assert space.to_action(np.array([0.0, 0.0, 10.1, math.pi / 2, 2 * math.pi]))[4] == 0
+
+
+def test_multidiscrete_actions_reach_the_grid_of_the_default_bounds(nbv_dataset):
+    # nbvtai's default bounds (x, y in [-12, 12] m, z in [0.1, 12] m) with the released steps.
     env = BatchedNBVEnv(nbv_dataset, "train", num_envs=1, seed=0, action_kind="multidiscrete", **SMALL)
     space = env.action_space("drone_0")
     assert space.nvec.tolist() == [121, 121, 60, 13, 12]
@@ -234,7 +264,7 @@ def test_sb3_vecenv_terminal_observation_and_auto_reset(nbv_dataset):
     assert dones.all()
     for info in infos:
         assert info["TimeLimit.truncated"] is True
-        assert set(info["terminal_observation"]) == {"grid", "gray", "poses", "step"}
+        assert set(info["terminal_observation"]) == {"grid", "gray", "poses", "pose_mask", "step"}
         assert info["terminal_observation"]["step"][0] == pytest.approx(1.0)
     assert obs["step"][:, 0] == pytest.approx(np.full(4, 1.0 / 6.0))  # already reset: view 1 of 6
     assert vec.get_attr("num_drones") == [2] * 4
