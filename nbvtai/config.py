@@ -520,6 +520,30 @@ class PolicyConfig:
 
 
 @dataclass
+class ImitationConfig:
+    """Warm start of the policy before PPO: behaviour cloning of a baseline planner (``nbvtai.imitation``).
+
+    The teacher flies ``episodes`` episodes in every training env; the policy's Gaussian mean is fitted to
+    the teacher's actions (squared error in the [-1, 1] box) and its value head to the discounted returns
+    of those episodes, so that PPO starts from the teacher's views instead of from the box centre. The
+    spread stays ``ppo.log_std_init``.
+    """
+
+    teacher: str | None = None
+    """A baseline planner's name (``nbv eval --policy`` names; e.g. 'uniform-hemisphere'); None: no warm start."""
+    episodes: Annotated[int, AtLeast(1)] = 8
+    """Teacher episodes per training env (each of ``env.episode.max_steps`` views)."""
+    epochs: Annotated[int, AtLeast(1)] = 10
+    """Passes over the teacher's samples."""
+    batch_size: Annotated[int, AtLeast(1)] = 256
+    """Samples per gradient step."""
+    learning_rate: Annotated[float, Above(0.0)] = 3e-4
+    """Adam learning rate of the fit."""
+    value_weight: Annotated[float, AtLeast(0.0)] = 0.5
+    """Weight of the value head's squared error beside the action's."""
+
+
+@dataclass
 class TrainConfig:
     """A training run: data, environment, PPO, network, budget and bookkeeping."""
 
@@ -553,3 +577,5 @@ class TrainConfig:
     """PPO settings."""
     policy: PolicyConfig = field(default_factory=PolicyConfig)
     """Network settings."""
+    imitation: ImitationConfig = field(default_factory=ImitationConfig)
+    """Warm start by imitating a baseline before PPO (off by default)."""

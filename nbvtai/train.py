@@ -33,6 +33,7 @@ import yaml
 from nbvtai.config import TrainConfig, load_config, to_dict
 from nbvtai.files import write_atomically, write_json_atomically, write_text_atomically
 from nbvtai.geometry.cells import PointAccumulator
+from nbvtai.policies.baselines import PLANNERS
 from nbvtai.policies.learned import POLICY_SUFFIX, find_run_config, load_policy, read_policy_file, save_policy
 
 STATE_FORMAT = "nbvtai-training-state/1"
@@ -312,6 +313,9 @@ def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int, c
                     "train", total=config.total_timesteps, completed=self.num_timesteps, rate="-", cr="-", ret="-"
                 )
                 self.bar.start()
+            if config.imitation.teacher is not None and self.num_timesteps == 0 and config.eval_every:
+                # The learning curve starts at the cloned teacher, so that PPO's gain over it can be read off.
+                self.evaluate()
 
         def _on_step(self) -> bool:
             for info in self.locals.get("infos", []):
@@ -426,6 +430,9 @@ def train(
         config = load_config(config, TrainConfig)
     if total_timesteps is not None:
         config.total_timesteps = int(total_timesteps)
+    teacher = config.imitation.teacher
+    if teacher is not None and teacher not in PLANNERS:
+        raise ValueError(f"imitation.teacher: unknown planner {teacher!r}; choose one of {', '.join(sorted(PLANNERS))}")
     last = out / "checkpoints" / LAST_CHECKPOINT
     earlier = last.with_suffix(".zip")
     if resume and not last.is_file():
@@ -457,6 +464,11 @@ def train(
         else:
             # A checkpoint without its training state: the policy and the step count go on, the episodes restart.
             warnings.warn(f"{state} is missing: resuming with fresh episodes, not where the run stopped", stacklevel=2)
+    elif config.imitation.teacher is not None:
+        from nbvtai.imitation import warm_start
+
+        # A resumed run's checkpoint already holds the warm-started policy; a fresh one clones the teacher first.
+        warm_start(model, vec.venv, config, out, progress=progress)
     progress_csv = out / "logs" / "progress.csv"
     if resume and progress_csv.is_file():
         # SB3's CSV logger starts its file afresh: keep the earlier segment under the step it ended at.

@@ -52,7 +52,7 @@ class NBVVecEnv(VecEnv):
         super().__init__(core.num_envs * core.num_drones, core.observation_space(agent), core.action_space(agent))
 
     # The core is keyed by agent with (N, ...) values; SB3 wants (N * A, ...) per observation key.
-    def _flatten_obs(self, obs: dict[str, dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
+    def flatten_obs(self, obs: dict[str, dict[str, np.ndarray]]) -> dict[str, np.ndarray]:
         keys = obs[self.core.possible_agents[0]].keys()
         return {
             key: np.stack([obs[agent][key] for agent in self.core.possible_agents], axis=1).reshape(
@@ -65,7 +65,7 @@ class NBVVecEnv(VecEnv):
         obs, _ = self.core.reset(seed=self._pending_seed)
         self._pending_seed = None
         self._reset_seeds = [None for _ in range(self.num_envs)]
-        return self._flatten_obs(obs)
+        return self.flatten_obs(obs)
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = np.asarray(actions)
@@ -78,7 +78,7 @@ class NBVVecEnv(VecEnv):
         obs, rewards, terminations, truncations, infos = self.core.step(acts)
         self._actions = None
         agents = self.core.possible_agents
-        flat_obs = self._flatten_obs(obs)
+        flat_obs = self.flatten_obs(obs)
         reward = np.stack([rewards[agent] for agent in agents], axis=1).reshape(-1).astype(np.float32)
         terminated = np.stack([terminations[agent] for agent in agents], axis=1).reshape(-1)
         truncated = np.stack([truncations[agent] for agent in agents], axis=1).reshape(-1)
@@ -95,7 +95,7 @@ class NBVVecEnv(VecEnv):
             for k in np.nonzero(dones)[0]:
                 info_list[k]["terminal_observation"] = {key: value[k].copy() for key, value in flat_obs.items()}
             reset_obs, _ = self.core.reset(env_idx=done_envs)
-            flat_obs = self._flatten_obs(reset_obs)
+            flat_obs = self.flatten_obs(reset_obs)
         return flat_obs, reward, dones, info_list
 
     def close(self) -> None:

@@ -1,0 +1,159 @@
+"""Warm start of a PPO policy by behaviour cloning of a baseline planner (``TrainConfig.imitation``).
+
+A Gaussian policy over the paper's free 5-D pose box starts at the box centre: with zero mean its first
+views are taken from inside or beside the building, nearly every move collides, and the reward that
+would teach it to fly around the building is rare. PPO then needs tens of millions of steps (the paper's
+32.8 M). Cloning a teacher first (a baseline planner, e.g. ``uniform-hemisphere``) starts PPO from the
+teacher's views: the policy's mean is fitted to the teacher's actions and its value head to the returns
+of the teacher's episodes, so that the first PPO updates improve a policy that already covers the
+building instead of searching the box for it.
+
+The teacher flies in the training envs themselves (the SB3 VecEnv's core), so it sees exactly the scenes,
+camera and reward that PPO will; SB3 resets the envs when learning starts.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nbvtai.config import TrainConfig
+from nbvtai.files import write_json_atomically
+from nbvtai.policies.baselines import make_planner
+
+IMITATION_LOG = "imitation.json"
+"""The warm start's record in the run folder: teacher, samples, loss per epoch."""
+
+
+def collect_demonstrations(vec_env: Any, teacher: str, episodes: int, gamma: float, seed: int = 0,
+                           on_episode: Any = None) -> dict[str, Any]:  # fmt: skip
+    """Fly ``episodes`` episodes of the planner ``teacher`` in every env of ``vec_env`` (an ``NBVVecEnv``).
+
+    Returns a dict with ``observations`` (SB3's flattened observation dict, one sample per action),
+    ``actions`` (S, 5) float32 in the env's action space, ``returns`` (S,) float32 discounted returns of
+    the rest of each episode (``gamma`` per step; 0 after its end) and ``final_coverage`` (episodes,
+    N x A) the coverage ratio each episode ended with.
+    """
+    core = vec_env.core
+    planner = make_planner(teacher)
+    steps = core.max_steps - 1  # the first view is taken at reset
+    n, a = core.num_envs, core.num_drones
+    observations: dict[str, list[np.ndarray]] = {}
+    actions, returns, final = [], [], []
+    for episode in range(episodes):
+        episode_seed = seed * 1_000_003 + episode
+        obs, _ = core.reset(seed=episode_seed)
+        planner.reset(core, seed=episode_seed)
+        rewards = np.zeros((steps, n * a), np.float64)
+        alive = np.zeros((steps, n * a), bool)
+        episode_obs: list[dict[str, np.ndarray]] = []
+        episode_actions = []
+        for t in range(steps):
+            alive[t] = np.repeat(~core.episode_over, a)
+            act = planner.act(core, obs)
+            episode_obs.append(vec_env.flatten_obs(obs))
+            episode_actions.append(np.asarray(act, np.float32).reshape(n * a, -1))
+            obs, reward, _, _, _ = core.step(act)
+            rewards[t] = np.stack([reward[agent] for agent in core.possible_agents], axis=1).reshape(-1)
+        # Discounted reward-to-go of each step, within its episode (frozen envs earn 0 after their end).
+        to_go = np.zeros_like(rewards)
+        running = np.zeros(n * a)
+        for t in reversed(range(steps)):
+            running = rewards[t] + gamma * running * alive[t]
+            to_go[t] = running
+        for t in range(steps):
+            keep = alive[t]
+            for key, value in episode_obs[t].items():
+                observations.setdefault(key, []).append(value[keep])
+            actions.append(episode_actions[t][keep])
+            returns.append(to_go[t][keep])
+        final.append(np.repeat(core.coverage.ratio(), a))
+        if on_episode is not None:
+            on_episode(episode + 1)
+    return {
+        "observations": {key: np.concatenate(parts) for key, parts in observations.items()},
+        "actions": np.concatenate(actions).astype(np.float32),
+        "returns": np.concatenate(returns).astype(np.float32),
+        "final_coverage": np.array(final),
+    }
+
+
+def fit_policy(policy: Any, demos: dict[str, Any], epochs: int, batch_size: int, learning_rate: float,
+               value_weight: float, seed: int = 0, on_epoch: Any = None) -> list[dict[str, float]]:  # fmt: skip
+    """Fit SB3's actor-critic ``policy`` (a Box action space) to demonstrations of :func:`collect_demonstrations`.
+
+    The Gaussian's mean is fitted by squared error to the teacher's actions, the value head to the returns;
+    the log standard deviation is left as it is. Returns one dict of mean losses per epoch.
+    """
+    import torch
+    from gymnasium import spaces
+
+    if not isinstance(policy.action_space, spaces.Box):
+        raise ValueError(f"imitation: the warm start fits a Gaussian mean, the action space is {policy.action_space}")
+    parameters = [p for name, p in policy.named_parameters() if name != "log_std"]
+    optimizer = torch.optim.Adam(parameters, lr=learning_rate)
+    generator = np.random.default_rng(seed)
+    count = demos["actions"].shape[0]
+    device = policy.device
+    history = []
+    policy.set_training_mode(True)
+    for epoch in range(epochs):
+        order = generator.permutation(count)
+        totals = {"action_mse": 0.0, "value_mse": 0.0}
+        for start in range(0, count, batch_size):
+            index = order[start : start + batch_size]
+            obs = {key: torch.as_tensor(value[index], device=device) for key, value in demos["observations"].items()}
+            target = torch.as_tensor(demos["actions"][index], device=device)
+            returns = torch.as_tensor(demos["returns"][index], device=device)
+            features = policy.extract_features(obs)
+            if policy.share_features_extractor:
+                latent_pi, latent_vf = policy.mlp_extractor(features)
+            else:
+                latent_pi = policy.mlp_extractor.forward_actor(features[0])
+                latent_vf = policy.mlp_extractor.forward_critic(features[1])
+            mean = policy.action_net(latent_pi)
+            value = policy.value_net(latent_vf).flatten()
+            action_loss = torch.mean((mean - target) ** 2)
+            value_loss = torch.mean((value - returns) ** 2)
+            loss = action_loss + value_weight * value_loss
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+            totals["action_mse"] += action_loss.item() * len(index)
+            totals["value_mse"] += value_loss.item() * len(index)
+        row = {"epoch": epoch + 1, **{key: value / count for key, value in totals.items()}}
+        history.append(row)
+        if on_epoch is not None:
+            on_epoch(row)
+    policy.set_training_mode(False)
+    return history
+
+
+def warm_start(model: Any, vec_env: Any, config: TrainConfig, out: Path, progress: bool = True) -> dict[str, Any]:
+    """Clone ``config.imitation.teacher`` into ``model.policy`` (a fresh SB3 PPO) and record it in ``out``."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    settings = config.imitation
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  disable=not progress, transient=True) as bar:  # fmt: skip
+        task = bar.add_task(f"teacher {settings.teacher}: episodes", total=settings.episodes)
+        demos = collect_demonstrations(
+            vec_env, settings.teacher, settings.episodes, config.ppo.gamma, seed=config.seed,
+            on_episode=lambda done: bar.update(task, completed=done),
+        )  # fmt: skip
+        fit = bar.add_task("imitation: epochs", total=settings.epochs)
+        history = fit_policy(
+            model.policy, demos, settings.epochs, settings.batch_size, settings.learning_rate,
+            settings.value_weight, seed=config.seed, on_epoch=lambda row: bar.update(fit, advance=1),
+        )  # fmt: skip
+    record = {
+        "teacher": settings.teacher,
+        "episodes_per_env": settings.episodes,
+        "samples": int(demos["actions"].shape[0]),
+        "teacher_final_coverage_mean": float(np.mean(demos["final_coverage"])),
+        "epochs": history,
+    }
+    write_json_atomically(out / IMITATION_LOG, record)
+    return record

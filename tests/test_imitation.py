@@ -1,0 +1,96 @@
+"""Warm start by behaviour cloning: the fitted policy acts like its teacher; nbv train records the warm start."""
+
+import json
+
+import numpy as np
+import yaml
+from typer.testing import CliRunner
+
+from cli.main import app
+from nbvtai.config import PolicyConfig
+from nbvtai.envs.sb3 import NBVVecEnv
+from nbvtai.imitation import collect_demonstrations, fit_policy
+from nbvtai.policies.learned import build_network
+
+runner = CliRunner()
+
+SMALL_ENV = {
+    "arch": "cpu",
+    "camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16},
+    "coverage": {"voxel_size_m": 0.4},
+    "episode": {"max_steps": 6, "gray_history": 2},
+}
+
+
+def _vec_env(dataset):
+    from nbvtai.config import EnvConfig, from_dict
+
+    return NBVVecEnv(dataset, "train", num_envs=3, config=from_dict(EnvConfig, SMALL_ENV), seed=0)
+
+
+def _mse_to_teacher(policy, demos):
+    predicted, _ = policy.predict(demos["observations"], deterministic=True)
+    return float(np.mean((np.asarray(predicted) - demos["actions"]) ** 2))
+
+
+def test_cloned_policy_acts_like_its_teacher(nbv_dataset):
+    vec = _vec_env(nbv_dataset)
+    demos = collect_demonstrations(vec, "uniform-hemisphere", episodes=2, gamma=0.9, seed=0)
+    # 3 envs x 2 episodes x 5 actions, fewer only where an episode ended early.
+    assert 0 < demos["actions"].shape[0] <= 30
+    assert demos["observations"]["grid"].shape[0] == demos["actions"].shape[0]
+    assert np.all(np.abs(demos["actions"]) <= 1.0)
+    policy = build_network(PolicyConfig(embed_dim=32, head_layers=(32,)), vec.observation_space, vec.action_space)
+    before = _mse_to_teacher(policy, demos)
+    history = fit_policy(policy, demos, epochs=60, batch_size=16, learning_rate=1e-3, value_weight=0.5)
+    after = _mse_to_teacher(policy, demos)
+    assert after < 0.25 * before, (before, after)
+    assert history[-1]["action_mse"] < history[0]["action_mse"]
+
+
+def test_returns_are_discounted_rewards_to_go(nbv_dataset):
+    vec = _vec_env(nbv_dataset)
+    demos = collect_demonstrations(vec, "uniform-hemisphere", episodes=1, gamma=0.5, seed=3)
+    # The same episode flown again by hand: the teacher and the env are deterministic in the seed.
+    from nbvtai.policies.baselines import make_planner
+
+    core, planner = vec.core, make_planner("uniform-hemisphere")
+    obs, _ = core.reset(seed=3 * 1_000_003)
+    planner.reset(core, seed=3 * 1_000_003)
+    rewards, alive = [], []
+    for _ in range(core.max_steps - 1):
+        alive.append(~core.episode_over)
+        obs, reward, _, _, _ = core.step(planner.act(core, obs))
+        rewards.append(reward["drone_0"].astype(np.float64))
+    expected = []
+    for t in range(len(rewards)):
+        total = sum(0.5**k * rewards[t + k] for k in range(len(rewards) - t))
+        expected.append(total[alive[t]])
+    np.testing.assert_allclose(demos["returns"], np.concatenate(expected), rtol=1e-5, atol=1e-6)
+
+
+def test_train_with_a_teacher_records_the_warm_start(nbv_dataset, tmp_path):
+    config = {
+        "dataset": str(nbv_dataset),
+        "num_envs": 2,
+        "total_timesteps": 64,
+        "checkpoint_every": 64,
+        "eval_every": 64,
+        "eval_views": 4,
+        "device": "cpu",
+        "env": SMALL_ENV,
+        "ppo": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+        "policy": {"embed_dim": 32, "head_layers": [32]},
+        "imitation": {"teacher": "uniform-hemisphere", "episodes": 1, "epochs": 2, "batch_size": 8},
+    }
+    path = tmp_path / "train.yaml"
+    path.write_text(yaml.safe_dump(config))
+    result = runner.invoke(app, ["train", "--config", str(path), "--out", str(tmp_path / "run")])
+    assert result.exit_code == 0, result.output
+    record = json.loads((tmp_path / "run" / "imitation.json").read_text())
+    assert record["teacher"] == "uniform-hemisphere" and len(record["epochs"]) == 2 and record["samples"] > 0
+
+    config["imitation"]["teacher"] = "no-such-planner"
+    path.write_text(yaml.safe_dump(config))
+    result = runner.invoke(app, ["train", "--config", str(path), "--out", str(tmp_path / "run2")])
+    assert result.exit_code == 2 and "imitation.teacher" in result.output
