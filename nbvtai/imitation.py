@@ -14,12 +14,13 @@ camera and reward that PPO will; SB3 resets the envs when learning starts.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from nbvtai.config import TrainConfig
+from nbvtai.config import EnvConfig, TrainConfig
 from nbvtai.files import write_json_atomically
 from nbvtai.policies.baselines import make_planner
 
@@ -80,12 +81,29 @@ def collect_demonstrations(vec_env: Any, teacher: str, episodes: int, gamma: flo
     }
 
 
+def action_periods(config: EnvConfig) -> np.ndarray:
+    """(5,) period of each action component in action units (0: not periodic).
+
+    The continuous box maps yaw linearly onto [-1, 1]; when the yaw bounds span 360 degrees, -1 and +1 are
+    one heading, so yaw is periodic with period 2. A squared error without the wrap would pull the mean
+    of a view from behind the building (yaw near +-180 degrees) to 0, the opposite heading.
+    """
+    periods = np.zeros(5)
+    a = config.action
+    if a.kind == "continuous" and math.isclose(a.yaw_deg[1] - a.yaw_deg[0], 360.0):
+        periods[4] = 2.0
+    return periods
+
+
 def fit_policy(policy: Any, demos: dict[str, Any], epochs: int, batch_size: int, learning_rate: float,
-               value_weight: float, seed: int = 0, on_epoch: Any = None) -> list[dict[str, float]]:  # fmt: skip
+               value_weight: float, seed: int = 0, periods: np.ndarray | None = None,
+               on_epoch: Any = None) -> list[dict[str, float]]:  # fmt: skip
     """Fit SB3's actor-critic ``policy`` (a Box action space) to demonstrations of :func:`collect_demonstrations`.
 
     The Gaussian's mean is fitted by squared error to the teacher's actions, the value head to the returns;
-    the log standard deviation is left as it is. Returns one dict of mean losses per epoch.
+    the log standard deviation is left as it is. A component with a period (``periods``, action units, see
+    :func:`action_periods`) is compared to the nearest copy of its target, and a mean beyond the box is
+    pulled back (the env clips actions to [-1, 1]). Returns one dict of mean losses per epoch.
     """
     import torch
     from gymnasium import spaces
@@ -97,6 +115,9 @@ def fit_policy(policy: Any, demos: dict[str, Any], epochs: int, batch_size: int,
     generator = np.random.default_rng(seed)
     count = demos["actions"].shape[0]
     device = policy.device
+    periods = np.zeros(demos["actions"].shape[1]) if periods is None else np.asarray(periods, np.float64)
+    wrap = torch.as_tensor(periods > 0, device=device)
+    period = torch.as_tensor(np.where(periods > 0, periods, 1.0), dtype=torch.float32, device=device)
     history = []
     policy.set_training_mode(True)
     for epoch in range(epochs):
@@ -115,7 +136,12 @@ def fit_policy(policy: Any, demos: dict[str, Any], epochs: int, batch_size: int,
                 latent_vf = policy.mlp_extractor.forward_critic(features[1])
             mean = policy.action_net(latent_pi)
             value = policy.value_net(latent_vf).flatten()
-            action_loss = torch.mean((mean - target) ** 2)
+            error = mean - target
+            beyond = torch.zeros_like(error)
+            if wrap.any():
+                error = torch.where(wrap, torch.remainder(error + 0.5 * period, period) - 0.5 * period, error)
+                beyond = torch.where(wrap, torch.relu(mean.abs() - 1.0), beyond)
+            action_loss = torch.mean(error**2 + beyond**2)
             value_loss = torch.mean((value - returns) ** 2)
             loss = action_loss + value_weight * value_loss
             optimizer.zero_grad()
@@ -146,7 +172,8 @@ def warm_start(model: Any, vec_env: Any, config: TrainConfig, out: Path, progres
         fit = bar.add_task("imitation: epochs", total=settings.epochs)
         history = fit_policy(
             model.policy, demos, settings.epochs, settings.batch_size, settings.learning_rate,
-            settings.value_weight, seed=config.seed, on_epoch=lambda row: bar.update(fit, advance=1),
+            settings.value_weight, seed=config.seed, periods=action_periods(config.env),
+            on_epoch=lambda row: bar.update(fit, advance=1),
         )  # fmt: skip
     record = {
         "teacher": settings.teacher,

@@ -94,3 +94,25 @@ def test_train_with_a_teacher_records_the_warm_start(nbv_dataset, tmp_path):
     path.write_text(yaml.safe_dump(config))
     result = runner.invoke(app, ["train", "--config", str(path), "--out", str(tmp_path / "run2")])
     assert result.exit_code == 2 and "imitation.teacher" in result.output
+
+
+def test_yaw_is_fitted_on_the_circle(nbv_dataset):
+    """Views from behind the building (yaw near +-180 degrees, actions near -1 and +1) must not average to 0."""
+    from nbvtai.imitation import action_periods
+
+    vec = _vec_env(nbv_dataset)
+    one = vec.reset()
+    count = 64
+    observations = {key: np.repeat(value[:1], count, axis=0) for key, value in one.items()}
+    actions = np.zeros((count, 5), np.float32)
+    actions[:, 4] = np.where(np.arange(count) % 2 == 0, -0.96, 0.96)  # -172.8 and +172.8 degrees
+    demos = {"observations": observations, "actions": actions, "returns": np.zeros(count, np.float32)}
+    periods = action_periods(vec.core.config)
+    assert periods.tolist() == [0.0, 0.0, 0.0, 0.0, 2.0]
+    for wrap, expect_behind in ((periods, True), (np.zeros(5), False)):
+        policy = build_network(PolicyConfig(embed_dim=32, head_layers=(32,)), vec.observation_space, vec.action_space)
+        fit_policy(policy, demos, epochs=150, batch_size=64, learning_rate=3e-3, value_weight=0.0, periods=wrap)
+        predicted, _ = policy.predict({k: v[:1] for k, v in observations.items()}, deterministic=True)
+        yaw = float(np.clip(predicted[0, 4], -1.0, 1.0))
+        # Behind: within 0.1 of the box's ends (18 degrees of +-180); the plain squared error lands near 0.
+        assert (abs(yaw) > 0.9) == expect_behind, yaw
