@@ -56,7 +56,7 @@ def uniform_hemisphere_schedule(heights: int, azimuths: int, descending: bool = 
     Rings are evenly spaced in elevation between the two limits; each ring is flown counter-clockwise and
     starts half an azimuth step beyond where the previous ring ended (so rings alternate by half a step),
     which keeps the move between rings a short chord. Lowest first sees the walls (most of the surface)
-    early: on the tiny test split it gives AUC 83.9 % against 64.8 % for highest first, at the same FCR.
+    early, which is what AUC rewards; ``descending=True`` flies the highest ring first.
     """
     elevations = np.radians(np.linspace(MAX_ELEVATION_DEG, MIN_ELEVATION_DEG, heights))
     if not descending:
@@ -289,11 +289,9 @@ class GreedyInformationGainPlanner(GreedyCandidatePlanner):
     candidate through the env's occupancy grid and counts the distinct unknown voxels the view would see
     (:class:`nbvtai.sim.information_gain.InformationGain`; all envs x candidates x rays in one launch).
 
-    Tuned on the tiny test split (T = 30, configs/eval_cpu.yaml; uniform-hemisphere AUC 88.4 %): AUC grows
-    with the fan, 89.0 % at 24 x 24, 89.6 % at 32, 90.5 % at 48, 90.7 % at 64 (the default; a 20^3 grid
-    seen from 9 m needs about 3 rays per voxel face to see each unknown voxel); counting only the first
-    unknown voxel per ray (frontier) loses (87.0 % at 48), and so do two (85.0 %); a move cost of 0.5 or
-    1 point per metre shortens the path by up to 11 % at the same AUC (90.4-90.5 %), so it is off by default.
+    The default fan of 64 x 64 gives a 20^3 grid seen from 9 m about 3 rays per voxel face, so that each
+    unknown voxel in view is counted; ``unknown_depth`` 0 counts every unknown voxel up to the first occupied
+    one (a frontier count, 1, is the other classical choice); the move cost is off by default.
 
     Args:
         fan_size: rays across (and down) the field of view per candidate.
@@ -335,8 +333,8 @@ class OracleGreedyPlanner(GreedyCandidatePlanner):
     It bounds what greedy selection from the same candidates can reach; it is not a rival.
 
     The render needs a pixel footprint near the coverage voxel (docs/design.md) or it undercounts the gain of
-    far views and ranks them wrongly: on the tiny test split (T = 30, configs/eval_cpu.yaml, 0.2 m voxels)
-    AUC is 91.0 % at 64 x 64, 92.5 % at 96 (the default: 0.19 m per pixel at 9 m) and 92.6 % at 128.
+    far views and ranks them wrongly: the default 96 x 96 gives 0.19 m per pixel at 9 m, about the 0.2 m
+    voxel of configs/eval_cpu.yaml.
 
     Args:
         image_size: side in pixels of the candidate renders (the env's camera is usually finer; a
