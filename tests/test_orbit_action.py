@@ -86,7 +86,7 @@ def test_orbit_path_goes_around_the_building(nbv_dataset):
     # The straight chord between two low points 150 degrees apart passes close to the centre.
     straight, _ = env.collision.check(start, end, env.scene_ids)
     assert straight.all()
-    assert not env._move_collides(start, end)[0].any()
+    assert not env.move_collides(start, end)[0].any()
     path = env.pose_space.orbit_path(start, end)
     distance = np.linalg.norm(path[..., :2], axis=-1)
     np.testing.assert_allclose(distance, radius, rtol=1e-5)

@@ -228,7 +228,7 @@ class BatchedNBVEnv:
         touches, _ = self.collision.check(positions, positions, scene_ids)
         return touches | self.interior.contains(positions, scene_ids)
 
-    def _move_collides(self, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def move_collides(self, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, A) whether each drone's move from ``start`` to ``end`` (N, A, 3) collides, and (N, A) the length
         of the move's path in metres.
 
@@ -371,7 +371,7 @@ class BatchedNBVEnv:
         new_poses = np.where(active[:, None, None], new_poses, self.poses)
         clipped &= active[:, None]
         clock = time.perf_counter()
-        collided, move_m = self._move_collides(self.poses[..., :3], new_poses[..., :3])
+        collided, move_m = self.move_collides(self.poses[..., :3], new_poses[..., :3])
         self._tick("collision", clock)
         collided &= active[:, None]
         # A refused move is not flown (the drone never left); inactive envs did not move.

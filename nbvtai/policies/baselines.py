@@ -92,7 +92,8 @@ class Planner:
 
 
 def _clear(env: BatchedNBVEnv, start: np.ndarray, end: np.ndarray) -> np.ndarray:
-    collided, _ = env.collision.check(start[..., :3], end[..., :3], env.scene_ids)
+    """Whether each move from ``start`` to ``end`` poses is legal by the env's own rule (``collision.check``)."""
+    collided, _ = env.move_collides(start[..., :3], end[..., :3])
     return ~collided
 
 
