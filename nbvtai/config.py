@@ -527,6 +527,8 @@ class TrainConfig:
     """Dataset folder written by ``nbv preprocess`` (relative paths from the working directory)."""
     train_split: str = "train"
     """Split the training envs draw scenes from."""
+    train_scenes: Annotated[int, AtLeast(0)] = 0
+    """Train on the first this many scenes of train_split, in the split's order (0: all of them)."""
     eval_split: str = "test"
     """Split of the periodic evaluation."""
     num_envs: Annotated[int, AtLeast(1)] = 256

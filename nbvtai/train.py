@@ -240,6 +240,24 @@ def restore_training_state(model: Any, document: dict[str, Any], path: Path) -> 
     return document["counters"]
 
 
+def training_scenes(config: TrainConfig) -> list[str] | None:
+    """The scenes the training envs draw from: the first ``config.train_scenes`` of the training split, or
+    None (the whole split) when ``train_scenes`` is 0.
+
+    Raises:
+        ValueError: the split has fewer scenes than ``train_scenes`` asks for.
+    """
+    if not config.train_scenes:
+        return None
+    from nbvtai.data import Dataset
+
+    names = Dataset(config.dataset).scenes(config.train_split)
+    if config.train_scenes > len(names):
+        raise ValueError(f"train_scenes is {config.train_scenes}, but split {config.train_split!r} of "
+                         f"{config.dataset} has {len(names)} scenes")  # fmt: skip
+    return names[: config.train_scenes]
+
+
 def make_model(config: TrainConfig, vec_env: Any) -> Any:
     """A fresh SB3 PPO with the GenNBV extractor and the config's hyper-parameters."""
     from stable_baselines3 import PPO
@@ -442,7 +460,8 @@ def train(
     _write_yaml(out / "config.yaml", to_dict(config))
     backend.init(config.env.arch)
     vec = VecMonitor(
-        NBVVecEnv(config.dataset, config.train_split, config.num_envs, config.num_drones, config.env, config.seed),
+        NBVVecEnv(config.dataset, config.train_split, config.num_envs, config.num_drones, config.env, config.seed,
+                  scenes=training_scenes(config)),  # fmt: skip
         info_keywords=("coverage_ratio",),
     )
     model = make_model(config, vec)
