@@ -42,6 +42,7 @@ BAD_INPUTS = {
     "preprocess": lambda tmp: ["preprocess", "--out", str(tmp / "d"), "--up-axis", "w", "--no-progress"],
     "render": lambda tmp: ["render", str(tmp / "no.obj"), "--pose", *"0 0 9 90 0".split(), "--out", str(tmp / "v.npz")],
     "eval": lambda tmp: ["eval", "--dataset", str(tmp), "--out", str(tmp / "r.json")],
+    "experiment": lambda tmp: ["experiment", str(tmp / "missing.yaml"), "--out", str(tmp / "study")],
     "plot-coverage": lambda tmp: ["plot-coverage", _bad_report(tmp), "--out", str(tmp / "c.png")],
     "train": lambda tmp: ["train", "--config", str(tmp / "missing.yaml"), "--out", str(tmp / "run")],
     "plot-training": lambda tmp: ["plot-training", str(tmp / "no_run"), "--out", str(tmp / "t.png")],

@@ -1,0 +1,64 @@
+"""``nbv experiment``: train, evaluate and tabulate the variants of an experiment file (see nbvtai.experiment)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import typer
+
+from .app import app, console, fail
+
+
+def _names(text: str | None, option: str) -> list[str] | None:
+    if text is None:
+        return None
+    names = [name.strip() for name in text.split(",") if name.strip()]
+    if not names:
+        raise fail(f"{option} takes names separated by commas, got {text!r}")
+    return names
+
+
+@app.command("experiment")
+def experiment_command(
+    file: Path = typer.Argument(..., help="Experiment YAML (configs/experiments/ablation.yaml, ...)."),
+    out: Path = typer.Option(
+        ...,
+        "--out",
+        help="Experiment folder: experiment.json, variants/NAME/ runs, table.md, table.json, coverage.png.",
+    ),
+    budget: int = typer.Option(
+        None, "--budget", help="Train every variant for this many env steps (default: the base config's budget)."
+    ),
+    only: str = typer.Option(None, "--only", help="Run only these variants (names separated by commas)."),
+    eval_config: Path = typer.Option(
+        None, "--eval-config", help="Env config YAML of the evaluation instead of the file's."
+    ),
+    base: Path = typer.Option(
+        None, "--base", help="Training config YAML to start every variant from instead of the file's."
+    ),
+    dataset: Path = typer.Option(
+        None, "--dataset", help="Dataset folder of every variant instead of the base config's."
+    ),
+    splits: str = typer.Option(None, "--splits", help="Splits to evaluate instead of the file's (e.g. val,test)."),
+    force: bool = typer.Option(
+        False,
+        "--force",
+        help="Accept an OUT planned with another file, budget or evaluation: variants whose training settings changed "
+        "are retrained from scratch (their run folders deleted), those whose budget alone changed continue.",
+    ),
+) -> None:
+    """Train each variant (a rerun skips finished ones and resumes a killed one), evaluate it on every split,
+    and write the table (with the paper's figures beside it) and a coverage plot of all variants."""
+    from nbvtai.config import ConfigError
+    from nbvtai.data import DatasetError
+    from nbvtai.experiment import load_experiment, run_experiment, table_markdown
+
+    try:
+        experiment = load_experiment(
+            file, budget=budget, base=base, eval_config=eval_config, dataset=dataset, splits=_names(splits, "--splits")
+        )
+        data = run_experiment(experiment, out, only=_names(only, "--only"), force=force, log=console.print)
+    except (ConfigError, DatasetError, ValueError, FileNotFoundError, FileExistsError) as error:
+        raise fail(str(error)) from error
+    console.print(table_markdown(data), markup=False, highlight=False)
+    console.print(f"wrote {out / 'table.md'}, {out / 'table.json'} and {out / 'coverage.png'}")

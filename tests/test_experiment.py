@@ -1,0 +1,227 @@
+"""nbv experiment: strict experiment files, the plan guard, and an end-to-end run that resumes a killed variant."""
+
+import hashlib
+import json
+from pathlib import Path
+
+import pytest
+import yaml
+from typer.testing import CliRunner
+
+from cli.main import app
+from nbvtai.config import ConfigError, TrainConfig
+from nbvtai.experiment import ExperimentError, apply_budget, load_experiment, prepare_folder
+
+runner = CliRunner()
+EXPERIMENTS = Path(__file__).resolve().parent.parent / "configs" / "experiments"
+
+# The published ablation (docs/paper.md, "Ablation of the state embedding"): sources seen -> AUC, FCR (per cent).
+PAPER_ABLATION = {
+    (True, False, False): (81.06, 84.56),
+    (False, False, True): (69.53, 76.61),
+    (False, True, False): (81.24, 87.90),
+    (True, False, True): (88.66, 96.67),
+    (True, True, False): (89.77, 95.31),
+    (True, True, True): (91.19, 98.26),
+}
+
+
+def _tiny_configs(tmp_path, dataset):
+    """A training config small enough for a test (2 envs, 32 x 32 depth) and an evaluation config to match."""
+    train = {
+        "dataset": str(dataset),
+        "num_envs": 2,
+        "total_timesteps": 1_000_000,
+        "checkpoint_every": 100_000,
+        "eval_every": 0,
+        "eval_views": 4,
+        "device": "cpu",
+        "env": {
+            "arch": "cpu",
+            "camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16},
+            "coverage": {"voxel_size_m": 0.4},
+            "episode": {"max_steps": 8, "gray_history": 2},
+        },
+        "ppo": {"n_steps": 16, "batch_size": 32, "n_epochs": 1},
+        "policy": {"embed_dim": 32, "head_layers": [32]},
+    }
+    evaluation = {"arch": "cpu", "camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16},
+                  "coverage": {"voxel_size_m": 0.4}}  # fmt: skip
+    (tmp_path / "train.yaml").write_text(yaml.safe_dump(train))
+    (tmp_path / "eval.yaml").write_text(yaml.safe_dump(evaluation))
+    return tmp_path / "train.yaml", tmp_path / "eval.yaml"
+
+
+def _write(path: Path, data) -> Path:
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _digests(folder: Path) -> dict[str, tuple[str, int]]:
+    """Content hash and modification time (ns) of every file under ``folder``."""
+    return {
+        str(p.relative_to(folder)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
+        for p in sorted(folder.rglob("*"))
+        if p.is_file()
+    }
+
+
+@pytest.mark.parametrize("path", sorted(EXPERIMENTS.glob("*.yaml")), ids=lambda p: p.stem)
+def test_shipped_experiments_load_with_the_published_figures(path):
+    experiment = load_experiment(path)
+    assert experiment.source and len(experiment.variants) >= 2
+    assert experiment.eval.splits == ("val", "test")
+    for variant in experiment.variants:
+        assert variant.paper is not None and 0 < variant.paper.auc <= variant.paper.fcr <= 100, variant.name
+        assert variant.eval_config is not None and variant.eval_config.camera.depth_width == 200
+    assert {path.stem for path in EXPERIMENTS.glob("*.yaml")} == {
+        "ablation", "occupancy_threshold", "occupancy_ratio", "training_objects", "gray_history"}  # fmt: skip
+
+
+def test_the_ablation_switches_the_papers_sources_and_carries_its_figures():
+    experiment = load_experiment(EXPERIMENTS / "ablation.yaml")
+    seen = {}
+    for variant in experiment.variants:
+        p = variant.config.policy
+        seen[(p.use_grid, p.use_gray, p.use_poses)] = (variant.paper.auc, variant.paper.fcr)
+    assert seen == PAPER_ABLATION
+
+
+def test_the_occupancy_and_training_set_studies_set_what_the_supplement_varies():
+    ratio = load_experiment(EXPERIMENTS / "occupancy_ratio.yaml")
+    # C' = l_occ / |l_free| with |l_free| = 0.01 (supplement, Sec. 1.1).
+    assert [round(v.config.env.occupancy.l_occ / -v.config.env.occupancy.l_free) for v in ratio.variants] == [
+        5,
+        10,
+        20,
+        40,
+    ]
+    threshold = load_experiment(EXPERIMENTS / "occupancy_threshold.yaml")
+    assert [v.config.env.occupancy.occupied_threshold for v in threshold.variants] == [0.5, 1.0, 1.5, 2.5]
+    objects = load_experiment(EXPERIMENTS / "training_objects.yaml")
+    assert [v.config.train_scenes for v in objects.variants] == [1, 4, 16, 64, 256]
+    gray = load_experiment(EXPERIMENTS / "gray_history.yaml")
+    assert [v.config.env.episode.gray_history for v in gray.variants] == [2, 6]
+    assert all(not v.config.policy.use_grid and not v.config.policy.use_poses for v in gray.variants)
+
+
+def test_budget_scales_the_length_and_keeps_a_checkpoint_and_an_evaluation_within_it():
+    config = TrainConfig(total_timesteps=1_000_000, checkpoint_every=50_000, eval_every=50_000)
+    small = apply_budget(config, 300)
+    assert (small.total_timesteps, small.checkpoint_every, small.eval_every) == (300, 300, 300)
+    large = apply_budget(config, 2_000_000)
+    assert (large.total_timesteps, large.checkpoint_every, large.eval_every) == (2_000_000, 50_000, 50_000)
+    assert apply_budget(TrainConfig(eval_every=0), 300).eval_every == 0  # 0: only at the end, still
+    with pytest.raises(ConfigError, match="budget"):
+        apply_budget(config, 0)
+
+
+def test_an_unknown_key_or_a_bad_override_fails_naming_the_file_and_the_key(tmp_path):
+    base = "../train_cpu.yaml"
+    good = {"base": str(EXPERIMENTS.parent / "train_cpu.yaml"), "variants": {"a": {"overrides": {"seed": 1}}}}
+    assert load_experiment(_write(tmp_path / "good.yaml", good)).variants[0].config.seed == 1
+    cases = {
+        "top.yaml": ({**good, "varients": {}}, "'varients'"),
+        "entry.yaml": ({**good, "variants": {"a": {"overide": {}}}}, "variant 'a': unknown key 'overide'"),
+        "override.yaml": ({**good, "variants": {"a": {"overrides": {"policy": {"use_gird": 1}}}}}, "'policy.use_gird'"),
+        "range.yaml": ({**good, "variants": {"a": {"overrides": {"num_envs": 0}}}}, "'num_envs'"),
+        "eval.yaml": ({**good, "eval": {"views": 0}}, "'eval.views'"),
+        "base.yaml": ({**good, "base": base}, "train_cpu.yaml"),  # relative to the file's folder: missing there
+        "paper.yaml": ({**good, "variants": {"a": {"paper": {"auc": "high"}}}}, "'paper"),
+    }  # fmt: skip
+    for name, (data, words) in cases.items():
+        path = _write(tmp_path / name, data)
+        with pytest.raises(ConfigError) as error:
+            load_experiment(path)
+        assert str(path) in str(error.value) and words in str(error.value), (name, str(error.value))
+
+
+def test_a_bad_override_fails_before_anything_trains_through_the_cli(tmp_path):
+    bad = {"base": str(EXPERIMENTS.parent / "train_cpu.yaml"),
+           "variants": {"a": {}, "b": {"overrides": {"env": {"camera": {"depth_widht": 8}}}}}}  # fmt: skip
+    out = tmp_path / "out"
+    result = runner.invoke(app, ["experiment", str(_write(tmp_path / "bad.yaml", bad)), "--out", str(out)])
+    assert result.exit_code == 2 and "env.camera.depth_widht" in result.output, result.output
+    assert not out.exists()
+    result = runner.invoke(app, ["experiment", str(EXPERIMENTS / "ablation.yaml"), "--out", str(out), "--only", "nope"])
+    assert result.exit_code == 2 and "'nope'" in result.output and "grid_only" in result.output, result.output
+    assert not out.exists()
+
+
+def test_training_scenes_are_the_first_k_of_the_split(nbv_dataset):
+    from nbvtai.data import Dataset
+    from nbvtai.train import training_scenes
+
+    names = Dataset(nbv_dataset).scenes("train")
+    assert training_scenes(TrainConfig(dataset=str(nbv_dataset))) is None
+    assert training_scenes(TrainConfig(dataset=str(nbv_dataset), train_scenes=2)) == names[:2]
+    with pytest.raises(ValueError, match=f"has {len(names)} scenes"):
+        training_scenes(TrainConfig(dataset=str(nbv_dataset), train_scenes=len(names) + 1))
+
+
+def test_a_folder_planned_differently_is_refused_unless_forced(tmp_path):
+    path = EXPERIMENTS / "occupancy_ratio.yaml"
+    out = tmp_path / "out"
+    prepare_folder(load_experiment(path, budget=1000), out)
+    for name in ("ratio_5", "ratio_10"):
+        (out / "variants" / name).mkdir(parents=True)
+        (out / "variants" / name / "marker").write_text("trained")
+    prepare_folder(load_experiment(path, budget=1000), out)  # the same plan: accepted, nothing removed
+    with pytest.raises(ExperimentError, match=r"budget \(1000 -> 2000 env steps\)\. Pass --force"):
+        prepare_folder(load_experiment(path, budget=2000), out)
+    # Forced with a new budget alone: the runs stay, to continue from their checkpoints.
+    prepare_folder(load_experiment(path, budget=2000), out, force=True)
+    assert (out / "variants" / "ratio_5" / "marker").is_file()
+    assert json.loads((out / "experiment.json").read_text())["budget"] == 2000
+    # Another base changes every variant's training: their runs are removed, forced only.
+    other = EXPERIMENTS.parent / "train_paper.yaml"
+    with pytest.raises(ExperimentError, match="variant 'ratio_5'"):
+        prepare_folder(load_experiment(path, budget=2000, base=other), out)
+    prepare_folder(load_experiment(path, budget=2000, base=other), out, force=True)
+    assert not (out / "variants" / "ratio_5").exists() and not (out / "variants" / "ratio_10").exists()
+
+
+def test_experiment_end_to_end_skips_a_finished_variant_and_resumes_a_killed_one(nbv_dataset, tmp_path):
+    """Two variants of a shipped file at a tiny budget through the CLI; the second is killed after one rollout."""
+    from nbvtai.train import train
+
+    base, evaluation = _tiny_configs(tmp_path, nbv_dataset)
+    out = tmp_path / "study"
+    shipped = EXPERIMENTS / "occupancy_ratio.yaml"
+    options = ["--base", str(base), "--eval-config", str(evaluation), "--splits", "test", "--budget", "64"]
+    args = ["experiment", str(shipped), "--out", str(out), *options]
+    result = runner.invoke(app, [*args, "--only", "ratio_5"])
+    assert result.exit_code == 0, result.output
+    assert "1 of 4 variants finished" in (out / "table.md").read_text()
+
+    # The second variant killed after its first rollout (32 of 64 steps): a checkpoint, no finished run.
+    experiment = load_experiment(shipped, budget=64, base=base, eval_config=evaluation, splits=["test"])
+    killed = next(v for v in experiment.variants if v.name == "ratio_40")
+    train(killed.config, out / "variants" / "ratio_40", progress=False, total_timesteps=32)
+    first = _digests(out / "variants" / "ratio_5")
+
+    result = runner.invoke(app, [*args, "--only", "ratio_5,ratio_40"])
+    assert result.exit_code == 0, result.output
+    assert "training finished before" in result.output and "training resumed" in result.output
+    assert _digests(out / "variants" / "ratio_5") == first  # not retrained, not re-evaluated
+    summary = yaml.safe_load((out / "variants" / "ratio_40" / "summary.yaml").read_text())
+    assert (summary["steps"], summary["steps_this_run"]) == (64, 32)
+    assert (out / "variants" / "ratio_40" / "config.yaml").is_file()
+    assert (
+        yaml.safe_load((out / "variants" / "ratio_40" / "config.yaml").read_text())["env"]["occupancy"]["l_occ"] == 0.4
+    )
+
+    table = json.loads((out / "table.json").read_text())
+    assert [row["variant"] for row in table["rows"]] == ["ratio_5", "ratio_40"]
+    assert table["budget"] == 64 and table["splits"] == ["test"]
+    for row in table["rows"]:
+        report = json.loads((out / "variants" / row["variant"] / "eval_test.json").read_text())
+        assert report["policy"] == row["variant"] and len(report["episodes"]) == 2
+        assert row["auc"]["test"] == pytest.approx(report["summary"]["auc"]["mean"])
+        assert row["steps"] == 64
+    assert table["rows"][0]["paper"]["auc"] == pytest.approx(0.6696)
+    markdown = (out / "table.md").read_text()
+    assert "| ratio_5 |" in markdown and "| 86.97 | 94.12 |" in markdown and "2 of 4 variants finished" in markdown
+    assert "Budget: 64 env steps per variant" in markdown
+    assert (out / "coverage.png").read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((out / "experiment.json").read_text())["budget"] == 64
