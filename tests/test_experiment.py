@@ -181,21 +181,61 @@ def test_a_folder_planned_differently_is_refused_unless_forced(tmp_path):
     assert not (out / "variants" / "ratio_5").exists() and not (out / "variants" / "ratio_10").exists()
 
 
-def test_experiment_end_to_end_skips_a_finished_variant_and_resumes_a_killed_one(nbv_dataset, tmp_path):
-    """Two variants of a shipped file at a tiny budget through the CLI; the second is killed after one rollout."""
+def _study_args(tmp_path, dataset, out):
+    """CLI arguments that run the shipped occupancy_ratio.yaml at a tiny budget on the tiny configs."""
+    base, evaluation = _tiny_configs(tmp_path, dataset)
+    options = ["--base", str(base), "--eval-config", str(evaluation), "--splits", "test", "--budget", "64"]
+    return ["experiment", str(EXPERIMENTS / "occupancy_ratio.yaml"), "--out", str(out), *options]
+
+
+def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished(nbv_dataset, tmp_path):
+    out = tmp_path / "study"
+    args = [*_study_args(tmp_path, nbv_dataset, out), "--only", "ratio_5,ratio_40"]
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "variant 2/2: ratio_40" in result.output
+
+    table = json.loads((out / "table.json").read_text())
+    assert [row["variant"] for row in table["rows"]] == ["ratio_5", "ratio_40"]
+    assert table["budget"] == 64 and table["splits"] == ["test"]
+    for row in table["rows"]:
+        run = out / "variants" / row["variant"]
+        report = json.loads((run / "eval_test.json").read_text())
+        assert report["policy"] == row["variant"] and len(report["episodes"]) == 2
+        assert row["auc"]["test"] == pytest.approx(report["summary"]["auc"]["mean"])
+        assert row["steps"] == yaml.safe_load((run / "summary.yaml").read_text())["steps"] == 64
+    assert (
+        yaml.safe_load((out / "variants" / "ratio_40" / "config.yaml").read_text())["env"]["occupancy"]["l_occ"] == 0.4
+    )
+    assert table["rows"][0]["paper"]["auc"] == pytest.approx(0.6696)
+    markdown = (out / "table.md").read_text()
+    assert "| ratio_5 |" in markdown and "| 86.97 | 94.12 |" in markdown and "2 of 4 variants finished" in markdown
+    assert "Budget: 64 env steps per variant" in markdown
+    assert (out / "coverage.png").read_bytes()[:4] == b"\x89PNG"
+    assert json.loads((out / "experiment.json").read_text())["budget"] == 64
+
+    # A rerun finds both variants finished: nothing is trained or evaluated again.
+    before = _digests(out / "variants")
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert result.output.count("training finished before") == 2 and result.output.count("evaluated before") == 2
+    assert _digests(out / "variants") == before
+
+
+@pytest.mark.slow  # three training runs with their envs (about 2 minutes on 2 busy cores); `pytest -m slow` runs it
+def test_a_killed_variant_resumes_from_its_checkpoint_and_a_finished_one_is_not_retrained(nbv_dataset, tmp_path):
     from nbvtai.train import train
 
-    base, evaluation = _tiny_configs(tmp_path, nbv_dataset)
     out = tmp_path / "study"
-    shipped = EXPERIMENTS / "occupancy_ratio.yaml"
-    options = ["--base", str(base), "--eval-config", str(evaluation), "--splits", "test", "--budget", "64"]
-    args = ["experiment", str(shipped), "--out", str(out), *options]
+    args = _study_args(tmp_path, nbv_dataset, out)
     result = runner.invoke(app, [*args, "--only", "ratio_5"])
     assert result.exit_code == 0, result.output
     assert "1 of 4 variants finished" in (out / "table.md").read_text()
 
     # The second variant killed after its first rollout (32 of 64 steps): a checkpoint, no finished run.
-    experiment = load_experiment(shipped, budget=64, base=base, eval_config=evaluation, splits=["test"])
+    base, evaluation = _tiny_configs(tmp_path, nbv_dataset)
+    experiment = load_experiment(EXPERIMENTS / "occupancy_ratio.yaml", budget=64, base=base, eval_config=evaluation,
+                                 splits=["test"])  # fmt: skip
     killed = next(v for v in experiment.variants if v.name == "ratio_40")
     train(killed.config, out / "variants" / "ratio_40", progress=False, total_timesteps=32)
     first = _digests(out / "variants" / "ratio_5")
@@ -206,22 +246,4 @@ def test_experiment_end_to_end_skips_a_finished_variant_and_resumes_a_killed_one
     assert _digests(out / "variants" / "ratio_5") == first  # not retrained, not re-evaluated
     summary = yaml.safe_load((out / "variants" / "ratio_40" / "summary.yaml").read_text())
     assert (summary["steps"], summary["steps_this_run"]) == (64, 32)
-    assert (out / "variants" / "ratio_40" / "config.yaml").is_file()
-    assert (
-        yaml.safe_load((out / "variants" / "ratio_40" / "config.yaml").read_text())["env"]["occupancy"]["l_occ"] == 0.4
-    )
-
-    table = json.loads((out / "table.json").read_text())
-    assert [row["variant"] for row in table["rows"]] == ["ratio_5", "ratio_40"]
-    assert table["budget"] == 64 and table["splits"] == ["test"]
-    for row in table["rows"]:
-        report = json.loads((out / "variants" / row["variant"] / "eval_test.json").read_text())
-        assert report["policy"] == row["variant"] and len(report["episodes"]) == 2
-        assert row["auc"]["test"] == pytest.approx(report["summary"]["auc"]["mean"])
-        assert row["steps"] == 64
-    assert table["rows"][0]["paper"]["auc"] == pytest.approx(0.6696)
-    markdown = (out / "table.md").read_text()
-    assert "| ratio_5 |" in markdown and "| 86.97 | 94.12 |" in markdown and "2 of 4 variants finished" in markdown
-    assert "Budget: 64 env steps per variant" in markdown
-    assert (out / "coverage.png").read_bytes()[:4] == b"\x89PNG"
-    assert json.loads((out / "experiment.json").read_text())["budget"] == 64
+    assert [row["variant"] for row in json.loads((out / "table.json").read_text())["rows"]] == ["ratio_5", "ratio_40"]
