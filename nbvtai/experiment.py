@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -50,6 +51,10 @@ PLAN_FILE = "experiment.json"
 """The plan of an experiment, in its output folder."""
 BUDGET_KEYS = ("total_timesteps", "checkpoint_every", "eval_every")
 """TrainConfig keys that ``budget`` sets: a run that differs from its plan only in these can continue."""
+
+
+_VARIANT_NAME = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*")
+"""A variant's name, which is also the name of its run folder."""
 
 
 class ExperimentError(ValueError):
@@ -243,6 +248,9 @@ def load_experiment(
     variants = []
     for name, entry in spec.variants.items():
         where = f"{path}: variant '{name}'"
+        if not isinstance(name, str) or not _VARIANT_NAME.fullmatch(name):
+            raise ConfigError(f"{where}: a variant's name is its run folder's: letters, digits, '_', '-' and '.', "
+                              "not starting with '.'")  # fmt: skip
         variant = from_dict(VariantSpec, entry, source=where)
         config = merge(base_config, variant.overrides, source=f"{where} overrides")
         if budget is not None:
@@ -541,8 +549,10 @@ def table_markdown(data: dict[str, Any]) -> str:
     budget = f"{data['budget']} env steps per variant" if data["budget"] is not None else "the base config's budget"
     if data["checkpoint"] == "best":
         chosen = f"best.safetensors (best AUC on `{data['checkpoint_selected_on']}` during training)"
-        if data["checkpoint_selected_on"] in splits[1:]:
-            chosen += f"; its `{data['checkpoint_selected_on']}` columns were used to choose it"
+        selected = data["checkpoint_selected_on"]
+        # Only a split of its own (the first of several, a validation split) leaves the others unbiased.
+        if selected in splits and (len(splits) == 1 or selected != splits[0]):
+            chosen += f"; the `{selected}` columns chose it, so they are biased upwards"
     else:
         chosen = "the last checkpoint"
     scenes = f"the first {data['scenes']}" if data["scenes"] else "all"

@@ -127,6 +127,7 @@ def test_an_unknown_key_or_a_bad_override_fails_naming_the_file_and_the_key(tmp_
         "range.yaml": ({**good, "variants": {"a": {"overrides": {"num_envs": 0}}}}, "'num_envs'"),
         "eval.yaml": ({**good, "eval": {"views": 0}}, "'eval.views'"),
         "base.yaml": ({**good, "base": base}, "train_cpu.yaml"),  # relative to the file's folder: missing there
+        "name.yaml": ({**good, "variants": {"../a": {}}}, "variant '../a'"),
         "paper.yaml": ({**good, "variants": {"a": {"paper": {"auc": "high"}}}}, "'paper"),
     }  # fmt: skip
     for name, (data, words) in cases.items():
@@ -247,3 +248,23 @@ def test_a_killed_variant_resumes_from_its_checkpoint_and_a_finished_one_is_not_
     summary = yaml.safe_load((out / "variants" / "ratio_40" / "summary.yaml").read_text())
     assert (summary["steps"], summary["steps_this_run"]) == (64, 32)
     assert [row["variant"] for row in json.loads((out / "table.json").read_text())["rows"]] == ["ratio_5", "ratio_40"]
+
+
+def test_the_table_says_when_the_checkpoint_was_chosen_on_a_reported_split():
+    from nbvtai.experiment import table_markdown
+
+    row = {
+        "variant": "a",
+        "steps": 64,
+        "auc": {"val": 0.5, "test": 0.25},
+        "final_coverage": {"val": 0.75, "test": None},
+        "paper": {"auc": 0.8106, "fcr": None},
+    }
+    data = {"experiment": "x", "source": "Table 9", "budget": 64, "splits": ["val", "test"], "views": 30,
+            "seeds": [0], "scenes": 0, "checkpoint": "best", "checkpoint_selected_on": "val", "variants_planned": 2,
+            "rows": [row]}  # fmt: skip
+    markdown = table_markdown(data)
+    assert "| a | 50.00 | 75.00 | 25.00 | n/a | 64 | 81.06 | n/a |" in markdown
+    assert "1 of 2 variants finished" in markdown and "biased" not in markdown
+    assert "`test` columns chose it" in table_markdown({**data, "checkpoint_selected_on": "test"})
+    assert "`val` columns chose it" in table_markdown({**data, "splits": ["val"]})
