@@ -96,7 +96,7 @@ class PaperFigures:
 class PaperSource:
     """Where an experiment's published figures come from."""
 
-    source: str
+    source: str | None = None
     """The paper's table or figure, e.g. 'GenNBV supplement, Table 1'."""
 
 
@@ -117,10 +117,10 @@ class VariantSpec:
 class ExperimentFile:
     """The top level of an experiment file."""
 
-    base: str
-    """The base TrainConfig YAML, relative to the experiment file."""
-    variants: dict[str, Any]
-    """Variant name -> :class:`VariantSpec`."""
+    base: str | None = None
+    """The base TrainConfig YAML, relative to the experiment file (required)."""
+    variants: dict[str, Any] = field(default_factory=dict)
+    """Variant name -> :class:`VariantSpec` (at least one)."""
     eval: EvalSettings = field(default_factory=EvalSettings)
     """Evaluation settings."""
     paper: PaperSource | None = None
@@ -224,7 +224,11 @@ def load_experiment(
         raise ConfigError(f"{path}: cannot read experiment file ({error.strerror or error})") from error
     except yaml.YAMLError as error:
         raise ConfigError(f"{path}: not valid YAML ({error})") from error
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: an experiment file is a mapping with the keys 'base' and 'variants'")
     spec = from_dict(ExperimentFile, data, source=str(path))
+    if spec.base is None:
+        raise ConfigError(f"{path}: key 'base' (the training config every variant starts from) is missing")
     if not spec.variants:
         raise ConfigError(f"{path}: key 'variants' lists no variant")
     settings = spec.eval

@@ -127,6 +127,9 @@ def test_an_unknown_key_or_a_bad_override_fails_naming_the_file_and_the_key(tmp_
         "range.yaml": ({**good, "variants": {"a": {"overrides": {"num_envs": 0}}}}, "'num_envs'"),
         "eval.yaml": ({**good, "eval": {"views": 0}}, "'eval.views'"),
         "base.yaml": ({**good, "base": base}, "train_cpu.yaml"),  # relative to the file's folder: missing there
+        "empty.yaml": (None, "'base' and 'variants'"),
+        "nobase.yaml": ({"variants": good["variants"]}, "key 'base'"),
+        "novariants.yaml": ({**good, "variants": {}}, "key 'variants'"),
         "name.yaml": ({**good, "variants": {"../a": {}}}, "variant '../a'"),
         "paper.yaml": ({**good, "variants": {"a": {"paper": {"auc": "high"}}}}, "'paper"),
     }  # fmt: skip
