@@ -90,7 +90,7 @@ def test_the_ablation_switches_the_papers_sources_and_carries_its_figures():
 def test_the_occupancy_and_training_set_studies_set_what_the_supplement_varies():
     ratio = load_experiment(EXPERIMENTS / "occupancy_ratio.yaml")
     # C' = l_occ / |l_free| with |l_free| = 0.01 (supplement, Sec. 1.1).
-    assert [round(v.config.env.occupancy.l_occ / -v.config.env.occupancy.l_free) for v in ratio.variants] == [
+    assert [round(v.config.env.occupancy.hit_log_odds / -v.config.env.occupancy.l_free) for v in ratio.variants] == [
         5,
         10,
         20,

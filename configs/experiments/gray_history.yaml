@@ -1,7 +1,7 @@
 # The supplement's study of the semantic representation: a policy that sees only the grayscale views
 # ("RGB only"), with the last 2 or the last 6 of them stacked (`episode.gray_history`).
 # CPU study: `nbv experiment configs/experiments/gray_history.yaml --out runs/gray_history --budget 100000`
-# (about 10 minutes per variant on 2 idle cores, on configs/train_cpu.yaml).
+# (about 20 minutes per variant on 2 idle cores, on configs/train_cpu.yaml).
 # The published figures are on Houses3K's test set; nbvtai's test split holds two building families
 # training never sees.
 base: ../train_cpu.yaml

@@ -1,7 +1,7 @@
 # The supplement's Table 1, upper half: the threshold above which a voxel of the occupancy grid counts as
 # occupied (nbvtai reads it as a log-odds, `occupancy.occupied_threshold`, 0.5 by default as in the paper).
 # CPU study: `nbv experiment configs/experiments/occupancy_threshold.yaml --out runs/occupancy_threshold
-# --budget 100000` (about 10 minutes per variant on 2 idle cores, on configs/train_cpu.yaml).
+# --budget 100000` (about 20 minutes per variant on 2 idle cores, on configs/train_cpu.yaml).
 # The published figures are on Houses3K; nbvtai's test split holds two building families training never sees.
 base: ../train_cpu.yaml
 eval: {config: ../eval_cpu.yaml, views: 30, splits: [val, test], seeds: [0], scenes: 0}

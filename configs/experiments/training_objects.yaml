@@ -2,7 +2,7 @@
 # Each variant trains on the first K houses of the training split (`train_scenes`) and is tested on the
 # unseen families of the test split; coverage.png is the counterpart of Figure 1.
 # CPU study: `nbv experiment configs/experiments/training_objects.yaml --out runs/training_objects
-# --budget 100000` (about 10 minutes per variant on 2 idle cores, on configs/train_cpu.yaml).
+# --budget 100000` (about 20 minutes per variant on 2 idle cores, on configs/train_cpu.yaml).
 # The published figures are on unseen OmniObject3D houses (trained on Houses3K); the paper's table also
 # has K = 2, 8, 32 and 128, left out here to keep the study to five runs.
 base: ../train_cpu.yaml
