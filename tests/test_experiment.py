@@ -209,7 +209,10 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
         assert row["auc"]["test"] == pytest.approx(report["summary"]["auc"]["mean"])
         assert row["steps"] == yaml.safe_load((run / "summary.yaml").read_text())["steps"] == 64
     assert (
-        yaml.safe_load((out / "variants" / "ratio_40" / "config.yaml").read_text())["env"]["occupancy"]["l_occ"] == 0.4
+        yaml.safe_load((out / "variants" / "ratio_40" / "config.yaml").read_text())["env"]["occupancy"][
+            "occupancy_ratio"
+        ]
+        == 40.0
     )
     assert table["rows"][0]["paper"]["auc"] == pytest.approx(0.6696)
     markdown = (out / "table.md").read_text()

@@ -42,7 +42,7 @@ def test_cloned_policy_acts_like_its_teacher(nbv_dataset):
     assert np.all(np.abs(demos["actions"]) <= 1.0)
     policy = build_network(PolicyConfig(embed_dim=32, head_layers=(32,)), vec.observation_space, vec.action_space)
     before = _mse_to_teacher(policy, demos)
-    history = fit_policy(policy, demos, epochs=60, batch_size=16, learning_rate=1e-3, value_weight=0.5)
+    history = fit_policy(policy, demos, epochs=200, batch_size=16, learning_rate=1e-3, value_weight=0.5)
     after = _mse_to_teacher(policy, demos)
     assert after < 0.25 * before, (before, after)
     assert history[-1]["action_mse"] < history[0]["action_mse"]
