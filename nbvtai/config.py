@@ -564,6 +564,9 @@ class ImitationConfig:
     """Adam learning rate of the fit."""
     value_weight: Annotated[float, AtLeast(0.0)] = 0.5
     """Weight of the value head's squared error beside the action's."""
+    freeze_batch_norm: bool = True
+    """Keep the grid branch's BatchNorm on the statistics of the teacher's observations during PPO, so that
+    the policy PPO optimises is the one that collected its rollouts (``GenNBVExtractor.freeze_batch_norm``)."""
 
 
 @dataclass

@@ -260,6 +260,12 @@ def training_scenes(config: TrainConfig) -> list[str] | None:
     return names[: config.train_scenes]
 
 
+def _extractors(policy: Any) -> list[Any]:
+    """The features extractors of an SB3 actor-critic (one shared, or the policy's and the value's)."""
+    names = ("features_extractor", "pi_features_extractor", "vf_features_extractor")
+    return [getattr(policy, name) for name in names if getattr(policy, name, None) is not None]
+
+
 def make_model(config: TrainConfig, vec_env: Any) -> Any:
     """A fresh SB3 PPO with the GenNBV extractor and the config's hyper-parameters."""
     from stable_baselines3 import PPO
@@ -517,6 +523,10 @@ def train(
 
         # A resumed run's checkpoint already holds the warm-started policy; a fresh one clones the teacher first.
         warm_start(model, vec.venv, config, out, progress=progress)
+    if config.imitation.teacher is not None and config.imitation.freeze_batch_norm:
+        # Fresh or resumed alike, PPO goes on with the statistics the warm start fitted.
+        for extractor in {id(e): e for e in _extractors(model.policy)}.values():
+            extractor.freeze_batch_norm()
     progress_csv = out / "logs" / "progress.csv"
     if resume and progress_csv.is_file():
         # SB3's CSV logger starts its file afresh: keep the earlier segment under the step it ended at.

@@ -165,3 +165,25 @@ def test_distinct_code_needs_the_pose_mask():
     GenNBVExtractor(space, pose_encoding="sincos")  # the code of the first trained policies needs none
     with pytest.raises(ValueError, match="pose_encoding"):
         GenNBVExtractor(_space(), pose_encoding="fourier")
+
+
+def test_frozen_batch_norm_gives_the_same_features_in_training_mode():
+    """PPO optimises in training mode what it collected in evaluation mode: frozen, the two agree."""
+    space = _space(grid=(8, 8, 8), gray=(2, 16, 16), steps=6)
+    extractor = GenNBVExtractor(space, embed_dim=16)
+    generator = torch.Generator().manual_seed(0)
+    batch = {key: torch.rand((4,) + sub.shape, generator=generator) * 2 - 1 for key, sub in space.spaces.items()}
+    extractor.train()
+    extractor(batch)  # running statistics move away from their initial values
+    extractor.eval()
+    reference = extractor(batch)
+    extractor.train()
+    assert not torch.allclose(extractor(batch), reference)  # batch statistics differ from the running ones
+    extractor.freeze_batch_norm()
+    extractor.eval()
+    reference = extractor(batch)
+    extractor.train()
+    running = [m.running_mean.clone() for m in extractor.modules() if isinstance(m, torch.nn.BatchNorm3d)]
+    torch.testing.assert_close(extractor(batch), reference)
+    after = [m.running_mean for m in extractor.modules() if isinstance(m, torch.nn.BatchNorm3d)]
+    assert all(torch.equal(a, b) for a, b in zip(running, after))  # and they no longer move

@@ -137,6 +137,30 @@ class GenNBVExtractor(BaseFeaturesExtractor):
             branches += 1
         self.mix = nn.Sequential(nn.Linear(branches * embed_dim, embed_dim), nn.ReLU())
 
+    batch_norm_frozen = False
+    """Whether the grid branch's BatchNorm keeps its running statistics in training mode too (see
+    :meth:`freeze_batch_norm`)."""
+
+    def freeze_batch_norm(self) -> None:
+        """Keep the BatchNorm layers on their running statistics from now on, in training mode too.
+
+        PPO collects its rollouts with the network in evaluation mode (running statistics) and optimises
+        it in training mode (each minibatch's own statistics). For a network fitted to a teacher before
+        PPO, that gap alone moves the policy: the first minibatch of the first update, before any step,
+        measured an approximate KL of 0.76 and a clip fraction of 0.63. Frozen, the rollouts' policy is the
+        policy PPO optimises; the layers' scale and shift still learn.
+        """
+        self.batch_norm_frozen = True
+        self.train(self.training)
+
+    def train(self, mode: bool = True) -> GenNBVExtractor:
+        super().train(mode)
+        if self.batch_norm_frozen:
+            for module in self.modules():
+                if isinstance(module, nn.modules.batchnorm._BatchNorm):
+                    module.eval()
+        return self
+
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         parts = []
         if self.use_grid:
