@@ -502,8 +502,15 @@ def train(
     _write_yaml(out / "config.yaml", to_dict(config))
     backend.init(config.env.arch)
     vec = VecMonitor(
-        NBVVecEnv(config.dataset, config.train_split, config.num_envs, config.num_drones, config.env, config.seed,
-                  scenes=training_scenes(config)),  # fmt: skip
+        NBVVecEnv(
+            config.dataset,
+            config.train_split,
+            config.num_envs,
+            config.num_drones,
+            config.env,
+            config.seed,
+            scenes=training_scenes(config),
+        ),  # fmt: skip
         info_keywords=("coverage_ratio",),
     )
     model = make_model(config, vec)

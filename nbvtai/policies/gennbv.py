@@ -58,6 +58,7 @@ def encode_poses(poses: torch.Tensor, step: torch.Tensor, mask: torch.Tensor | N
     code = code * mask[:, :, None, None]
     return torch.cat([code.flatten(1), mask, step], dim=1)
 
+
 GRID_COORDINATE_SCALE = 0.1
 """Voxel-centre coordinates (metres, about +-12) are scaled to about +-1 before the convolutions."""
 
