@@ -102,8 +102,8 @@ def fit_policy(policy: Any, demos: dict[str, Any], epochs: int, batch_size: int,
 
     The Gaussian's mean is fitted by squared error to the teacher's actions, the value head to the returns;
     the log standard deviation is left as it is. A component with a period (``periods``, action units, see
-    :func:`action_periods`) is compared to the nearest copy of its target, and a mean beyond the box is
-    pulled back (the env clips actions to [-1, 1]). Returns one dict of mean losses per epoch.
+    :func:`action_periods`) is compared on the circle, and a mean beyond the box is pulled back (the env
+    clips actions to [-1, 1]). Returns one dict of mean losses per epoch.
     """
     import torch
     from gymnasium import spaces
@@ -137,11 +137,15 @@ def fit_policy(policy: Any, demos: dict[str, Any], epochs: int, batch_size: int,
             mean = policy.action_net(latent_pi)
             value = policy.value_net(latent_vf).flatten()
             error = mean - target
-            beyond = torch.zeros_like(error)
+            squared = error**2
             if wrap.any():
-                error = torch.where(wrap, torch.remainder(error + 0.5 * period, period) - 0.5 * period, error)
-                beyond = torch.where(wrap, torch.relu(mean.abs() - 1.0), beyond)
-            action_loss = torch.mean(error**2 + beyond**2)
+                # On the circle: period^2 / (2 pi^2) x (1 - cos(2 pi error / period)), which is error^2 near 0
+                # and, unlike the squared error wrapped into half a period, has one minimum per period (the
+                # circular mean of the targets) and no false one at their plain mean.
+                circular = period**2 / (2.0 * math.pi**2) * (1.0 - torch.cos(2.0 * math.pi * error / period))
+                beyond = torch.relu(mean.abs() - 1.0) ** 2
+                squared = torch.where(wrap, circular + beyond, squared)
+            action_loss = torch.mean(squared)
             value_loss = torch.mean((value - returns) ** 2)
             loss = action_loss + value_weight * value_loss
             optimizer.zero_grad()

@@ -105,7 +105,9 @@ def test_yaw_is_fitted_on_the_circle(nbv_dataset):
     count = 64
     observations = {key: np.repeat(value[:1], count, axis=0) for key, value in one.items()}
     actions = np.zeros((count, 5), np.float32)
-    actions[:, 4] = np.where(np.arange(count) % 2 == 0, -0.96, 0.96)  # -172.8 and +172.8 degrees
+    # -172.8 and +165.6 degrees, 21.6 degrees apart across the wrap; their plain mean, -0.02, is the
+    # antipode of their circular mean, so a loss with a false minimum there fails too.
+    actions[:, 4] = np.where(np.arange(count) % 2 == 0, -0.96, 0.92)
     demos = {"observations": observations, "actions": actions, "returns": np.zeros(count, np.float32)}
     periods = action_periods(vec.core.config)
     assert periods.tolist() == [0.0, 0.0, 0.0, 0.0, 2.0]

@@ -146,10 +146,11 @@ class GenNBVExtractor(BaseFeaturesExtractor):
         """Keep the BatchNorm layers on their running statistics from now on, in training mode too.
 
         PPO collects its rollouts with the network in evaluation mode (running statistics) and optimises
-        it in training mode (each minibatch's own statistics). For a network fitted to a teacher before
-        PPO, that gap alone moves the policy: the first minibatch of the first update, before any step,
-        measured an approximate KL of 0.76 and a clip fraction of 0.63. Frozen, the rollouts' policy is the
-        policy PPO optimises; the layers' scale and shift still learn.
+        it in training mode (each minibatch's own statistics), so the policy it optimises is not the one
+        that acted. For a network fitted to a teacher before PPO that gap undid the fit: with batch
+        statistics the clone's val AUC fell from 80.8 % to 49.2 % in 26,624 steps (mean approximate KL of
+        the first update 1.06), frozen it rose to 83.3 % in 53,248 (first update 0.51;
+        ``results/training/``). Frozen, the layers' scale and shift still learn.
         """
         self.batch_norm_frozen = True
         self.train(self.training)
