@@ -49,3 +49,34 @@ def snode_tree_budget(taichi_cpu):
 
     trees = ti.lang.impl.get_runtime().prog.get_snode_tree_size()
     assert trees < 400, f"{trees} Taichi SNode trees in one process: group fields with nbvtai.sim.fields.FieldGroup"
+
+
+TINY_TRAIN_CONFIG = {
+    "num_envs": 2,
+    "total_timesteps": 128,
+    "checkpoint_every": 64,
+    "eval_every": 64,
+    "eval_views": 4,
+    "device": "cpu",
+    "env": {
+        "arch": "cpu",
+        "camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16},
+        "coverage": {"voxel_size_m": 0.4},
+        "episode": {"max_steps": 8, "gray_history": 2},
+    },
+    "ppo": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
+    "policy": {"embed_dim": 32, "head_layers": [32]},
+}
+"""A training config small enough for a test: 2 envs, 32 x 32 depth, 8-view episodes, a 32-wide network."""
+
+
+@pytest.fixture
+def tiny_train_config():
+    """``make(dataset, **overrides)``: a fresh copy of :data:`TINY_TRAIN_CONFIG` on ``dataset``, with top-level
+    keys replaced by ``overrides``."""
+    import copy
+
+    def make(dataset, **overrides) -> dict:
+        return {"dataset": str(dataset), **copy.deepcopy(TINY_TRAIN_CONFIG), **overrides}
+
+    return make

@@ -26,25 +26,10 @@ PAPER_ABLATION = {
 }
 
 
-def _tiny_configs(tmp_path, dataset):
+def _tiny_configs(tmp_path, dataset, tiny_train_config):
     """A training config small enough for a test (2 envs, 32 x 32 depth) and an evaluation config to match."""
-    train = {
-        "dataset": str(dataset),
-        "num_envs": 2,
-        "total_timesteps": 1_000_000,
-        "checkpoint_every": 100_000,
-        "eval_every": 0,
-        "eval_views": 4,
-        "device": "cpu",
-        "env": {
-            "arch": "cpu",
-            "camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16},
-            "coverage": {"voxel_size_m": 0.4},
-            "episode": {"max_steps": 8, "gray_history": 2},
-        },
-        "ppo": {"n_steps": 16, "batch_size": 32, "n_epochs": 1},
-        "policy": {"embed_dim": 32, "head_layers": [32]},
-    }
+    train = tiny_train_config(dataset, total_timesteps=1_000_000, checkpoint_every=100_000, eval_every=0)
+    train["ppo"]["n_steps"] = 16
     evaluation = {"arch": "cpu", "camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16},
                   "coverage": {"voxel_size_m": 0.4}}  # fmt: skip
     (tmp_path / "train.yaml").write_text(yaml.safe_dump(train))
@@ -185,16 +170,18 @@ def test_a_folder_planned_differently_is_refused_unless_forced(tmp_path):
     assert not (out / "variants" / "ratio_5").exists() and not (out / "variants" / "ratio_10").exists()
 
 
-def _study_args(tmp_path, dataset, out):
+def _study_args(tmp_path, dataset, out, tiny_train_config):
     """CLI arguments that run the shipped occupancy_ratio.yaml at a tiny budget on the tiny configs."""
-    base, evaluation = _tiny_configs(tmp_path, dataset)
+    base, evaluation = _tiny_configs(tmp_path, dataset, tiny_train_config)
     options = ["--base", str(base), "--eval-config", str(evaluation), "--splits", "test", "--budget", "64"]
     return ["experiment", str(EXPERIMENTS / "occupancy_ratio.yaml"), "--out", str(out), *options]
 
 
-def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished(nbv_dataset, tmp_path):
+def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished(
+    nbv_dataset, tmp_path, tiny_train_config
+):
     out = tmp_path / "study"
-    args = [*_study_args(tmp_path, nbv_dataset, out), "--only", "ratio_5,ratio_40"]
+    args = [*_study_args(tmp_path, nbv_dataset, out, tiny_train_config), "--only", "ratio_5,ratio_40"]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
     assert "variant 2/2: ratio_40" in result.output
@@ -230,17 +217,19 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
 
 
 @pytest.mark.slow  # three training runs with their envs (about 2 minutes on 2 busy cores); `pytest -m slow` runs it
-def test_a_killed_variant_resumes_from_its_checkpoint_and_a_finished_one_is_not_retrained(nbv_dataset, tmp_path):
+def test_a_killed_variant_resumes_from_its_checkpoint_and_a_finished_one_is_not_retrained(
+    nbv_dataset, tmp_path, tiny_train_config
+):
     from nbvtai.train import train
 
     out = tmp_path / "study"
-    args = _study_args(tmp_path, nbv_dataset, out)
+    args = _study_args(tmp_path, nbv_dataset, out, tiny_train_config)
     result = runner.invoke(app, [*args, "--only", "ratio_5"])
     assert result.exit_code == 0, result.output
     assert "1 of 4 variants finished" in (out / "table.md").read_text()
 
     # The second variant killed after its first rollout (32 of 64 steps): a checkpoint, no finished run.
-    base, evaluation = _tiny_configs(tmp_path, nbv_dataset)
+    base, evaluation = _tiny_configs(tmp_path, nbv_dataset, tiny_train_config)
     experiment = load_experiment(EXPERIMENTS / "occupancy_ratio.yaml", budget=64, base=base, eval_config=evaluation,
                                  splits=["test"])  # fmt: skip
     killed = next(v for v in experiment.variants if v.name == "ratio_40")

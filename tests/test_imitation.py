@@ -69,20 +69,13 @@ def test_returns_are_discounted_rewards_to_go(nbv_dataset):
     np.testing.assert_allclose(demos["returns"], np.concatenate(expected), rtol=1e-5, atol=1e-6)
 
 
-def test_train_with_a_teacher_records_the_warm_start(nbv_dataset, tmp_path):
-    config = {
-        "dataset": str(nbv_dataset),
-        "num_envs": 2,
-        "total_timesteps": 64,
-        "checkpoint_every": 64,
-        "eval_every": 64,
-        "eval_views": 4,
-        "device": "cpu",
-        "env": SMALL_ENV,
-        "ppo": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
-        "policy": {"embed_dim": 32, "head_layers": [32]},
-        "imitation": {"teacher": "uniform-hemisphere", "episodes": 1, "epochs": 2, "batch_size": 8},
-    }
+def test_train_with_a_teacher_records_the_warm_start(nbv_dataset, tmp_path, tiny_train_config):
+    config = tiny_train_config(
+        nbv_dataset,
+        total_timesteps=64,
+        env=SMALL_ENV,
+        imitation={"teacher": "uniform-hemisphere", "episodes": 1, "epochs": 2, "batch_size": 8},
+    )
     path = tmp_path / "train.yaml"
     path.write_text(yaml.safe_dump(config))
     result = runner.invoke(app, ["train", "--config", str(path), "--out", str(tmp_path / "run")])

@@ -12,24 +12,8 @@ from nbvtai.data import Dataset
 runner = CliRunner()
 
 
-def _config(tmp_path, dataset):
-    config = {
-        "dataset": str(dataset),
-        "num_envs": 2,
-        "total_timesteps": 128,
-        "checkpoint_every": 64,
-        "eval_every": 64,
-        "eval_views": 4,
-        "device": "cpu",
-        "env": {
-            "arch": "cpu",
-            "camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16},
-            "coverage": {"voxel_size_m": 0.4},
-            "episode": {"max_steps": 8, "gray_history": 2},
-        },
-        "ppo": {"n_steps": 32, "batch_size": 32, "n_epochs": 1},
-        "policy": {"embed_dim": 32, "head_layers": [32]},
-    }
+def _config(tmp_path, dataset, tiny_train_config):
+    config = tiny_train_config(dataset)
     path = tmp_path / "train.yaml"
     path.write_text(yaml.safe_dump(config))
     return path
@@ -45,8 +29,8 @@ def _auc_of(checkpoint, dataset, split, tmp_path):
     return report["summary"]["auc"]["mean"], {e["scene"] for e in report["episodes"]}
 
 
-def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
-    config, run = _config(tmp_path, nbv_dataset), tmp_path / "run"
+def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path, tiny_train_config):
+    config, run = _config(tmp_path, nbv_dataset, tiny_train_config), tmp_path / "run"
     result = runner.invoke(app, ["train", "--config", str(config), "--out", str(run)])
     assert result.exit_code == 0, result.output
     names = ("config.yaml", "best.safetensors", "checkpoints/last.safetensors", "eval.csv", "logs/progress.csv",
@@ -100,14 +84,14 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path):
     assert report["depth_resolution"] == [32, 32]
 
 
-def test_training_on_a_dataset_without_its_eval_split_says_how_to_add_it(nbv_dataset, tmp_path):
+def test_training_on_a_dataset_without_its_eval_split_says_how_to_add_it(nbv_dataset, tmp_path, tiny_train_config):
     manifest = json.loads((nbv_dataset / "manifest.json").read_text())
     del manifest["splits"]["val"]
     manifest["recipe"] = {"path": "datasets/tiny.yaml", "name": "tiny"}
     old = tmp_path / "old"
     old.mkdir()
     (old / "manifest.json").write_text(json.dumps(manifest))
-    config = _config(tmp_path, old)
+    config = _config(tmp_path, old, tiny_train_config)
     result = runner.invoke(app, ["train", "--config", str(config), "--out", str(tmp_path / "run")])
     assert result.exit_code == 2
     message = " ".join(result.output.split())
@@ -117,13 +101,13 @@ def test_training_on_a_dataset_without_its_eval_split_says_how_to_add_it(nbv_dat
 
 
 @pytest.mark.slow  # four training runs with their envs (about 2 minutes); `pytest -m slow` runs it
-def test_resume_gives_the_weights_of_an_uninterrupted_run(nbv_dataset, tmp_path):
+def test_resume_gives_the_weights_of_an_uninterrupted_run(nbv_dataset, tmp_path, tiny_train_config):
     import torch
 
     from nbvtai.policies.learned import load_policy
     from nbvtai.train import train
 
-    config = _config(tmp_path, nbv_dataset)
+    config = _config(tmp_path, nbv_dataset, tiny_train_config)
     # Three rollouts of 64 steps, with episodes of 8 views running across the rollout boundaries.
     train(config, tmp_path / "whole", progress=False, total_timesteps=192)
     train(config, tmp_path / "split", progress=False, total_timesteps=128)
