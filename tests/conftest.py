@@ -70,7 +70,7 @@ TINY_TRAIN_CONFIG = {
 """A training config small enough for a test: 2 envs, 32 x 32 depth, 8-view episodes, a 32-wide network."""
 
 
-@pytest.fixture
+@pytest.fixture(scope="session")
 def tiny_train_config():
     """``make(dataset, **overrides)``: a fresh copy of :data:`TINY_TRAIN_CONFIG` on ``dataset``, with top-level
     keys replaced by ``overrides``."""

@@ -127,11 +127,11 @@ def test_spaces_round_trip_through_json():
 
 
 @pytest.fixture(scope="module")
-def trained(nbv_dataset, tmp_path_factory):
+def trained(nbv_dataset, tmp_path_factory, tiny_train_config):
     """A small PPO on the tiny dataset, one optimizer step taken, and observations of its env."""
     from nbvtai.envs.sb3 import NBVVecEnv
 
-    config = load_config(_config(tmp_path_factory.mktemp("config"), nbv_dataset), TrainConfig)
+    config = load_config(_config(tmp_path_factory.mktemp("config"), nbv_dataset, tiny_train_config), TrainConfig)
     vec = NBVVecEnv(config.dataset, config.train_split, config.num_envs, config.num_drones, config.env, config.seed)
     model = make_model(config, vec)
     observations = vec.reset()
