@@ -11,7 +11,11 @@
 #   depth camera scored on 0.3 m voxels, T = 30, gamma 0.95), sized for a CPU budget of about 1 M steps
 #   against the paper's 32.8 M.
 # - Warm start: the teacher's views are the policy's starting point; the spread (log std -2.0: 0.135 of
-#   the box, 1.6 m in x and y, 24 degrees of yaw) lets PPO explore around them.
+#   the box, 1.6 m in x and y, 24 degrees of yaw) lets PPO explore around them. Two DAgger rounds let the
+#   clone fly and the teacher label where it went: a clone fitted to the teacher's own episodes alone
+#   started 3.9 points of val AUC below its teacher (results/training/box_cpu).
+# - PPO learning rate 3e-5: fine-tuning a clone; at 1e-4 the first updates of a warm-started run reached
+#   approximate KL 0.5 against target_kl 0.05 and were cut after their first minibatches.
 dataset: data/default
 eval_split: val
 num_envs: 16
@@ -34,7 +38,7 @@ ppo:
   n_steps: 128
   batch_size: 256
   n_epochs: 5
-  learning_rate: 0.0001
+  learning_rate: 0.00003
   gamma: 0.95
   gae_lambda: 0.95
   clip_range: 0.2
@@ -43,4 +47,5 @@ ppo:
   max_grad_norm: 1.0
   target_kl: 0.05
   log_std_init: -2.0
-imitation: {teacher: uniform-hemisphere, episodes: 12, epochs: 20, batch_size: 256, learning_rate: 0.001}
+imitation: {teacher: uniform-hemisphere, episodes: 12, epochs: 15, batch_size: 256, learning_rate: 0.001,
+            dagger_rounds: 2, dagger_episodes: 6}

@@ -564,6 +564,12 @@ class ImitationConfig:
     """Adam learning rate of the fit."""
     value_weight: Annotated[float, AtLeast(0.0)] = 0.5
     """Weight of the value head's squared error beside the action's."""
+    dagger_rounds: Annotated[int, AtLeast(0)] = 0
+    """Rounds of DAgger after the first fit: the cloned policy flies (its Gaussian mean) and the teacher labels
+    every state it reaches; the samples join the teacher's and the fit continues for ``epochs`` more passes.
+    A clone's small errors move it to states the teacher never showed it; these rounds teach it there."""
+    dagger_episodes: Annotated[int, AtLeast(1)] = 4
+    """Episodes per training env of each DAgger round."""
     freeze_batch_norm: bool = True
     """Keep the grid branch's BatchNorm on the statistics of the teacher's observations during PPO, so that
     the policy PPO optimises is the one that collected its rollouts (``GenNBVExtractor.freeze_batch_norm``)."""

@@ -29,13 +29,18 @@ IMITATION_LOG = "imitation.json"
 
 
 def collect_demonstrations(vec_env: Any, teacher: str, episodes: int, gamma: float, seed: int = 0,
-                           on_episode: Any = None) -> dict[str, Any]:  # fmt: skip
-    """Fly ``episodes`` episodes of the planner ``teacher`` in every env of ``vec_env`` (an ``NBVVecEnv``).
+                           on_episode: Any = None, student: Any = None) -> dict[str, Any]:  # fmt: skip
+    """Fly ``episodes`` episodes in every env of ``vec_env`` (an ``NBVVecEnv``), labelled by the planner ``teacher``.
+
+    Without ``student`` the teacher flies. With ``student`` (a callable from SB3's flattened observation
+    dict to (N x A, 5) actions) the student flies and the teacher only labels (DAgger): each sample is a
+    state the student reached, with the action the teacher takes there; the teacher's own bookkeeping
+    (e.g. the views it has visited) follows its labels.
 
     Returns a dict with ``observations`` (SB3's flattened observation dict, one sample per action),
-    ``actions`` (S, 5) float32 in the env's action space, ``returns`` (S,) float32 discounted returns of
-    the rest of each episode (``gamma`` per step; 0 after its end) and ``final_coverage`` (episodes,
-    N x A) the coverage ratio each episode ended with.
+    ``actions`` (S, 5) float32, the teacher's, in the env's action space, ``returns`` (S,) float32
+    discounted returns of the rest of each flown episode (``gamma`` per step; 0 after its end) and
+    ``final_coverage`` (episodes, N x A) the coverage ratio each flown episode ended with.
     """
     core = vec_env.core
     planner = make_planner(teacher)
@@ -54,8 +59,11 @@ def collect_demonstrations(vec_env: Any, teacher: str, episodes: int, gamma: flo
         for t in range(steps):
             alive[t] = np.repeat(~core.episode_over, a)
             act = planner.act(core, obs)
-            episode_obs.append(vec_env.flatten_obs(obs))
+            flat = vec_env.flatten_obs(obs)
+            episode_obs.append(flat)
             episode_actions.append(np.asarray(act, np.float32).reshape(n * a, -1))
+            if student is not None:
+                act = np.asarray(student(flat), np.float32).reshape(np.shape(act))
             obs, reward, _, _, _ = core.step(act)
             rewards[t] = np.stack([reward[agent] for agent in core.possible_agents], axis=1).reshape(-1)
         # Discounted reward-to-go of each step, within its episode (frozen envs earn 0 after their end).
@@ -161,29 +169,67 @@ def fit_policy(policy: Any, demos: dict[str, Any], epochs: int, batch_size: int,
     return history
 
 
+def merge_demonstrations(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:
+    """The samples of two :func:`collect_demonstrations` results together (DAgger's aggregate)."""
+    return {
+        "observations": {key: np.concatenate([value, second["observations"][key]])
+                         for key, value in first["observations"].items()},  # fmt: skip
+        "actions": np.concatenate([first["actions"], second["actions"]]),
+        "returns": np.concatenate([first["returns"], second["returns"]]),
+        "final_coverage": np.concatenate([first["final_coverage"], second["final_coverage"]]),
+    }
+
+
 def warm_start(model: Any, vec_env: Any, config: TrainConfig, out: Path, progress: bool = True) -> dict[str, Any]:
-    """Clone ``config.imitation.teacher`` into ``model.policy`` (a fresh SB3 PPO) and record it in ``out``."""
+    """Clone ``config.imitation.teacher`` into ``model.policy`` (a fresh SB3 PPO) and record it in ``out``.
+
+    The teacher flies first; then each of ``imitation.dagger_rounds`` rounds lets the clone fly, has the
+    teacher label the states it reached, and fits again on all samples so far.
+    """
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
     settings = config.imitation
+    periods = action_periods(config.env)
+
+    def student(flat: dict[str, np.ndarray]) -> np.ndarray:
+        return model.policy.predict(flat, deterministic=True)[0]
+
+    rounds = []
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   disable=not progress, transient=True) as bar:  # fmt: skip
-        task = bar.add_task(f"teacher {settings.teacher}: episodes", total=settings.episodes)
-        demos = collect_demonstrations(
-            vec_env, settings.teacher, settings.episodes, config.ppo.gamma, seed=config.seed,
-            on_episode=lambda done: bar.update(task, completed=done),
-        )  # fmt: skip
-        fit = bar.add_task("imitation: epochs", total=settings.epochs)
-        history = fit_policy(
-            model.policy, demos, settings.epochs, settings.batch_size, settings.learning_rate,
-            settings.value_weight, seed=config.seed, periods=action_periods(config.env),
-            on_epoch=lambda row: bar.update(fit, advance=1),
-        )  # fmt: skip
+        demos: dict[str, Any] | None = None
+        history: list[dict[str, float]] = []
+        for round_index in range(settings.dagger_rounds + 1):
+            flier = settings.teacher if round_index == 0 else "the clone"
+            episodes = settings.episodes if round_index == 0 else settings.dagger_episodes
+            task = bar.add_task(f"round {round_index}, {flier} flies: episodes", total=episodes)
+            batch = collect_demonstrations(
+                vec_env, settings.teacher, episodes, config.ppo.gamma, seed=config.seed + round_index,
+                on_episode=lambda done, task=task: bar.update(task, completed=done),
+                student=None if round_index == 0 else student,
+            )  # fmt: skip
+            demos = batch if demos is None else merge_demonstrations(demos, batch)
+            fit = bar.add_task(f"round {round_index}, fit: epochs", total=settings.epochs)
+            epochs = fit_policy(
+                model.policy, demos, settings.epochs, settings.batch_size, settings.learning_rate,
+                settings.value_weight, seed=config.seed + round_index, periods=periods,
+                on_epoch=lambda row, fit=fit: bar.update(fit, advance=1),
+            )  # fmt: skip
+            history.extend({**row, "round": round_index} for row in epochs)
+            rounds.append({
+                "round": round_index,
+                "flown_by": "teacher" if round_index == 0 else "clone",
+                "episodes_per_env": episodes,
+                "samples_added": int(batch["actions"].shape[0]),
+                "final_coverage_mean": float(np.mean(batch["final_coverage"])),
+            })  # fmt: skip
+    assert demos is not None
     record = {
         "teacher": settings.teacher,
         "episodes_per_env": settings.episodes,
         "samples": int(demos["actions"].shape[0]),
-        "teacher_final_coverage_mean": float(np.mean(demos["final_coverage"])),
+        "teacher_final_coverage_mean": rounds[0]["final_coverage_mean"],
+        "rounds": rounds,
         "epochs": history,
     }
     write_json_atomically(out / IMITATION_LOG, record)

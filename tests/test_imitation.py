@@ -69,19 +69,55 @@ def test_returns_are_discounted_rewards_to_go(nbv_dataset):
     np.testing.assert_allclose(demos["returns"], np.concatenate(expected), rtol=1e-5, atol=1e-6)
 
 
+def test_dagger_labels_the_students_states_with_the_teachers_actions(nbv_dataset):
+    from nbvtai.policies.baselines import make_planner
+
+    vec = _vec_env(nbv_dataset)
+    core = vec.core
+    flier = make_planner("random-hemisphere")
+
+    def student(flat):
+        return flier.act(core, None).reshape(-1, 5)
+
+    seed = 2 * 1_000_003
+    flier.reset(core, seed=seed)  # collect_demonstrations resets the env; the student's planner is reset here
+    demos = collect_demonstrations(vec, "greedy-ig", episodes=1, gamma=0.9, seed=2, student=student)
+    # The same episode by hand: the random-hemisphere planner flies, greedy-ig says what it would do.
+    teacher = make_planner("greedy-ig")
+    obs, _ = core.reset(seed=seed)
+    teacher.reset(core, seed=seed)
+    flier.reset(core, seed=seed)
+    labels, flown = [], []
+    for _ in range(core.max_steps - 1):
+        alive = np.repeat(~core.episode_over, core.num_drones)
+        label = teacher.act(core, obs).reshape(-1, 5)
+        labels.append(label[alive])
+        act = flier.act(core, obs)
+        flown.append(act.reshape(-1, 5)[alive])
+        obs, _, _, _, _ = core.step(act)
+    np.testing.assert_array_equal(demos["actions"], np.concatenate(labels))
+    # The student flew elsewhere than the teacher would have: its moves are not the labels.
+    assert not np.allclose(np.concatenate(flown), demos["actions"])
+    teacher_flown = collect_demonstrations(vec, "greedy-ig", episodes=1, gamma=0.9, seed=2)
+    assert not np.array_equal(teacher_flown["actions"], demos["actions"])
+
+
 def test_train_with_a_teacher_records_the_warm_start(nbv_dataset, tmp_path, tiny_train_config):
     config = tiny_train_config(
         nbv_dataset,
         total_timesteps=64,
         env=SMALL_ENV,
-        imitation={"teacher": "uniform-hemisphere", "episodes": 1, "epochs": 2, "batch_size": 8},
+        imitation={"teacher": "uniform-hemisphere", "episodes": 1, "epochs": 2, "batch_size": 8,
+                   "dagger_rounds": 1, "dagger_episodes": 1},  # fmt: skip
     )
     path = tmp_path / "train.yaml"
     path.write_text(yaml.safe_dump(config))
     result = runner.invoke(app, ["train", "--config", str(path), "--out", str(tmp_path / "run")])
     assert result.exit_code == 0, result.output
     record = json.loads((tmp_path / "run" / "imitation.json").read_text())
-    assert record["teacher"] == "uniform-hemisphere" and len(record["epochs"]) == 2 and record["samples"] > 0
+    assert record["teacher"] == "uniform-hemisphere" and len(record["epochs"]) == 4
+    assert [r["flown_by"] for r in record["rounds"]] == ["teacher", "clone"]
+    assert record["samples"] == sum(r["samples_added"] for r in record["rounds"]) > 0
 
     config["imitation"]["teacher"] = "no-such-planner"
     path.write_text(yaml.safe_dump(config))
