@@ -172,8 +172,9 @@ def fit_policy(policy: Any, demos: dict[str, Any], epochs: int, batch_size: int,
 def merge_demonstrations(first: dict[str, Any], second: dict[str, Any]) -> dict[str, Any]:
     """The samples of two :func:`collect_demonstrations` results together (DAgger's aggregate)."""
     return {
-        "observations": {key: np.concatenate([value, second["observations"][key]])
-                         for key, value in first["observations"].items()},  # fmt: skip
+        "observations": {
+            key: np.concatenate([value, second["observations"][key]]) for key, value in first["observations"].items()
+        },  # fmt: skip
         "actions": np.concatenate([first["actions"], second["actions"]]),
         "returns": np.concatenate([first["returns"], second["returns"]]),
         "final_coverage": np.concatenate([first["final_coverage"], second["final_coverage"]]),

@@ -107,8 +107,14 @@ def test_train_with_a_teacher_records_the_warm_start(nbv_dataset, tmp_path, tiny
         nbv_dataset,
         total_timesteps=64,
         env=SMALL_ENV,
-        imitation={"teacher": "uniform-hemisphere", "episodes": 1, "epochs": 2, "batch_size": 8,
-                   "dagger_rounds": 1, "dagger_episodes": 1},  # fmt: skip
+        imitation={
+            "teacher": "uniform-hemisphere",
+            "episodes": 1,
+            "epochs": 2,
+            "batch_size": 8,
+            "dagger_rounds": 1,
+            "dagger_episodes": 1,
+        },  # fmt: skip
     )
     path = tmp_path / "train.yaml"
     path.write_text(yaml.safe_dump(config))
