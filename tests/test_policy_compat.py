@@ -76,3 +76,19 @@ def test_an_old_policy_accepts_entries_it_was_not_trained_on_and_refuses_missing
         policy.check_env(_Env(spaces.Dict({k: v for k, v in _space(True).spaces.items() if k != "step"})))
     with pytest.raises(ValueError, match="'poses'"):
         policy.check_env(_Env(_space(True, steps=6)))
+
+
+def test_evaluating_under_another_collision_rule_warns_and_keeps_the_evaluations_rule():
+    from nbvtai.config import EnvConfig, merge
+    from nbvtai.policies.learned import observation_compatible
+
+    trained = merge(EnvConfig(), {"collision": {"check": "pose"}, "action": {"kind": "continuous"}})
+    with pytest.warns(UserWarning, match="collision.check: pose"):
+        evaluated = observation_compatible(EnvConfig(), trained)
+    assert evaluated.collision.check == "path" and evaluated.action.kind == "continuous"
+    teleported = merge(EnvConfig(), {"collision": {"check": "pose"}})
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert observation_compatible(teleported, trained).collision.check == "pose"

@@ -366,8 +366,16 @@ def observation_compatible(config: EnvConfig, trained: EnvConfig) -> EnvConfig:
 
     The evaluation camera and coverage voxel may differ from training (the observation does not depend
     on the depth resolution); the grid, the grayscale views, the pose history length and the action
-    space may not.
+    space may not. The collision rule is the evaluation's to choose, but a policy evaluated under another
+    rule than it was trained with meets moves it never learnt the consequences of: that warns.
     """
+    if config.collision.check != trained.collision.check:
+        warnings.warn(
+            f"the policy was trained with collision.check: {trained.collision.check} and is evaluated with "
+            f"{config.collision.check}; pass an env config with collision: {{check: {trained.collision.check}}} "
+            "to evaluate it as trained",
+            stacklevel=2,
+        )
     return merge(
         config,
         {
