@@ -15,6 +15,12 @@ def table_command(
     readme: Path = typer.Option(
         None, "--readme", help="Also write the table into this file, between its two results-table markers."
     ),
+    section: str = typer.Option(
+        None,
+        "--section",
+        help="With --readme: write between the markers of this named table instead "
+        "('<!-- generated table NAME: ...' and '<!-- end of the generated NAME table -->').",
+    ),
 ) -> None:
     """Print a markdown table of reports: policy, AUC %, FCR %, Chamfer L1 (m), path (m); sorted by AUC."""
     from nbvtai.files import write_text_atomically
@@ -23,7 +29,11 @@ def table_command(
 
     try:
         table = results_table([read_report(path) for path in reports], sources=[str(path) for path in reports])
-        text = None if readme is None else replace_readme_table(readme.read_text(encoding="utf-8"), table, str(readme))
+        text = (
+            None
+            if readme is None
+            else replace_readme_table(readme.read_text(encoding="utf-8"), table, str(readme), section)
+        )
     except FileNotFoundError as error:
         raise fail(f"{readme}: no such file") from error
     except ValueError as error:

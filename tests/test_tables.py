@@ -12,6 +12,7 @@ from nbvtai.reports import read_report
 from nbvtai.tables import (
     README_BEGIN,
     README_END,
+    readme_markers,
     readme_table,
     replace_readme_table,
     results_table,
@@ -83,6 +84,24 @@ def test_readme_table_is_replaced_between_its_markers_only():
     assert readme_table(new) == "| new |"
     with pytest.raises(ValueError, match=r"^NOTES\.md: no generated results table"):
         readme_table("# no markers\n", source="NOTES.md")
+
+
+def test_a_named_table_is_replaced_between_its_own_markers():
+    begin, end = readme_markers("teleport")
+    text = f"{README_BEGIN}\n| results |\n{README_END}\n{begin} nbv table t/*.json -->\n| old |\n{end}\n"
+    new = replace_readme_table(text, "| new |", section="teleport")
+    assert readme_table(new, section="teleport") == "| new |" and readme_table(new) == "| results |"
+    assert f"{begin} nbv table t/*.json -->" in new
+    with pytest.raises(ValueError, match=r"^NOTES\.md: no generated other table"):
+        readme_table(text, source="NOTES.md", section="other")
+
+
+def test_reports_of_two_collision_rules_are_refused_in_one_table():
+    path_rule = _report("a", [0], 0.5, 0.6, 0.1, 10.0)  # a report without the key: the path rule
+    pose_rule = _report("b", [0], 0.6, 0.6, 0.1, 10.0, config={"collision": {"check": "pose"}})
+    assert len(results_table([path_rule, {**path_rule, "config": {"collision": {"check": "path"}}}]).splitlines()) == 4
+    with pytest.raises(ValueError, match="collision_check is 'pose' but a.json has 'path'"):
+        results_table([path_rule, pose_rule], sources=["a.json", "b.json"])
 
 
 @pytest.fixture(scope="module")
