@@ -22,7 +22,7 @@ from nbvtai.data.params import (
     PreprocessError,
     PreprocessParams,
 )
-from nbvtai.data.pipeline import PreprocessReport, preprocess, run_jobs, write_manifest
+from nbvtai.data.pipeline import PreprocessReport, SceneRunner, local_scenes, preprocess, run_jobs, write_manifest
 from nbvtai.data.recipes import ProceduralRecipe, Recipe, build_recipe, load_recipe, recipe_jobs
 from nbvtai.data.scene import SceneResult, array_file_sha256, process_scene, scene_is_complete
 from nbvtai.data.splits import DEFAULT_SPLIT, hash_split, parse_split
@@ -43,6 +43,7 @@ __all__ = [
     "Recipe",
     "SceneJob",
     "SceneResult",
+    "SceneRunner",
     "array_file_sha256",
     "build_recipe",
     "download_jobs",
@@ -50,6 +51,7 @@ __all__ = [
     "find_mesh_files",
     "hash_split",
     "load_recipe",
+    "local_scenes",
     "parse_split",
     "preprocess",
     "procedural_jobs",

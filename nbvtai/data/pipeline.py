@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import multiprocessing
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -50,8 +50,37 @@ class PreprocessReport:
         return [r for r in self.results if r.status == "failed"]
 
 
+SceneRunner = Callable[[Sequence[SceneJob], Path, PreprocessParams], Iterator[SceneResult]]
+"""Runs scene jobs into a dataset folder and yields each result as its scene is complete on disk, in any order;
+closing the iterator stops the work still running. :func:`local_scenes` runs them on this machine,
+``nbvtai.scale_out.RayScenes`` on a Ray cluster."""
+
+
 def _process_packed(args: tuple[SceneJob, str, PreprocessParams]) -> SceneResult:
     return process_scene(*args)
+
+
+def local_scenes(workers: int = 1) -> SceneRunner:
+    """A :data:`SceneRunner` over ``workers`` spawned processes (in this process when 1)."""
+
+    def run(jobs: Sequence[SceneJob], out: Path, params: PreprocessParams) -> Iterator[SceneResult]:
+        args = [(job, str(out), params) for job in jobs]
+        if workers <= 1 or len(jobs) <= 1:
+            yield from (_process_packed(a) for a in args)
+            return
+        pool = multiprocessing.get_context("spawn").Pool(min(workers, len(jobs)))
+        finished = False
+        try:
+            yield from pool.imap_unordered(_process_packed, args)
+            finished = True
+        finally:
+            if finished:
+                pool.close()
+            else:  # closed early (strict): stop the scenes still running
+                pool.terminate()
+            pool.join()
+
+    return run
 
 
 def run_jobs(
@@ -62,8 +91,12 @@ def run_jobs(
     strict: bool = False,
     progress: bool = True,
     extra_manifest: dict[str, Any] | None = None,
+    scenes: SceneRunner | None = None,
 ) -> PreprocessReport:
     """Preprocess ``jobs`` into ``out_dir`` (in ``workers`` spawned processes) and write the manifest.
+
+    ``scenes`` runs the jobs elsewhere instead (a Ray cluster: ``nbvtai.scale_out.RayScenes``); the manifest,
+    the progress bar and the report are the same.
 
     Raises:
         PreprocessError: every job failed, or one failed while ``strict`` (the manifest is written first).
@@ -100,28 +133,16 @@ def run_jobs(
     )
     with Progress(*columns, disable=not progress, transient=False) as bar:
         task = bar.add_task("scenes", total=len(jobs), last="")
-        args = [(job, str(out), params) for job in jobs]
-        if workers > 1 and len(jobs) > 1:
-            context = multiprocessing.get_context("spawn")
-            pool = context.Pool(min(workers, len(jobs)))
-            results_iter: Iterable[SceneResult] = pool.imap_unordered(_process_packed, args)
-        else:
-            pool = None
-            results_iter = (_process_packed(a) for a in args)
+        results = (scenes or local_scenes(workers))(jobs, out, params)
         try:
-            for result in results_iter:
+            for result in results:
                 report.results.append(result)
                 bar.update(task, advance=1, last=f"{result.name}: {result.status}")
                 if strict and result.status == "failed":
                     stop_reason = result.reason
                     break
         finally:
-            if pool is not None:
-                if stop_reason is not None:
-                    pool.terminate()
-                else:
-                    pool.close()
-                pool.join()
+            results.close()
     report.seconds = time.perf_counter() - start
     write_manifest(out, jobs, report, params, extra_manifest or {})
     if stop_reason is not None:
@@ -182,6 +203,7 @@ def preprocess(
     sampler: str = _DEFAULT.sampler,
     progress: bool = True,
     procedural_count: int = 0,
+    scenes: SceneRunner | None = None,
 ) -> PreprocessReport:
     """Preprocess mesh files (and/or procedural houses) into a dataset folder.
 
@@ -205,6 +227,7 @@ def preprocess(
         sampler: 'poisson' or 'blue-noise'.
         progress: show a progress bar.
         procedural_count: number of procedural houses to add.
+        scenes: where the scenes run (default: ``workers`` local processes; see :func:`run_jobs`).
     """
     params = PreprocessParams(
         up_axis=up_axis,
@@ -223,4 +246,4 @@ def preprocess(
         jobs += procedural_jobs(procedural_count - test - val, test, seed, val)
     if not jobs:
         raise DatasetError("no inputs: name mesh files, folders or globs, or ask for procedural houses")
-    return run_jobs(jobs, out_dir, params, workers=workers, strict=strict, progress=progress)
+    return run_jobs(jobs, out_dir, params, workers=workers, strict=strict, progress=progress, scenes=scenes)

@@ -21,7 +21,7 @@ from nbvtai.config import load_config
 from nbvtai.data.downloads import FileSet, download_jobs
 from nbvtai.data.inputs import SceneJob, file_jobs, procedural_jobs
 from nbvtai.data.params import DatasetError, PreprocessParams
-from nbvtai.data.pipeline import PreprocessReport, run_jobs
+from nbvtai.data.pipeline import PreprocessReport, SceneRunner, run_jobs
 from nbvtai.data.splits import DEFAULT_SPLIT
 
 
@@ -107,14 +107,17 @@ def build_recipe(
     strict: bool = False,
     progress: bool = True,
     root: str | Path | None = None,
+    scenes: SceneRunner | None = None,
 ) -> PreprocessReport:
     """Build (or complete) the dataset that a recipe describes in ``out_dir``.
 
     ``root`` is the download folder of a recipe with ``files`` (``nbv preprocess --root``); it overrides
-    the recipe's ``root``.
+    the recipe's ``root``. ``scenes`` runs the scenes elsewhere (see :func:`nbvtai.data.pipeline.run_jobs`).
     """
     recipe = load_recipe(recipe_path)
     jobs = recipe_jobs(recipe, recipe_path, root)
     extra = {"recipe": {"path": str(recipe_path), "name": recipe.name or Path(recipe_path).stem}}
     params = recipe.params
-    return run_jobs(jobs, out_dir, params, workers=workers, strict=strict, progress=progress, extra_manifest=extra)
+    return run_jobs(
+        jobs, out_dir, params, workers=workers, strict=strict, progress=progress, extra_manifest=extra, scenes=scenes
+    )
