@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +27,31 @@ from nbvtai.policies.learned import LearnedPolicy, load_policy, observation_comp
 from nbvtai.reports import REPORT_VERSION
 
 
+def evaluation_env(
+    policy: Planner,
+    data: Dataset,
+    split: str,
+    views: int,
+    config: str | Path | EnvConfig | None,
+    num_envs: int,
+    num_scenes: int,
+) -> BatchedNBVEnv:
+    """The env :func:`run_episodes` evaluates ``num_scenes`` scenes of ``split`` in, ``num_envs`` at a time."""
+    cfg = resolve_config(config)
+    # A planner may fly T views whatever the training episode length; a learned policy's pose history
+    # has the length it was trained with, so its episodes end there (the curve is padded).
+    if cfg.episode.max_steps < views and not isinstance(policy, LearnedPolicy):
+        cfg = merge(cfg, {"episode": {"max_steps": views}})
+    return BatchedNBVEnv(data, split, num_envs=min(num_envs, num_scenes), config=cfg, seed=0, keep_points=True)
+
+
+def evaluation_batches(seeds: Sequence[int], num_scenes: int, num_envs: int) -> list[tuple[int, int]]:
+    """The batches of an evaluation, in the order of its episodes: ``(seed, index of the batch's first scene)``
+    for every seed and every ``min(num_envs, num_scenes)`` consecutive scenes."""
+    n = max(1, min(num_envs, num_scenes))
+    return [(int(seed), start) for seed in seeds for start in range(0, num_scenes, n)]
+
+
 def run_episodes(
     policy: Planner,
     dataset: str | Path | Dataset,
@@ -38,6 +63,7 @@ def run_episodes(
     scenes: Sequence[str] | None = None,
     on_batch: Callable[[int], None] | None = None,
     env: BatchedNBVEnv | None = None,
+    batches: Sequence[tuple[int, int]] | None = None,
 ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
     """Run ``policy`` for ``views`` views on every scene of ``split`` and every seed.
 
@@ -52,6 +78,9 @@ def run_episodes(
         scenes: a subset of the split's scene names.
         on_batch: called with the number of episodes finished after every batch (progress bars).
         env: reuse an env built for this dataset and split (its num_envs decides the batch size).
+        batches: the ``(seed, start)`` batches to run, of those :func:`evaluation_batches` lists (default:
+            all, in that order). An episode depends only on its batch, so the batches of one evaluation can
+            be shared out among processes (``nbvtai.scale_out``) and their episodes joined in this order.
 
     Returns:
         The episodes' metrics, and facts for the report (e.g. the hemisphere radius per scene).
@@ -61,12 +90,7 @@ def run_episodes(
     data = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
     names = list(scenes) if scenes is not None else data.scenes(split)
     if env is None:
-        cfg = resolve_config(config)
-        # A planner may fly T views whatever the training episode length; a learned policy's pose history
-        # has the length it was trained with, so its episodes end there (the curve is padded).
-        if cfg.episode.max_steps < views and not isinstance(policy, LearnedPolicy):
-            cfg = merge(cfg, {"episode": {"max_steps": views}})
-        env = BatchedNBVEnv(data, split, num_envs=min(num_envs, len(names)), config=cfg, seed=0, keep_points=True)
+        env = evaluation_env(policy, data, split, views, config, num_envs, len(names))
     index_of = {name: k for k, name in enumerate(env.scene_names)}
     missing = [n for n in names if n not in index_of]
     if missing:
@@ -74,52 +98,173 @@ def run_episodes(
     episodes: list[EpisodeMetrics] = []
     facts: dict[str, Any] = {}
     n = env.num_envs
-    for seed in seeds:
-        for start in range(0, len(names), n):
-            batch = names[start : start + n]
-            # A short last batch is padded with repeats of its first scene, whose episodes are dropped.
-            ids = [index_of[name] for name in batch] + [index_of[batch[0]]] * (n - len(batch))
-            obs, _ = env.reset(seed=int(seed) * 1_000_003 + start, scene_ids=ids)
-            policy.reset(env, seed=int(seed) * 1_000_003 + start)
-            curves = np.zeros((n, views), np.float64)
-            poses = np.zeros((views, n, env.num_drones, 5), np.float32)
-            collided = np.zeros((views, n), bool)
-            curves[:, 0] = env.coverage.ratio()
-            poses[0] = env.poses
-            for t in range(1, views):
-                actions = policy.act(env, obs)
-                obs, _, _, _, infos = env.step(actions)
-                curves[:, t] = env.coverage.ratio()
-                poses[t] = env.poses
-                collided[t] = np.any([infos[a]["collision"] for a in env.possible_agents], axis=0)
-            for k, name in enumerate(batch):
-                scene = index_of[name]
-                ended = _episode_end(env, k, views)
-                episodes.append(
-                    episode_metrics(
-                        curves[k, :ended],
-                        views,
-                        poses[:ended, k],
-                        collided[:ended, k],
-                        reconstructed=env.coverage.reconstructed_points(k),
-                        gt_points=env.gt_points(scene),
-                        scene=name,
-                        seed=int(seed),
-                        flown_m=float(env.flown_m[k].sum()),
-                    )
+    for seed, start in evaluation_batches(seeds, len(names), n) if batches is None else batches:
+        batch = names[start : start + n]
+        # A short last batch is padded with repeats of its first scene, whose episodes are dropped.
+        ids = [index_of[name] for name in batch] + [index_of[batch[0]]] * (n - len(batch))
+        obs, _ = env.reset(seed=int(seed) * 1_000_003 + start, scene_ids=ids)
+        policy.reset(env, seed=int(seed) * 1_000_003 + start)
+        curves = np.zeros((n, views), np.float64)
+        poses = np.zeros((views, n, env.num_drones, 5), np.float32)
+        collided = np.zeros((views, n), bool)
+        curves[:, 0] = env.coverage.ratio()
+        poses[0] = env.poses
+        for t in range(1, views):
+            actions = policy.act(env, obs)
+            obs, _, _, _, infos = env.step(actions)
+            curves[:, t] = env.coverage.ratio()
+            poses[t] = env.poses
+            collided[t] = np.any([infos[a]["collision"] for a in env.possible_agents], axis=0)
+        for k, name in enumerate(batch):
+            scene = index_of[name]
+            ended = _episode_end(env, k, views)
+            episodes.append(
+                episode_metrics(
+                    curves[k, :ended],
+                    views,
+                    poses[:ended, k],
+                    collided[:ended, k],
+                    reconstructed=env.coverage.reconstructed_points(k),
+                    gt_points=env.gt_points(scene),
+                    scene=name,
+                    seed=int(seed),
+                    flown_m=float(env.flown_m[k].sum()),
                 )
-            for key, value in policy.describe(env).items():
-                per_scene = facts.setdefault(key, {})
-                for k, name in enumerate(batch):
-                    per_scene[name] = value[k]
-            if on_batch is not None:
-                on_batch(len(batch))
+            )
+        for key, value in policy.describe(env).items():
+            per_scene = facts.setdefault(key, {})
+            for k, name in enumerate(batch):
+                per_scene[name] = value[k]
+        if on_batch is not None:
+            on_batch(len(batch))
     return episodes, facts
 
 
 def _episode_end(env: BatchedNBVEnv, k: int, views: int) -> int:
     """Views that belong to env k's episode (all T unless it ended early; the rest is padding)."""
     return int(min(env.step_count[k], views))
+
+
+@dataclass
+class EvaluationPlan:
+    """What :func:`evaluate` runs, resolved from its arguments; every process of a shared-out evaluation
+    resolves the same plan from the same arguments (``nbvtai.scale_out``)."""
+
+    arguments: dict[str, Any]
+    """:func:`evaluate`'s arguments the plan was resolved from (:func:`plan_evaluation`)."""
+    planner: Planner
+    name: str
+    """The policy's name in the report."""
+    seeds: tuple[int, ...]
+    env_config: EnvConfig
+    data: Dataset
+    scenes: list[str]
+    """The scenes evaluated, in the order of the report's episodes."""
+
+    @property
+    def batches(self) -> list[tuple[int, int]]:
+        """Every batch of the evaluation, in the order of its episodes (:func:`evaluation_batches`)."""
+        return evaluation_batches(self.seeds, len(self.scenes), self.arguments["num_envs"])
+
+
+BatchRunner = Callable[
+    [EvaluationPlan, Sequence[tuple[int, int]], Callable[[int], None] | None], tuple[list[EpisodeMetrics], dict]
+]
+"""Runs a plan's batches (calling ``on_batch`` with each batch's episode count as it finishes) and returns their
+episodes and facts in the order of the batches: :func:`local_batches` here, ``nbvtai.scale_out.RayBatches`` on
+a Ray cluster."""
+
+
+def plan_evaluation(arguments: dict[str, Any]) -> EvaluationPlan:
+    """Load the policy, its env config and the dataset from :func:`evaluate`'s arguments (a dict by name:
+    ``policy, dataset, split, views, seeds, config, num_envs, checkpoint, scenes, trust``)."""
+    a = arguments
+    env_config = resolve_config(a["config"])
+    if a["checkpoint"] is not None:
+        planner, saved = load_policy(a["checkpoint"], trust=a["trust"])
+        if saved is not None:
+            env_config = saved if a["config"] is None else observation_compatible(env_config, saved)
+        elif a["config"] is None:
+            # The policy file does not say which action map (box or orbit) or camera the policy knows.
+            raise FileNotFoundError(
+                f"{a['checkpoint']}: no config of its run beside it (<name>.yaml, or config.yaml beside it or one "
+                "folder up); copy the run's config.yaml there, or pass the env config it was trained with"
+            )
+        name = planner.name
+    elif isinstance(a["policy"], Planner):
+        planner, name = a["policy"], a["policy"].name
+    else:
+        planner, name = make_planner(a["policy"]), a["policy"]
+    seeds = a["seeds"]
+    if seeds is None:
+        seeds = (0, 1, 2, 3, 4) if name.startswith("random") else (0,)
+    data = Dataset(a["dataset"])
+    return EvaluationPlan(
+        arguments=dict(a),
+        planner=planner,
+        name=name,
+        seeds=tuple(int(s) for s in seeds),
+        env_config=env_config,
+        data=data,
+        scenes=list(a["scenes"]) if a["scenes"] is not None else data.scenes(a["split"]),
+    )
+
+
+def plan_env(plan: EvaluationPlan, config: EnvConfig | None = None) -> BatchedNBVEnv:
+    """The env a plan's batches run in (``config`` instead of the plan's, e.g. on another arch)."""
+    a = plan.arguments
+    return evaluation_env(
+        plan.planner, plan.data, a["split"], a["views"], config or plan.env_config, a["num_envs"], len(plan.scenes)
+    )
+
+
+def run_plan_batches(
+    plan: EvaluationPlan,
+    batches: Sequence[tuple[int, int]],
+    env: BatchedNBVEnv,
+    on_batch: Callable[[int], None] | None = None,
+) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
+    """The episodes and facts of some of a plan's batches, in ``env`` (:func:`plan_env`)."""
+    a = plan.arguments
+    return run_episodes(
+        plan.planner, plan.data, a["split"], a["views"], scenes=plan.scenes, on_batch=on_batch, env=env,
+        batches=batches,
+    )  # fmt: skip
+
+
+def local_batches(
+    plan: EvaluationPlan, batches: Sequence[tuple[int, int]], on_batch: Callable[[int], None] | None = None
+) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
+    """The :data:`BatchRunner` of one process: every batch in one env."""
+    return run_plan_batches(plan, batches, plan_env(plan), on_batch)
+
+
+def evaluation_report(
+    plan: EvaluationPlan, episodes: Sequence[EpisodeMetrics], facts: dict[str, Any], started: float
+) -> dict[str, Any]:
+    """The report of a plan's episodes (in :func:`evaluation_batches` order); ``started`` is the ``time.time()``
+    the evaluation began at."""
+    a = plan.arguments
+    return {
+        "report_version": REPORT_VERSION,
+        "policy": plan.name,
+        "checkpoint": None if a["checkpoint"] is None else str(a["checkpoint"]),
+        "dataset": str(plan.data.path),
+        # The scenes' content and parameters (Dataset.content_sha256); the key keeps its name for old reports.
+        "dataset_manifest_sha256": plan.data.content_sha256(),
+        "split": a["split"],
+        "views": int(a["views"]),
+        "seeds": list(plan.seeds),
+        "num_scenes": len(plan.scenes),
+        "depth_resolution": [plan.env_config.camera.depth_width, plan.env_config.camera.depth_height],
+        "coverage_voxel_m": plan.env_config.coverage.voxel_size_m,
+        "summary": summarize(episodes),
+        "episodes": [asdict(e) for e in episodes],
+        "facts": facts,
+        "config": to_dict(plan.env_config),
+        "code_version": nbvtai.__version__,
+        "wall_time_s": time.time() - started,
+    }
 
 
 def evaluate(
@@ -134,54 +279,21 @@ def evaluate(
     scenes: Sequence[str] | None = None,
     on_batch: Callable[[int], None] | None = None,
     trust: bool = False,
+    runner: BatchRunner | None = None,
 ) -> dict[str, Any]:
     """Evaluate a baseline (by name) or a checkpoint on a dataset split; return the report dict.
 
     Random baselines default to seeds 0 to 4 (the supplement's protocol), the others to seed 0.
     ``checkpoint`` is a policy file (``.safetensors``); an SB3 zip loads only with ``trust`` (its loading
     unpickles, and so can run, whatever it holds), see :func:`nbvtai.policies.learned.load_policy`.
+    ``runner`` runs the batches elsewhere (a Ray cluster: ``nbvtai.scale_out.RayBatches``); the report is
+    the same.
     """
     started = time.time()
-    env_config = resolve_config(config)
-    if checkpoint is not None:
-        planner, saved = load_policy(checkpoint, trust=trust)
-        if saved is not None:
-            env_config = saved if config is None else observation_compatible(env_config, saved)
-        elif config is None:
-            # The policy file does not say which action map (box or orbit) or camera the policy knows.
-            raise FileNotFoundError(
-                f"{checkpoint}: no config of its run beside it (<name>.yaml, or config.yaml beside it or one folder "
-                "up); copy the run's config.yaml there, or pass the env config it was trained with"
-            )
-        name = planner.name
-    elif isinstance(policy, Planner):
-        planner, name = policy, policy.name
-    else:
-        planner, name = make_planner(policy), policy
-    if seeds is None:
-        seeds = (0, 1, 2, 3, 4) if name.startswith("random") else (0,)
-    data = Dataset(dataset)
-    episodes, facts = run_episodes(
-        planner, data, split, views, seeds, env_config, num_envs, scenes=scenes, on_batch=on_batch
-    )
-    report = {
-        "report_version": REPORT_VERSION,
-        "policy": name,
-        "checkpoint": None if checkpoint is None else str(checkpoint),
-        "dataset": str(data.path),
-        # The scenes' content and parameters (Dataset.content_sha256); the key keeps its name for old reports.
-        "dataset_manifest_sha256": data.content_sha256(),
-        "split": split,
-        "views": int(views),
-        "seeds": [int(s) for s in seeds],
-        "num_scenes": len(scenes) if scenes is not None else len(data.scenes(split)),
-        "depth_resolution": [env_config.camera.depth_width, env_config.camera.depth_height],
-        "coverage_voxel_m": env_config.coverage.voxel_size_m,
-        "summary": summarize(episodes),
-        "episodes": [asdict(e) for e in episodes],
-        "facts": facts,
-        "config": to_dict(env_config),
-        "code_version": nbvtai.__version__,
-        "wall_time_s": time.time() - started,
-    }
-    return report
+    arguments = {
+        "policy": policy, "dataset": dataset, "split": split, "views": views, "seeds": seeds, "config": config,
+        "num_envs": num_envs, "checkpoint": checkpoint, "scenes": scenes, "trust": trust,
+    }  # fmt: skip
+    plan = plan_evaluation(arguments)
+    episodes, facts = (runner or local_batches)(plan, plan.batches, on_batch)
+    return evaluation_report(plan, episodes, facts, started)
