@@ -35,7 +35,7 @@ import hashlib
 import math
 import re
 import shutil
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -621,17 +621,30 @@ def run_experiment(
     the plot are rewritten after every variant. Returns the table's data.
     """
     out = Path(out)
+    chosen = plan_run(experiment, out, only, force)
+    for k, variant in enumerate(chosen, start=1):
+        log(f"variant {k}/{len(chosen)}: {variant.name} ({variant.config.total_timesteps} env steps)")
+        for line in run_variant(variant, out, experiment.eval, progress):
+            log(line)
+        data = write_outputs(experiment, out)
+    return data
+
+
+def plan_run(experiment: Experiment, out: Path, only: Sequence[str] | None, force: bool) -> list[Variant]:
+    """The variants to run (those in ``only``, else all), after checking the datasets and ``out``'s plan."""
     chosen = select(experiment, only)
     check_data(chosen, experiment.eval)
     prepare_folder(experiment, out, force=force)
-    for k, variant in enumerate(chosen, start=1):
-        run = out / "variants" / variant.name
-        log(f"variant {k}/{len(chosen)}: {variant.name} ({variant.config.total_timesteps} env steps)")
-        done = train_variant(variant, run, progress=progress)
-        log(f"  training {done}: {trained_steps(run)} env steps")
-        for split in experiment.eval.splits:
-            report, made = evaluate_variant(variant, run, experiment.eval, split)
-            auc, fcr = _mean(report, "auc"), _mean(report, "final_coverage")
-            log(f"  {split}: AUC {_percent(auc)} %, FCR {_percent(fcr)} %" + ("" if made else " (evaluated before)"))
-        data = write_outputs(experiment, out)
-    return data
+    return chosen
+
+
+def run_variant(variant: Variant, out: Path, settings: EvalSettings, progress: bool = True) -> Iterator[str]:
+    """Train one variant into ``out/variants/NAME`` (or skip or resume it) and evaluate it on every split,
+    yielding a log line after each part."""
+    run = out / "variants" / variant.name
+    done = train_variant(variant, run, progress=progress)
+    yield f"  training {done}: {trained_steps(run)} env steps"
+    for split in settings.splits:
+        report, made = evaluate_variant(variant, run, settings, split)
+        auc, fcr = _mean(report, "auc"), _mean(report, "final_coverage")
+        yield f"  {split}: AUC {_percent(auc)} %, FCR {_percent(fcr)} %" + ("" if made else " (evaluated before)")
