@@ -8,6 +8,8 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from nbvtai.scale_out import ADDRESS_HELP
+
 from .app import app, console, fail
 
 
@@ -74,6 +76,12 @@ def eval_command(
         help="Allow --checkpoint to be an SB3 zip: loading one unpickles it, which can run any code, so only "
         "for a file you trust.",
     ),
+    ray: str | None = typer.Option(
+        None, "--ray", help=ADDRESS_HELP + " Ray actors evaluate batches of scenes; the report is the local one."
+    ),
+    ray_workers: int = typer.Option(
+        None, "--ray-workers", help="With --ray: actors (default: one per GPU of the cluster, else one per CPU)."
+    ),
 ) -> None:
     """Evaluate a baseline or a checkpoint on a dataset split: CR curves, AUC, FCR, accuracy, path length."""
     from nbvtai.data import DatasetError
@@ -98,6 +106,12 @@ def eval_command(
             transient=True,
         ) as bar:
             task = bar.add_task("eval", total=total)
+            runner = None
+            if ray is not None:
+                from nbvtai.scale_out import RayBatches, connect
+
+                connect(ray)
+                runner = RayBatches(ray_workers)
             report = evaluate(
                 policy or "",
                 dataset,
@@ -109,6 +123,7 @@ def eval_command(
                 checkpoint=checkpoint,
                 on_batch=lambda count: bar.advance(task, count),
                 trust=trust_checkpoint,
+                runner=runner,
             )
     except (DatasetError, ValueError, FileNotFoundError) as error:
         raise fail(str(error)) from error

@@ -6,6 +6,8 @@ from pathlib import Path
 
 import typer
 
+from nbvtai.scale_out import ADDRESS_HELP
+
 from .app import app, console, fail
 
 
@@ -46,6 +48,9 @@ def experiment_command(
         help="Accept an OUT planned with another file, budget or evaluation: variants whose training settings changed "
         "are retrained from scratch (their run folders deleted), those whose budget alone changed continue.",
     ),
+    ray: str | None = typer.Option(
+        None, "--ray", help=ADDRESS_HELP + " Each variant a Ray task (OUT on a filesystem every node shares)."
+    ),
 ) -> None:
     """Train each variant (a rerun skips finished ones and resumes a killed one), evaluate it on every split,
     and write the table (with the paper's figures beside it) and a coverage plot of all variants."""
@@ -57,7 +62,13 @@ def experiment_command(
         experiment = load_experiment(
             file, budget=budget, base=base, eval_config=eval_config, dataset=dataset, splits=_names(splits, "--splits")
         )
-        data = run_experiment(experiment, out, only=_names(only, "--only"), force=force, log=console.print)
+        if ray is None:
+            data = run_experiment(experiment, out, only=_names(only, "--only"), force=force, log=console.print)
+        else:
+            from nbvtai.scale_out import connect, run_experiment_on_ray
+
+            connect(ray)
+            data = run_experiment_on_ray(experiment, out, only=_names(only, "--only"), force=force, log=console.print)
     except (ConfigError, DatasetError, ValueError, FileNotFoundError, FileExistsError) as error:
         raise fail(str(error)) from error
     console.print(table_markdown(data), markup=False, highlight=False)

@@ -9,6 +9,7 @@ from rich.table import Table
 
 from nbvtai.data.params import PreprocessParams
 from nbvtai.data.splits import DEFAULT_SPLIT
+from nbvtai.scale_out import ADDRESS_HELP
 
 from .app import EXIT_FAILED, app, console, fail
 
@@ -69,6 +70,7 @@ def preprocess(
     strict: bool = typer.Option(False, help="Stop at the first bad mesh."),
     preview: Path | None = typer.Option(None, help="Also write a thumbnail grid PNG of the dataset's scenes."),
     progress: bool = typer.Option(True, help="Show a progress bar."),
+    ray: str | None = typer.Option(None, "--ray", help=ADDRESS_HELP + " One task per scene; --workers is ignored."),
 ) -> None:
     """Preprocess meshes into a dataset: rescale, GT points and voxels, distance field, splits, manifest."""
     from nbvtai import data
@@ -82,8 +84,16 @@ def preprocess(
     if root is not None and recipe is None:
         raise fail("--root goes with --recipe: it is the download folder of the files a recipe names")
     try:
+        scenes = None
+        if ray is not None:
+            from nbvtai.scale_out import RayScenes, connect
+
+            connect(ray)
+            scenes = RayScenes()
         if recipe is not None:
-            report = data.build_recipe(recipe, out, workers=workers, strict=strict, progress=progress, root=root)
+            report = data.build_recipe(
+                recipe, out, workers=workers, strict=strict, progress=progress, root=root, scenes=scenes
+            )
         else:
             report = data.preprocess(
                 inputs or [],
@@ -100,6 +110,7 @@ def preprocess(
                 sampler=sampler,
                 progress=progress,
                 procedural_count=count if procedural else 0,
+                scenes=scenes,
             )
     except data.PreprocessError as error:
         raise fail(str(error), EXIT_FAILED) from error

@@ -1,0 +1,278 @@
+"""Preprocessing and evaluation on a Ray cluster (nbvtai.scale_out): the outputs of a local run, faults survived.
+
+One local cluster (``ray.init(num_cpus=2)``) serves the module: Ray's start costs seconds on two busy cores.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from cli.main import app
+from nbvtai.data import ARRAY_FILES, Dataset, PreprocessParams, array_file_sha256, procedural_jobs, run_jobs
+
+PARAMS = PreprocessParams(points=1000, sampler="blue-noise", sdf_cell_m=1.0)
+"""Six tiny scenes: a thousand GT points, a 1 m distance field."""
+JOBS = procedural_jobs(4, 1, seed=0, val=1)
+VOLATILE_META = ("timings_s", "arrays")
+"""What meta.json records of how a scene was written (seconds taken; file sizes and mtimes beside the hashes)."""
+
+
+@pytest.fixture(scope="module")
+def ray_cluster():
+    import ray
+
+    ray.init(num_cpus=2, include_dashboard=False)
+    yield ray
+    ray.shutdown()
+
+
+@pytest.fixture(scope="module")
+def built(ray_cluster, tmp_path_factory):
+    """The six scenes preprocessed locally and on Ray."""
+    from nbvtai.scale_out import RayScenes
+
+    local, on_ray = tmp_path_factory.mktemp("local"), tmp_path_factory.mktemp("ray")
+    assert run_jobs(JOBS, local, PARAMS, progress=False).count("done") == len(JOBS)
+    report = run_jobs(JOBS, on_ray, PARAMS, progress=False, scenes=RayScenes())
+    assert report.count("done") == len(JOBS), report.failed
+    return local, on_ray
+
+
+def _meta(path: Path) -> dict:
+    meta = json.loads(path.read_text())
+    for key in VOLATILE_META:
+        meta.pop(key)
+    return meta
+
+
+def _same_scenes(local: Path, other: Path) -> None:
+    """The two folders hold the same scenes: array contents, gt_points.npy's bytes, meta and manifest."""
+    for job in JOBS:
+        a, b = local / job.name, other / job.name
+        assert sorted(p.name for p in b.iterdir()) == sorted(p.name for p in a.iterdir())
+        assert (a / "gt_points.npy").read_bytes() == (b / "gt_points.npy").read_bytes()
+        for name in ARRAY_FILES:  # an .npz's zip members carry their write time: compare the arrays
+            assert array_file_sha256(a / name) == array_file_sha256(b / name), (job.name, name)
+        assert _meta(a / "meta.json") == _meta(b / "meta.json")
+        recorded = json.loads((b / "meta.json").read_text())["arrays"]
+        assert {n: r["sha256"] for n, r in recorded.items()} == {n: array_file_sha256(b / n) for n in ARRAY_FILES}
+    manifests = [json.loads((d / "manifest.json").read_text()) for d in (local, other)]
+    for manifest in manifests:
+        manifest.pop("seconds")
+    assert manifests[0] == manifests[1]
+    assert Dataset(local).content_sha256() == Dataset(other).content_sha256()
+
+
+def test_preprocessing_on_ray_writes_the_local_dataset(built):
+    _same_scenes(*built)
+
+
+def test_a_restarted_ray_run_rebuilds_only_what_is_missing(built, tmp_path):
+    import shutil
+
+    from nbvtai.scale_out import RayScenes
+
+    _, on_ray = built
+    copy = tmp_path / "copy"
+    shutil.copytree(on_ray, copy)
+    (copy / "manifest.json").unlink()  # the driver died before its end
+    shutil.rmtree(copy / JOBS[2].name)
+    before = {j.name: (copy / j.name / "meta.json").read_bytes() for j in JOBS if j != JOBS[2]}
+    report = run_jobs(JOBS, copy, PARAMS, progress=False, scenes=RayScenes())
+    assert (report.count("done"), report.count("skipped")) == (1, len(JOBS) - 1)
+    assert {name: (copy / name / "meta.json").read_bytes() for name in before} == before
+    _same_scenes(built[0], copy)
+
+
+def _ray_task_pids(name: str) -> list[int]:
+    """Processes whose title is ``ray::NAME`` (Ray retitles a worker while it runs a task)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                if (entry / "cmdline").read_bytes().startswith(f"ray::{name}".encode()):
+                    pids.append(int(entry.name))
+            except OSError:
+                pass
+    return pids
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds Ray's worker processes in /proc")
+def test_a_worker_killed_mid_run_is_retried_and_every_scene_is_written_once(ray_cluster, tmp_path):
+    from nbvtai.scale_out import RayScenes
+
+    params = PreprocessParams(points=3000, sampler="poisson", sdf_cell_m=0.5)  # seconds a scene
+    killed: list[int] = []
+
+    def kill_one_worker() -> None:
+        deadline = time.time() + 120
+        while not killed and time.time() < deadline:
+            pids = _ray_task_pids("preprocess_scene")
+            if pids:
+                os.kill(pids[0], signal.SIGKILL)
+                killed.append(pids[0])
+            time.sleep(0.05)
+
+    killer = threading.Thread(target=kill_one_worker)
+    killer.start()
+    report = run_jobs(JOBS, tmp_path, params, progress=False, scenes=RayScenes())
+    killer.join()
+    assert killed, "no worker was seen running a scene"
+    names = [r.name for r in report.results]
+    assert sorted(names) == sorted(j.name for j in JOBS)  # each once
+    assert report.count("done") == len(JOBS), report.failed
+    data = Dataset(tmp_path)
+    assert sorted(data.scenes()) == sorted(names)
+    for name in names:
+        assert data.gt_points(name).shape == (3000, 3)
+        assert data.load_mesh(name).num_triangles > 0
+        assert not list((tmp_path / name).glob(".*tmp*"))
+    # the retried scene is the scene any run builds: its arrays hash as meta.json records them
+    for name in names:
+        recorded = json.loads((tmp_path / name / "meta.json").read_text())["arrays"]
+        assert all(recorded[n]["sha256"] == array_file_sha256(tmp_path / name / n) for n in ARRAY_FILES)
+
+
+def _eval(dataset: Path, config: Path, out: Path, *ray: str) -> dict:
+    args = ["eval", "--policy", "random-hemisphere", "--dataset", str(dataset), "--split", "train", "--views", "5"]
+    args += ["--seeds", "0,1", "--num-envs", "2", "--config", str(config), "--out", str(out), *ray]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    report = json.loads(out.read_text())
+    report.pop("wall_time_s")
+    return report
+
+
+def test_evaluation_on_ray_actors_gives_the_local_report(built, tmp_path):
+    """4 scenes x 2 seeds in batches of 2: four batches shared by two actors, joined into the local report."""
+    _, dataset = built
+    config = tmp_path / "eval.yaml"
+    config.write_text("camera: {depth_width: 32, depth_height: 32, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n")
+    local = _eval(dataset, config, tmp_path / "local.json")
+    on_ray = _eval(dataset, config, tmp_path / "ray.json", "--ray", "auto", "--ray-workers", "2")
+    assert len(local["episodes"]) == 8 and len({e["auc"] for e in local["episodes"]}) > 1
+    # json.dumps: NaN (an empty reconstruction) equals itself there
+    assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
+    assert (tmp_path / "ray.csv").read_text() == (tmp_path / "local.csv").read_text()
+
+
+def test_cli_preprocess_on_ray_is_resumable(ray_cluster, tmp_path):
+    args = ["preprocess", "--procedural", "houses", "--count", "2", "--out", str(tmp_path / "d"), "--points", "500"]
+    args += ["--sampler", "blue-noise", "--sdf-cell", "1.0", "--no-progress", "--ray", "auto"]
+    first = CliRunner().invoke(app, args)
+    assert first.exit_code == 0, first.output
+    assert len(Dataset(tmp_path / "d").scenes()) == 2
+    again = CliRunner().invoke(app, args)
+    assert again.exit_code == 0 and "2 │" in again.output  # two skipped
+
+
+def test_without_the_flag_ray_is_never_imported(tmp_path):
+    code = (
+        "import sys; from typer.testing import CliRunner; from cli.main import app; import nbvtai.scale_out; "
+        "r = CliRunner().invoke(app, ['preprocess', '--procedural', 'houses', '--count', '1', "
+        f"'--out', {str(tmp_path)!r}, '--points', '300', '--sampler', 'blue-noise', '--sdf-cell', '1.0', "
+        "'--no-progress']); "
+        "assert r.exit_code == 0, r.output; assert 'ray' not in sys.modules, 'ray was imported'"
+    )
+    root = str(Path(__file__).resolve().parents[1])
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [root, os.environ.get("PYTHONPATH")]))}
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=root)
+    assert result.returncode == 0, result.stderr
+    assert np.load(next(tmp_path.glob("*/gt_points.npy"))).shape == (300, 3)
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for_port(port: int, seconds: float) -> None:
+    import socket
+
+    deadline = time.time() + seconds
+    while time.time() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.5)
+    raise TimeoutError(f"nothing listens on 127.0.0.1:{port} after {seconds} s")
+
+
+TWO_NODE_CHILD = """
+import json, sys, time
+sys.path.insert(0, {tests!r})
+import ray
+import test_scale_out as t
+from nbvtai.data import run_jobs
+from nbvtai.scale_out import RayScenes, connect
+
+connect({address!r})
+deadline = time.time() + 120
+while sum(n["Alive"] for n in ray.nodes()) < 2 and time.time() < deadline:
+    time.sleep(0.5)
+nodes = sum(n["Alive"] for n in ray.nodes())
+report = run_jobs(t.JOBS, {out!r}, t.PARAMS, progress=False, scenes=RayScenes())
+on_ray = t._eval({out!r}, {config!r}, {report_path!r}, "--ray", {address!r}, "--ray-workers", "2")
+print(json.dumps({{"nodes": nodes, "done": report.count("done")}}))
+"""
+
+
+@pytest.mark.slow
+def test_a_two_node_cluster_gives_the_local_outputs(built, tmp_path):
+    """A head and a second node (`ray start`, one CPU each, both on 127.0.0.1): the same dataset and report."""
+    root = Path(__file__).resolve().parents[1]
+    ray_cli = str(Path(sys.executable).parent / "ray")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(filter(None, [str(root), os.environ.get("PYTHONPATH")]))}
+    port = _free_port()
+    address = f"127.0.0.1:{port}"
+    common = ["--num-cpus", "1", "--block", "--disable-usage-stats"]
+    nodes = [
+        subprocess.Popen(
+            [ray_cli, "start", "--head", "--node-ip-address", "127.0.0.1", "--port", str(port)]
+            + ["--include-dashboard", "false", *common],
+            env=env,
+        )
+    ]
+    try:
+        _wait_for_port(port, 120)
+        nodes.append(
+            subprocess.Popen(
+                [ray_cli, "start", "--address", address, "--node-ip-address", "127.0.0.1", *common], env=env
+            )
+        )
+        config = tmp_path / "eval.yaml"
+        config.write_text("camera: {depth_width: 32, depth_height: 32, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n")
+        out, report_path = tmp_path / "dataset", tmp_path / "ray.json"
+        code = TWO_NODE_CHILD.format(
+            tests=str(root / "tests"), address=address, out=str(out), config=str(config), report_path=str(report_path)
+        )
+        child = subprocess.run(
+            [sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True, timeout=900
+        )
+        assert child.returncode == 0, child.stderr[-4000:]
+        outcome = json.loads(child.stdout.strip().splitlines()[-1])
+        print("two-node run:", outcome)
+        assert outcome == {"nodes": 2, "done": len(JOBS)}
+    finally:
+        for node in reversed(nodes):  # `ray start --block` stops its node's processes when terminated
+            node.terminate()
+            node.wait(timeout=60)
+    _same_scenes(built[0], out)
+    local = _eval(out, config, tmp_path / "local.json")
+    on_ray = json.loads(report_path.read_text())
+    on_ray.pop("wall_time_s")
+    assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
