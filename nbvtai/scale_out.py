@@ -70,8 +70,8 @@ def connect(address: str) -> dict[str, float]:
 
     if not ray.is_initialized():
         try:
-            if address == "local":
-                ray.init(include_dashboard=False)
+            if address == "local":  # a new cluster, never one that ray.init() would find running
+                ray.init(address="local", include_dashboard=False)
             else:
                 ray.init(address=address)
         except ConnectionError as error:

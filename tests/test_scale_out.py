@@ -32,7 +32,7 @@ VOLATILE_META = ("timings_s", "arrays")
 def ray_cluster():
     import ray
 
-    ray.init(num_cpus=2, include_dashboard=False)
+    ray.init(address="local", num_cpus=2, include_dashboard=False)
     yield ray
     ray.shutdown()
 
@@ -214,6 +214,7 @@ def _wait_for_port(port: int, seconds: float) -> None:
 
 TWO_NODE_CHILD = """
 import json, sys, time
+from pathlib import Path
 sys.path.insert(0, {tests!r})
 import ray
 import test_scale_out as t
@@ -226,8 +227,8 @@ while sum(n["Alive"] for n in ray.nodes()) < 2 and time.time() < deadline:
     time.sleep(0.5)
 nodes = sum(n["Alive"] for n in ray.nodes())
 report = run_jobs(t.JOBS, {out!r}, t.PARAMS, progress=False, scenes=RayScenes())
-on_ray = t._eval({out!r}, {config!r}, {report_path!r}, "--ray", {address!r}, "--ray-workers", "2")
-print(json.dumps({{"nodes": nodes, "done": report.count("done")}}))
+on_ray = t._eval(Path({out!r}), Path({config!r}), Path({report_path!r}), "--ray", {address!r}, "--ray-workers", "2")
+print("outcome:", json.dumps({{"nodes": nodes, "done": report.count("done")}}))
 """
 
 
@@ -264,7 +265,8 @@ def test_a_two_node_cluster_gives_the_local_outputs(built, tmp_path):
             [sys.executable, "-c", code], env=env, cwd=root, capture_output=True, text=True, timeout=900
         )
         assert child.returncode == 0, child.stderr[-4000:]
-        outcome = json.loads(child.stdout.strip().splitlines()[-1])
+        (line,) = [line for line in child.stdout.splitlines() if line.startswith("outcome:")]  # Ray's logs beside it
+        outcome = json.loads(line.removeprefix("outcome:"))
         print("two-node run:", outcome)
         assert outcome == {"nodes": 2, "done": len(JOBS)}
     finally:
