@@ -32,7 +32,7 @@ from typing import TYPE_CHECKING, Any
 
 from nbvtai.data.inputs import SceneJob
 from nbvtai.data.params import ARRAY_FILES, SCENE_FILES, PreprocessParams
-from nbvtai.data.scene import SceneResult, _remove_leftovers, array_file_record, process_scene, scene_is_complete
+from nbvtai.data.scene import SceneResult, _remove_leftovers, process_scene, scene_is_complete
 from nbvtai.files import write_atomically, write_json_atomically
 
 if TYPE_CHECKING:
@@ -103,13 +103,18 @@ def preprocess_scene(job: SceneJob, params: PreprocessParams) -> tuple[SceneResu
 
 def write_scene_files(scene_dir: Path, files: dict[str, bytes]) -> None:
     """Write a scene built elsewhere into ``scene_dir`` as :func:`process_scene` writes one: ``meta.json`` removed
-    first and written last, every file atomically; ``meta.json`` records the array files as written here."""
+    first and written last, every file atomically; ``meta.json`` records the array files as written here.
+
+    The arrays' hashes are the worker's (these are its bytes); only size and mtime are this disk's. Hashing
+    again here would cost the driver, which writes every scene of a job, more than the write itself.
+    """
     scene_dir.mkdir(parents=True, exist_ok=True)
     _remove_leftovers(scene_dir)
-    for name in ARRAY_FILES:
-        write_atomically(scene_dir / name, lambda tmp, data=files[name]: tmp.write_bytes(data))
     meta = json.loads(files["meta.json"])
-    meta["arrays"] = {name: array_file_record(scene_dir / name) for name in ARRAY_FILES}
+    for name in ARRAY_FILES:
+        path = write_atomically(scene_dir / name, lambda tmp, data=files[name]: tmp.write_bytes(data))
+        stat = path.stat()
+        meta["arrays"][name] = {**meta["arrays"][name], "bytes": stat.st_size, "mtime_ns": stat.st_mtime_ns}
     write_json_atomically(scene_dir / "meta.json", meta)
 
 
