@@ -278,3 +278,27 @@ def test_a_two_node_cluster_gives_the_local_outputs(built, tmp_path):
     on_ray = json.loads(report_path.read_text())
     on_ray.pop("wall_time_s")
     assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
+
+
+@pytest.mark.slow  # two training runs, each in a fresh Ray worker process (about 2 minutes on 2 busy cores)
+def test_an_experiment_on_ray_runs_each_variant_as_a_task_and_a_rerun_skips_them(
+    ray_cluster, nbv_dataset, tmp_path, tiny_train_config
+):
+    from test_experiment import _digests, _study_args
+
+    out = tmp_path / "study"
+    args = [*_study_args(tmp_path, nbv_dataset, out, tiny_train_config), "--only", "ratio_5,ratio_40", "--ray", "auto"]
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert "variant 2/2 finished" in result.output
+    table = json.loads((out / "table.json").read_text())
+    assert sorted(row["variant"] for row in table["rows"]) == ["ratio_40", "ratio_5"]
+    for row in table["rows"]:
+        report = json.loads((out / "variants" / row["variant"] / "eval_test.json").read_text())
+        assert report["policy"] == row["variant"] and len(report["episodes"]) == 2
+        assert row["auc"]["test"] == pytest.approx(report["summary"]["auc"]["mean"]) and row["steps"] == 64
+    before = _digests(out / "variants")
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    assert result.output.count("training finished before") == 2 and result.output.count("evaluated before") == 2
+    assert _digests(out / "variants") == before
