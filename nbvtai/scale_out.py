@@ -73,12 +73,34 @@ def connect(address: str) -> dict[str, float]:
             if address == "local":  # a new cluster, never one that ray.init() would find running
                 ray.init(address="local", include_dashboard=False)
             else:
+                _check_reachable(address)
                 ray.init(address=address)
         except ConnectionError as error:
             raise ScaleOutError(
                 f"no Ray cluster at {address!r} ({error}); start one with `ray start --head`, or use --ray local"
             ) from error
     return {k: float(v) for k, v in ray.cluster_resources().items()}
+
+
+def _check_reachable(address: str, timeout_s: float = 5.0) -> None:
+    """Raise ConnectionError unless the cluster's head answers at ``address`` (``auto``: the one ``ray start``
+    recorded on this machine) within ``timeout_s``: ``ray.init`` waits minutes for a head that is not there."""
+    import socket
+
+    if address.startswith("ray://"):
+        return  # Ray Client: ray.init gives up by itself
+    try:
+        from ray._private.services import canonicalize_bootstrap_address
+    except ImportError:  # the resolver moved in another Ray version: leave the waiting to ray.init
+        return
+    resolved = canonicalize_bootstrap_address(address)  # raises ConnectionError when `auto` finds no cluster
+    if resolved is None:
+        return
+    host, _, port = resolved.rpartition(":")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout_s).close()
+    except (OSError, ValueError) as error:
+        raise ConnectionError(f"nothing answers at {resolved}: {error}") from error
 
 
 def _cluster_count(resource: str) -> int:

@@ -10,6 +10,7 @@ import os
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from pathlib import Path
@@ -177,6 +178,15 @@ def test_cli_preprocess_on_ray_is_resumable(ray_cluster, tmp_path):
     assert again.exit_code == 0 and "2 │" in again.output  # two skipped
 
 
+def test_a_cluster_that_does_not_answer_is_a_one_line_error(built, tmp_path):
+    root = Path(__file__).resolve().parents[1]
+    args = [sys.executable, "-m", "cli.main", "eval", "--policy", "random", "--dataset", str(built[1])]
+    args += ["--out", str(tmp_path / "r.json"), "--ray", f"127.0.0.1:{_free_port()}"]
+    result = subprocess.run(args, capture_output=True, text=True, cwd=root, timeout=120)
+    assert result.returncode == 2, result.stderr
+    assert result.stderr.startswith("error: no Ray cluster at '127.0.0.1:") and "ray start --head" in result.stderr
+
+
 def test_without_the_flag_ray_is_never_imported(tmp_path):
     code = (
         "import sys; from typer.testing import CliRunner; from cli.main import app; import nbvtai.scale_out; "
@@ -273,6 +283,10 @@ def test_a_two_node_cluster_gives_the_local_outputs(built, tmp_path):
         for node in reversed(nodes):  # `ray start --block` stops its node's processes when terminated
             node.terminate()
             node.wait(timeout=60)
+        # `ray start --head` recorded the head for `ray.init("auto")` on this machine; it is gone now
+        recorded = Path(tempfile.gettempdir()) / "ray" / "ray_current_cluster"
+        if recorded.is_file() and recorded.read_text().strip().endswith(f":{port}"):
+            recorded.unlink()
     _same_scenes(built[0], out)
     local = _eval(out, config, tmp_path / "local.json")
     on_ray = json.loads(report_path.read_text())
