@@ -176,3 +176,30 @@ def test_readme_views_to_80_and_90_percent_coverage_follow_the_reports():
         f"needs {u[0]} and {u[1]} views and greedy-ig {i[0]} and {i[1]}."
     )
     assert claim in " ".join(ROOT.joinpath("README.md").read_text().split())
+
+
+def test_readme_teleport_table_is_what_nbv_table_prints_of_its_reports():
+    reports = sorted(ROOT.joinpath("results", "teleport").glob("*.json"))
+    assert reports, "results/teleport/ holds no reports"
+    result = runner.invoke(app, ["table", *map(str, reports)])
+    assert result.exit_code == 0, result.output
+    assert readme_table(ROOT.joinpath("README.md").read_text(), section="teleport") == result.stdout.strip()
+
+
+def test_readme_claims_about_the_box_policy_follow_the_teleport_reports():
+    box, uniform = (
+        read_report(ROOT / "results" / "teleport" / f"{n}.json") for n in ("gennbv_box_cpu", "uniform-hemisphere")
+    )
+    b, u = ([_views_to_reach(report, level) for level in (0.8, 0.9)] for report in (box, uniform))
+    by_scene = {e["scene"]: e["auc"] for e in uniform["episodes"]}
+    wins = sum(e["auc"] > by_scene[e["scene"]] for e in box["episodes"])
+    fcr_gap = 100 * (uniform["summary"]["final_coverage"]["mean"] - box["summary"]["final_coverage"]["mean"])
+    claims = (
+        f"It beats `uniform-hemisphere`, its teacher, on {wins} of the {len(box['episodes'])} test houses.",
+        f"Its mean coverage passes 80 % at view {b[0]} and 90 % at view {b[1]}, where uniform-hemisphere needs "
+        f"{u[0]} and {u[1]}.",
+        f"It ends {fcr_gap:.1f} points lower in FCR,",
+    )
+    text = " ".join(ROOT.joinpath("README.md").read_text().split())
+    for claim in claims:
+        assert claim in text, claim
