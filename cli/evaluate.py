@@ -111,7 +111,8 @@ def eval_command(
                 from nbvtai.scale_out import RayBatches, connect
 
                 connect(ray)
-                runner = RayBatches(ray_workers)
+                # Finished batches are kept beside the report until it is written: a rerun runs the rest.
+                runner = RayBatches(ray_workers, journal=out.with_suffix(".batches"))
             report = evaluate(
                 policy or "",
                 dataset,
@@ -128,6 +129,10 @@ def eval_command(
     except (DatasetError, ValueError, FileNotFoundError) as error:
         raise fail(str(error)) from error
     json_path, csv_path = write_report(report, out)
+    if runner is not None and runner.journal.is_dir():
+        from nbvtai.scale_out import EvaluationJournal
+
+        EvaluationJournal.remove_folder(runner.journal)
     console.print(summary_table([report], f"{report['policy']} on {dataset.name}/{split}, T = {views}"))
     console.print(f"wrote {json_path} and {csv_path} ({report['wall_time_s']:.0f} s)")
 

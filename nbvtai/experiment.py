@@ -31,7 +31,6 @@ report made from the same checkpoint (by content), budget and evaluation setting
 
 from __future__ import annotations
 
-import hashlib
 import math
 import re
 import shutil
@@ -43,7 +42,7 @@ from typing import Annotated, Any, Literal
 import yaml
 
 from nbvtai.config import AtLeast, ConfigError, EnvConfig, TrainConfig, from_dict, load_config, merge, to_dict
-from nbvtai.files import write_json_atomically, write_text_atomically
+from nbvtai.files import file_sha256, write_json_atomically, write_text_atomically
 
 PLAN_FORMAT = "nbvtai-experiment/1"
 """The ``format`` entry of an experiment folder's ``experiment.json``."""
@@ -415,14 +414,6 @@ def _checkpoint(run: Path, settings: EvalSettings) -> Path:
     return run / BEST_CHECKPOINT if settings.checkpoint == "best" else run / "checkpoints" / LAST_CHECKPOINT
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def report_path(run: Path, split: str) -> Path:
     """Where a variant's report on ``split`` goes."""
     return run / f"eval_{split}.json"
@@ -440,7 +431,7 @@ def _report_key(variant: Variant, run: Path, settings: EvalSettings, split: str)
         "variant": variant.name,
         "split": split,
         "checkpoint": checkpoint.name,
-        "checkpoint_sha256": _sha256(checkpoint),
+        "checkpoint_sha256": file_sha256(checkpoint),
         "budget": variant.config.total_timesteps,
         "trained_steps": trained_steps(run),
         "eval": chosen,

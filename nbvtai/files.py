@@ -8,6 +8,7 @@ new one, never half of one.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from collections.abc import Callable
@@ -60,3 +61,12 @@ def write_npz_atomically(path: str | Path, arrays: dict[str, Any]) -> Path:
             np.savez_compressed(handle, **arrays)
 
     return write_atomically(path, write)
+
+
+def file_sha256(path: str | Path) -> str:
+    """SHA-256 (hex) of a file's bytes, read in 1 MiB blocks."""
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(block)
+    return digest.hexdigest()

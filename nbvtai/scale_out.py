@@ -13,7 +13,8 @@ config dataclasses, paths, file bytes and episode metrics; never an env or a Tai
 - Evaluation (:class:`RayBatches`): Ray actors, each with its own Taichi runtime (initialised once, on
   ``cuda`` when the actor holds a GPU, else on the CPU) and its own env, evaluate the batches of
   :func:`nbvtai.evaluate.evaluation_batches`, the batches of the local run with its seeds; the driver joins the
-  episodes in the local order, so the report is the local report.
+  episodes in the local order, so the report is the local report. With a journal folder, finished batches are
+  kept as they arrive, and a restarted driver runs only the missing ones (:class:`EvaluationJournal`).
 - Experiments (:func:`run_experiment_on_ray`): each variant one Ray task (one GPU each where the cluster has
   GPUs) that trains and evaluates it into its run folder, which must be on a filesystem the driver shares;
   the driver rewrites the table as the variants finish.
@@ -33,7 +34,7 @@ from typing import TYPE_CHECKING, Any
 from nbvtai.data.inputs import SceneJob
 from nbvtai.data.params import ARRAY_FILES, SCENE_FILES, PreprocessParams
 from nbvtai.data.scene import SceneResult, _remove_leftovers, process_scene, scene_is_complete
-from nbvtai.files import write_atomically, write_json_atomically
+from nbvtai.files import file_sha256, write_atomically, write_json_atomically, write_text_atomically
 
 if TYPE_CHECKING:
     from nbvtai.evaluate import EvaluationPlan
@@ -209,15 +210,89 @@ class EvaluationWorker:
         return run_plan_batches(self.plan, [batch], self.env)
 
 
+JOURNAL_PLAN = "plan.json"
+"""The file of an evaluation journal that says which evaluation its batches belong to."""
+
+
+def evaluation_key(plan: EvaluationPlan) -> dict[str, Any]:
+    """What an evaluation's batches depend on: the policy (a baseline's name, or the checkpoint file's
+    SHA-256), the dataset's content, split, views, seeds, scenes, batch size and the env config."""
+    from nbvtai.config import to_dict
+
+    a = plan.arguments
+    return {
+        "policy": a["policy"] if a["checkpoint"] is None else None,
+        "checkpoint_sha256": None if a["checkpoint"] is None else file_sha256(a["checkpoint"]),
+        "dataset_sha256": plan.data.content_sha256(),
+        "split": a["split"],
+        "views": int(a["views"]),
+        "seeds": list(plan.seeds),
+        "scenes": list(plan.scenes),
+        "num_envs": int(a["num_envs"]),
+        "config": to_dict(plan.env_config),
+    }
+
+
+class EvaluationJournal:
+    """A folder of an evaluation's finished batches (one JSON file each), so that a restarted driver runs only
+    the batches that are missing. ``plan.json`` names the evaluation; a folder of another one is refused."""
+
+    def __init__(self, folder: Path, key: dict[str, Any]) -> None:
+        self.folder = Path(folder)
+        plan = self.folder / JOURNAL_PLAN
+        if plan.is_file():
+            if json.loads(plan.read_text()) != json.loads(json.dumps(key)):
+                raise ScaleOutError(
+                    f"{self.folder}: holds the batches of another evaluation (policy, dataset, seeds or config "
+                    "differ); delete it or choose another --out"
+                )
+        else:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            write_json_atomically(plan, key)
+
+    def _path(self, batch: tuple[int, int]) -> Path:
+        return self.folder / f"batch_seed{batch[0]}_scene{batch[1]}.json"
+
+    def load(self, batch: tuple[int, int]) -> tuple[list, dict[str, Any]] | None:
+        """A finished batch's episodes and facts, or None."""
+        from nbvtai.metrics import EpisodeMetrics
+
+        path = self._path(batch)
+        if not path.is_file():
+            return None
+        stored = json.loads(path.read_text())
+        return [EpisodeMetrics(**episode) for episode in stored["episodes"]], stored["facts"]
+
+    def save(self, batch: tuple[int, int], result: tuple[list, dict[str, Any]]) -> None:
+        from dataclasses import asdict
+
+        def plain(value: Any) -> Any:  # numpy scalars and arrays, as the report writes them; NaN stays NaN
+            return value.tolist() if hasattr(value, "tolist") else str(value)
+
+        episodes, facts = result
+        text = json.dumps({"episodes": [asdict(e) for e in episodes], "facts": facts}, default=plain)
+        write_text_atomically(self._path(batch), text)
+
+    @staticmethod
+    def remove_folder(folder: Path) -> None:
+        """Delete a journal folder (its report is written)."""
+        for path in Path(folder).glob("*.json"):
+            path.unlink()
+        Path(folder).rmdir()
+
+
 class RayBatches:
     """A :data:`nbvtai.evaluate.BatchRunner` on Ray actors of the connected cluster: ``workers`` actors
     (default: one per GPU, else one per CPU, at most one per batch), each given the next batch when free.
 
-    The dataset folder and the checkpoint must be at the same paths on every node (a shared filesystem).
+    With ``journal`` (a folder), each finished batch is kept there as it arrives and a rerun of the same
+    evaluation runs only the missing ones (:class:`EvaluationJournal`). The dataset folder and the checkpoint
+    must be at the same paths on every node (a shared filesystem).
     """
 
-    def __init__(self, workers: int | None = None) -> None:
+    def __init__(self, workers: int | None = None, journal: Path | None = None) -> None:
         self.workers = workers
+        self.journal = journal
 
     def __call__(
         self, plan: EvaluationPlan, batches: Sequence[tuple[int, int]], on_batch: Callable[[int], None] | None = None
@@ -236,18 +311,25 @@ class RayBatches:
             "config": None if a["config"] is None else resolve_config(a["config"]),
             "checkpoint": None if a["checkpoint"] is None else str(Path(a["checkpoint"]).resolve()),
         }
+        journal = None if self.journal is None else EvaluationJournal(self.journal, evaluation_key(plan))
+        results: dict[int, tuple[list, dict[str, Any]]] = {}
+        for k, batch in enumerate(batches):
+            stored = None if journal is None else journal.load(batch)
+            if stored is not None:
+                results[k] = stored
+                if on_batch is not None:
+                    on_batch(len(stored[0]))
+        queue = [k for k in range(len(batches)) if k not in results]
         gpus = _cluster_count("GPU")
-        count = min(self.workers or gpus or max(1, _cluster_count("CPU")), len(batches))
+        count = min(self.workers or gpus or max(1, _cluster_count("CPU")), max(1, len(queue)))
         actor = ray.remote(
             num_cpus=0 if gpus else 1,
             num_gpus=1 if gpus else 0,
             max_restarts=TASK_RETRIES,
             max_task_retries=TASK_RETRIES,
         )(EvaluationWorker)
-        actors = [actor.remote(arguments) for _ in range(count)]
-        results: dict[int, tuple[list, dict[str, Any]]] = {}
+        actors = [actor.remote(arguments) for _ in range(count)] if queue else []
         running: dict[Any, tuple[int, Any]] = {}
-        queue = list(range(len(batches)))
 
         def give(worker: Any) -> None:
             if queue:
@@ -261,6 +343,8 @@ class RayBatches:
                 (ref,), _ = ray.wait(list(running), num_returns=1)
                 k, worker = running.pop(ref)
                 results[k] = ray.get(ref)
+                if journal is not None:
+                    journal.save(batches[k], results[k])
                 if on_batch is not None:
                     on_batch(len(results[k][0]))
                 give(worker)

@@ -162,10 +162,44 @@ def test_evaluation_on_ray_actors_gives_the_local_report(built, tmp_path):
     config.write_text("camera: {depth_width: 32, depth_height: 32, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n")
     local = _eval(dataset, config, tmp_path / "local.json")
     on_ray = _eval(dataset, config, tmp_path / "ray.json", "--ray", "auto", "--ray-workers", "2")
+    assert not (tmp_path / "ray.batches").exists()  # the journal of finished batches goes once the report is written
     assert len(local["episodes"]) == 8 and len({e["auc"] for e in local["episodes"]}) > 1
     # json.dumps: NaN (an empty reconstruction) equals itself there
     assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
     assert (tmp_path / "ray.csv").read_text() == (tmp_path / "local.csv").read_text()
+
+
+def test_a_restarted_ray_evaluation_runs_only_its_missing_batches(built, tmp_path):
+    from dataclasses import asdict
+
+    from nbvtai.config import EnvConfig, merge
+    from nbvtai.evaluate import plan_evaluation
+    from nbvtai.scale_out import RayBatches, ScaleOutError
+
+    _, dataset = built
+    config = merge(EnvConfig(), {"camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16}})
+    arguments = {
+        "policy": "random-hemisphere", "dataset": dataset, "split": "train", "views": 4, "seeds": [0, 1],
+        "config": config, "num_envs": 2, "checkpoint": None, "scenes": None, "trust": False,
+    }  # fmt: skip
+    plan = plan_evaluation(arguments)
+    journal = tmp_path / "r.batches"
+    episodes, facts = RayBatches(2, journal=journal)(plan, plan.batches, None)
+    files = sorted(journal.glob("batch_*.json"))
+    assert len(plan.batches) == len(files) == 4 and (journal / "plan.json").is_file()
+    # A driver stopped after three batches: one batch missing, and a kept one marked to show it is not rerun.
+    files[-1].unlink()
+    kept = json.loads(files[0].read_text())
+    kept["episodes"][0]["auc"] = -1.0
+    files[0].write_text(json.dumps(kept))
+    counted = []
+    again, facts_again = RayBatches(2, journal=journal)(plan, plan.batches, counted.append)
+    assert sum(counted) == len(episodes) and again[0].auc == -1.0
+    assert [asdict(e) for e in again[1:]] == [asdict(e) for e in episodes[1:]] and facts_again == facts
+    # The journal of another evaluation (here: other views) is refused, not mixed in.
+    other = plan_evaluation({**arguments, "views": 5})
+    with pytest.raises(ScaleOutError, match="r.batches: holds the batches of another evaluation"):
+        RayBatches(2, journal=journal)(other, other.batches, None)
 
 
 def test_cli_preprocess_on_ray_is_resumable(ray_cluster, tmp_path):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from nbvtai.data.params import GENERATOR_VERSION, DatasetError
 from nbvtai.data.splits import DEFAULT_SPLIT, hash_split, parse_split
+from nbvtai.files import file_sha256
 from nbvtai.geometry import procedural
 from nbvtai.geometry.mesh import MESH_SUFFIXES
 
@@ -30,14 +31,9 @@ class SceneJob:
 
     def input_hash(self) -> str:
         """SHA-256 of the input file's bytes, or of the generator's spec and version."""
-        digest = hashlib.sha256()
         if self.path is not None:
-            with open(self.path, "rb") as handle:
-                for block in iter(lambda: handle.read(1 << 20), b""):
-                    digest.update(block)
-        else:
-            digest.update(f"{self.spec}|generator={GENERATOR_VERSION}".encode())
-        return digest.hexdigest()
+            return file_sha256(self.path)
+        return hashlib.sha256(f"{self.spec}|generator={GENERATOR_VERSION}".encode()).hexdigest()
 
 
 def scene_name(text: str) -> str:
