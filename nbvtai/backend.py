@@ -23,6 +23,10 @@ import taichi as ti  # noqa: E402
 
 ARCH_CHOICES = ("auto", "cpu", "cuda", "vulkan")
 ARCH_ENV_VAR = "NBVTAI_ARCH"
+FAST_COMPILE_ENV_VAR = "NBVTAI_FAST_COMPILE"
+"""Set to 1: Taichi skips its own IR optimisation passes (``advanced_optimization=False``). Kernels compile
+in about half the time and run slower; for short jobs with many small simulators (the test suite sets it,
+so that its subprocesses and Ray workers inherit it), not for training or benchmarks."""
 
 _ARCHS = {"cpu": ti.cpu, "cuda": ti.cuda, "vulkan": ti.vulkan}
 _state: dict[str, object] = {"arch": None}
@@ -91,6 +95,8 @@ def init(
             )
         return str(current)
     kwargs: dict[str, object] = {"offline_cache": True, "debug": debug, "log_level": ti.WARN}
+    if os.environ.get(FAST_COMPILE_ENV_VAR, "").strip() == "1":
+        kwargs["advanced_optimization"] = False
     if offline_cache_path is not None:
         kwargs["offline_cache_file_path"] = str(offline_cache_path)
     if wanted != "cpu" and not _supported(wanted):

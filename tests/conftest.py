@@ -10,6 +10,9 @@ import pytest
 
 # The tests run on the CPU whatever the machine has, so that CI (no GPU) and a workstation agree.
 os.environ.setdefault("NBVTAI_ARCH", "cpu")
+# Most of the suite's time is compiling kernels for many small simulators: compile fast, run slower
+# (nbvtai.backend.FAST_COMPILE_ENV_VAR). Subprocesses and Ray workers the tests start inherit it.
+os.environ.setdefault("NBVTAI_FAST_COMPILE", "1")
 
 
 @pytest.fixture(scope="session", autouse=True)

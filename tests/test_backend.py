@@ -30,3 +30,18 @@ def test_backend_unknown_arch_names_the_variable(monkeypatch):
     monkeypatch.setenv("NBVTAI_ARCH", "tpu")
     with pytest.raises(backend.BackendError, match="'tpu'.*NBVTAI_ARCH"):
         backend.resolve_arch("auto")
+
+
+def test_fast_compile_turns_off_taichis_optimisation_passes_only_when_asked():
+    import os
+    import subprocess
+    import sys
+
+    probe = (
+        "from nbvtai import backend; backend.init('cpu'); import taichi as ti; "
+        "print(ti.lang.impl.current_cfg().advanced_optimization)"
+    )
+    for value, expected in (("1", "False"), ("0", "True")):
+        env = {**os.environ, "NBVTAI_FAST_COMPILE": value}
+        result = subprocess.run([sys.executable, "-c", probe], env=env, capture_output=True, text=True, check=True)
+        assert result.stdout.strip().splitlines()[-1] == expected
