@@ -33,7 +33,7 @@ from typing import TYPE_CHECKING, Any
 
 from nbvtai.data.inputs import SceneJob
 from nbvtai.data.params import ARRAY_FILES, SCENE_FILES, PreprocessParams
-from nbvtai.data.scene import SceneResult, _remove_leftovers, process_scene, scene_is_complete
+from nbvtai.data.scene import SceneResult, process_scene, remove_leftovers, skip_or_hash
 from nbvtai.files import file_sha256, write_atomically, write_json_atomically, write_text_atomically
 
 if TYPE_CHECKING:
@@ -132,7 +132,7 @@ def write_scene_files(scene_dir: Path, files: dict[str, bytes]) -> None:
     again here would cost the driver, which writes every scene of a job, more than the write itself.
     """
     scene_dir.mkdir(parents=True, exist_ok=True)
-    _remove_leftovers(scene_dir)
+    remove_leftovers(scene_dir)
     meta = json.loads(files["meta.json"])
     for name in ARRAY_FILES:
         path = write_atomically(scene_dir / name, lambda tmp, data=files[name]: tmp.write_bytes(data))
@@ -155,14 +155,11 @@ class RayScenes:
         task = ray.remote(num_cpus=1, max_retries=TASK_RETRIES)(preprocess_scene)
         todo = []
         for job in jobs:
-            try:
-                complete = scene_is_complete(out / job.name, params, job.input_hash())
-            except OSError:  # unreadable here: the task says why, as a failed scene
-                complete = False
-            if complete:
-                yield process_scene(job, out, params)  # 'skipped'; completes the meta.json of an earlier version
+            finished, _ = skip_or_hash(job, out, params)
+            if finished is not None and finished.status == "skipped":
+                yield finished  # complete here (an earlier version's meta.json completed)
             else:
-                todo.append(job)
+                todo.append(job)  # to build, or unreadable here: the task says why, as a failed scene
         limit = self.in_flight or max(2, TASKS_IN_FLIGHT_PER_CPU * _cluster_count("CPU"))
         pending: dict[Any, SceneJob] = {}
         try:

@@ -121,7 +121,7 @@ def _load_job_mesh(job: SceneJob, params: PreprocessParams) -> Mesh:
     return normalize(mesh, up_axis="z", size=params.size_m)
 
 
-def _remove_leftovers(scene_dir: Path) -> None:
+def remove_leftovers(scene_dir: Path) -> None:
     """Remove what would let a half-rebuilt folder look complete or stale: meta.json first, then old files."""
     (scene_dir / "meta.json").unlink(missing_ok=True)
     for stale in [*scene_dir.glob(".*.tmp*"), *scene_dir.glob("*.tmp.npz")]:  # left by a killed run
@@ -130,20 +130,32 @@ def _remove_leftovers(scene_dir: Path) -> None:
         (scene_dir / name).unlink(missing_ok=True)
 
 
-def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) -> SceneResult:
-    """Preprocess one scene into ``out_dir/<name>/`` unless it is already complete; never raises for bad input."""
+def skip_or_hash(job: SceneJob, out_dir: str | Path, params: PreprocessParams) -> tuple[SceneResult | None, str]:
+    """What a job needs before any work: ``(result, "")`` when none is left (a 'skipped' result for a complete
+    scene, whose earlier version's meta.json is completed; a 'failed' one for an unreadable input), else
+    ``(None, input hash)``. The input file is read once, here."""
     start = time.perf_counter()
     scene_dir = Path(out_dir) / job.name
     try:
         input_hash = job.input_hash()
     except OSError as error:
-        return SceneResult(job.name, job.split, job.source, "failed", f"{job.source}: unreadable ({error})")
+        return SceneResult(job.name, job.split, job.source, "failed", f"{job.source}: unreadable ({error})"), ""
     if scene_is_complete(scene_dir, params, input_hash):
         _update_earlier_meta(scene_dir, params)
-        return SceneResult(job.name, job.split, job.source, "skipped", seconds=time.perf_counter() - start)
+        return SceneResult(job.name, job.split, job.source, "skipped", seconds=time.perf_counter() - start), ""
+    return None, input_hash
+
+
+def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) -> SceneResult:
+    """Preprocess one scene into ``out_dir/<name>/`` unless it is already complete; never raises for bad input."""
+    start = time.perf_counter()
+    scene_dir = Path(out_dir) / job.name
+    finished, input_hash = skip_or_hash(job, out_dir, params)
+    if finished is not None:
+        return finished
     try:
         scene_dir.mkdir(parents=True, exist_ok=True)
-        _remove_leftovers(scene_dir)
+        remove_leftovers(scene_dir)
         timings: dict[str, float] = {}
         t = time.perf_counter()
         mesh = _load_job_mesh(job, params)
