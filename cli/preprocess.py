@@ -52,9 +52,11 @@ def preprocess(
     root: Path | None = typer.Option(
         None, help="With --recipe: the folder of your download of the recipe's dataset (datasets/houses3k.yaml)."
     ),
-    procedural: str | None = typer.Option(None, help="Add procedural buildings: 'houses'."),
+    procedural: str | None = typer.Option(
+        None, help="Add procedural scenes: 'houses', or 'objects' (towers, arches, shelving, blobs, rings, ...)."
+    ),
     count: int = typer.Option(
-        0, help="Number of procedural buildings (the --split test share from unseen families, val from seen ones)."
+        0, help="Number of procedural scenes (the --split test share from unseen families/categories, val from seen)."
     ),
     up_axis: str = typer.Option(_DEFAULT.up_axis, help="Up axis of the input files: z, y or x."),
     size: str = typer.Option(
@@ -77,10 +79,10 @@ def preprocess(
 
     if up_axis not in ("x", "y", "z"):
         raise fail(f"--up-axis must be x, y or z, got {up_axis!r}")
-    if procedural not in (None, "houses"):
-        raise fail(f"--procedural must be 'houses', got {procedural!r}")
+    if procedural not in (None, *data.PROCEDURAL_KINDS):
+        raise fail(f"--procedural must be {' or '.join(map(repr, data.PROCEDURAL_KINDS))}, got {procedural!r}")
     if procedural and count <= 0:
-        raise fail("--procedural houses needs --count N (N > 0)")
+        raise fail(f"--procedural {procedural} needs --count N (N > 0)")
     if root is not None and recipe is None:
         raise fail("--root goes with --recipe: it is the download folder of the files a recipe names")
     try:
@@ -111,6 +113,7 @@ def preprocess(
                 progress=progress,
                 procedural_count=count if procedural else 0,
                 scenes=scenes,
+                procedural_kind=procedural or "houses",
             )
     except data.PreprocessError as error:
         raise fail(str(error), EXIT_FAILED) from error

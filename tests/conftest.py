@@ -83,3 +83,32 @@ def tiny_train_config():
         return {"dataset": str(dataset), **copy.deepcopy(TINY_TRAIN_CONFIG), **overrides}
 
     return make
+
+
+@pytest.fixture(scope="session")
+def back_face_hits():
+    """``hits(mesh, min_found)``: the share of rays from far outside (towards random points of the mesh's box)
+    that first hit a triangle from behind, which a closed, outward-wound surface without exposed interior
+    faces never shows; asserts that at least ``min_found`` of the rays hit something (Open3D's ray casting)."""
+    import numpy as np
+    import open3d as o3d
+
+    def hits(mesh, min_found: float = 0.2) -> float:
+        corners = mesh.triangle_vertices().astype(np.float64)
+        normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+        scene = o3d.t.geometry.RaycastingScene()
+        scene.add_triangles(o3d.core.Tensor(mesh.vertices), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+        rng = np.random.default_rng(0)
+        lo, hi = mesh.bounds()
+        direction = rng.normal(size=(20000, 3))
+        direction /= np.linalg.norm(direction, axis=1, keepdims=True)
+        origin = -direction * 40.0
+        rays = rng.uniform(lo, hi, size=(20000, 3)) - origin
+        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
+        hit = scene.cast_rays(o3d.core.Tensor(np.hstack([origin, rays]).astype(np.float32)))
+        found = np.isfinite(hit["t_hit"].numpy())
+        assert found.mean() > min_found
+        face = hit["primitive_ids"].numpy()[found]
+        return float(np.mean(np.einsum("ij,ij->i", normals[face], rays[found]) > 0))
+
+    return hits

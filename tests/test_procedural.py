@@ -26,31 +26,14 @@ def test_procedural_buildings_are_distinct():
 
 
 @pytest.mark.parametrize("family", list(FAMILIES))
-def test_procedural_building_is_closed_and_outward_wound(family):
+def test_procedural_building_is_closed_and_outward_wound(family, back_face_hits):
     """Rays from outside never hit a back face: no holes, no inward faces, no exposed interior faces."""
-    import open3d as o3d
-
     mesh = generate_building(house_specs(1, seed=1, families=[family])[0])
     assert 100 < mesh.num_triangles < 8000
     lo, hi = mesh.bounds()
     assert abs(lo[2]) < 1e-6 and abs(lo[0] + hi[0]) < 1e-4 and abs(lo[1] + hi[1]) < 1e-4
     assert set(np.unique(mesh.albedo).round(3)) and len(np.unique(mesh.albedo)) >= 3  # walls, roof, windows
-    corners = mesh.triangle_vertices().astype(np.float64)
-    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(mesh.vertices), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
-    rng = np.random.default_rng(0)
-    direction = rng.normal(size=(20000, 3))
-    direction /= np.linalg.norm(direction, axis=1, keepdims=True)
-    origin = -direction * 40.0
-    target = rng.uniform(lo, hi, size=(20000, 3))
-    rays = target - origin
-    rays /= np.linalg.norm(rays, axis=1, keepdims=True)
-    hit = scene.cast_rays(o3d.core.Tensor(np.hstack([origin, rays]).astype(np.float32)))
-    found = np.isfinite(hit["t_hit"].numpy())
-    face = hit["primitive_ids"].numpy()[found]
-    assert found.mean() > 0.2
-    assert np.mean(np.einsum("ij,ij->i", normals[face], rays[found]) > 0) < 1e-3
+    assert back_face_hits(mesh) < 1e-3
 
 
 def test_procedural_normalised_building_fits_and_touches_the_box():

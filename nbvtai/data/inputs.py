@@ -1,4 +1,4 @@
-"""Inputs of a preprocessing run: mesh files found on disk and procedural houses, each as a :class:`SceneJob`."""
+"""Inputs of a preprocessing run: mesh files found on disk, procedural houses and objects, each a :class:`SceneJob`."""
 
 from __future__ import annotations
 
@@ -17,20 +17,21 @@ from nbvtai.geometry.mesh import MESH_SUFFIXES
 
 @dataclass(frozen=True)
 class SceneJob:
-    """One scene to preprocess: a mesh file or a procedural building spec."""
+    """One scene to preprocess: a mesh file, or a procedural house or object spec."""
 
     name: str
     split: str
     path: str | None = None
-    spec: procedural.BuildingSpec | None = None
+    spec: procedural.BuildingSpec | procedural.ObjectSpec | None = None
 
     @property
     def source(self) -> str:
-        """The mesh file's path, or the generator's description of the building."""
+        """The mesh file's path, or the generator's description of the house or object."""
         return self.path if self.path is not None else self.spec.source  # type: ignore[union-attr]
 
     def input_hash(self) -> str:
-        """SHA-256 of the input file's bytes, or of the generator's spec and version."""
+        """SHA-256 of the input file's bytes, or of the generator's spec and version (an object spec also
+        carries the object generator's version, so a new one makes only object scenes stale)."""
         if self.path is not None:
             return file_sha256(self.path)
         return hashlib.sha256(f"{self.spec}|generator={GENERATOR_VERSION}".encode()).hexdigest()
@@ -84,16 +85,30 @@ def file_jobs(inputs: Iterable[str | Path], split: str | None = DEFAULT_SPLIT, s
     return jobs
 
 
-def procedural_jobs(train: int, test: int, seed: int = 0, val: int = 0) -> list[SceneJob]:
-    """Jobs for procedural houses: ``train`` and ``val`` from the training families, ``test`` from the unseen ones.
+PROCEDURAL_KINDS = ("houses", "objects")
+"""The procedural generators: houses (families of buildings) and objects (categories of other shapes)."""
 
-    The validation houses are the specs that follow the training houses in the same round-robin over the
+
+def procedural_jobs(
+    train: int, test: int, seed: int = 0, val: int = 0, kind: str = "houses", test_split: str = "test"
+) -> list[SceneJob]:
+    """Jobs for procedural houses or objects: ``train`` and ``val`` of the training families (categories),
+    ``test`` of the unseen ones, in the split ``test_split``.
+
+    The validation scenes are the specs that follow the training ones in the same round-robin over the
     training families, so they are new seeds of those families, and the first ``train`` specs (names and
     seeds) are the same whatever ``val`` is: adding a validation split to a dataset leaves its training
-    and test scenes as they were.
+    and test scenes as they were. Houses and objects have names (``house_...``, ``object_...``) and seed
+    streams of their own, so adding objects leaves every house as it was.
     """
-    seen = procedural.house_specs(train + val, seed, procedural.TRAIN_FAMILIES)
-    jobs = [SceneJob(s.name, "train", spec=s) for s in seen[:train]]
-    jobs += [SceneJob(s.name, "val", spec=s) for s in seen[train:]]
-    jobs += [SceneJob(s.name, "test", spec=s) for s in procedural.house_specs(test, seed, procedural.TEST_FAMILIES)]
+    if kind == "houses":
+        specs, seen, unseen = procedural.house_specs, procedural.TRAIN_FAMILIES, procedural.TEST_FAMILIES
+    elif kind == "objects":
+        specs, seen, unseen = procedural.object_specs, procedural.TRAIN_CATEGORIES, procedural.TEST_CATEGORIES
+    else:
+        raise DatasetError(f"procedural kind {kind!r}: expected one of {', '.join(PROCEDURAL_KINDS)}")
+    drawn = specs(train + val, seed, seen)
+    jobs = [SceneJob(s.name, "train", spec=s) for s in drawn[:train]]
+    jobs += [SceneJob(s.name, "val", spec=s) for s in drawn[train:]]
+    jobs += [SceneJob(s.name, test_split, spec=s) for s in specs(test, seed, unseen)]
     return jobs

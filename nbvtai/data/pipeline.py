@@ -204,8 +204,9 @@ def preprocess(
     progress: bool = True,
     procedural_count: int = 0,
     scenes: SceneRunner | None = None,
+    procedural_kind: str = "houses",
 ) -> PreprocessReport:
-    """Preprocess mesh files (and/or procedural houses) into a dataset folder.
+    """Preprocess mesh files (and/or procedural houses or objects) into a dataset folder.
 
     Every default is :class:`PreprocessParams`'s (the split's is :data:`DEFAULT_SPLIT`).
 
@@ -218,16 +219,17 @@ def preprocess(
         voxel: ground-truth voxel edge in metres.
         sdf_cell: distance-field cell edge in metres.
         split: fractions such as ``"train=0.7,val=0.1,test=0.2"`` (hash of name and seed); ``train/``,
-            ``val/`` and ``test/`` folders on a file's path take precedence. Procedural houses: the test
-            share of the count is drawn from the unseen test families, the val share from the training
-            families.
+            ``val/`` and ``test/`` folders on a file's path take precedence. Procedural scenes: the test
+            share of the count is drawn from the unseen test families (categories), the val share from
+            the training ones.
         seed: seed of the split, the sampler and the generator.
         workers: parallel processes.
         strict: stop at the first failure.
         sampler: 'poisson' or 'blue-noise'.
         progress: show a progress bar.
-        procedural_count: number of procedural houses to add.
+        procedural_count: number of procedural houses (or objects) to add.
         scenes: where the scenes run (default: ``workers`` local processes; see :func:`run_jobs`).
+        procedural_kind: 'houses' or 'objects' (see :func:`procedural_jobs`).
     """
     params = PreprocessParams(
         up_axis=up_axis,
@@ -243,7 +245,7 @@ def preprocess(
         fractions = parse_split(split or DEFAULT_SPLIT)
         test = int(round(procedural_count * fractions.get("test", 0.0)))
         val = min(int(round(procedural_count * fractions.get("val", 0.0))), procedural_count - test)
-        jobs += procedural_jobs(procedural_count - test - val, test, seed, val)
+        jobs += procedural_jobs(procedural_count - test - val, test, seed, val, procedural_kind)
     if not jobs:
-        raise DatasetError("no inputs: name mesh files, folders or globs, or ask for procedural houses")
+        raise DatasetError("no inputs: name mesh files, folders or globs, or ask for procedural houses or objects")
     return run_jobs(jobs, out_dir, params, workers=workers, strict=strict, progress=progress, scenes=scenes)

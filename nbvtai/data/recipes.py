@@ -4,7 +4,8 @@ A recipe is loaded strictly by :func:`nbvtai.config.load_config`, as the configs
 a :class:`nbvtai.config.ConfigError` that names the key and the file. Every preprocessing parameter a
 recipe leaves out is :class:`PreprocessParams`'s default.
 
-Inputs come from three places: procedural houses (``procedural``), mesh files split by folder or hash
+Inputs come from four places: procedural houses (``procedural``), procedural objects of other shapes
+(``objects``), mesh files split by folder or hash
 (``inputs``, relative to the recipe's folder), and the files of a dataset the user downloaded
 (``files``, relative to ``root``, the download folder, which ``nbv preprocess --root`` gives; see
 :mod:`nbvtai.data.downloads`).
@@ -13,6 +14,7 @@ Inputs come from three places: procedural houses (``procedural``), mesh files sp
 from __future__ import annotations
 
 import dataclasses
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -40,6 +42,21 @@ class ProceduralRecipe:
 
 
 @dataclass(frozen=True)
+class ObjectsRecipe:
+    """Procedural objects of a recipe (nbvtai.geometry.procedural.objects): towers, arches, rings, ..."""
+
+    train: int = 0
+    """Objects of the training categories, in the train split."""
+    val: int = 0
+    """Further objects of the training categories (seeds no training object has), in the val split."""
+    test: int = 0
+    """Objects of the unseen test categories, in the split ``test_split``."""
+    test_split: str = "test"
+    """The split of the test objects: ``test`` joins them to the test houses; another name (the default
+    dataset's ``test_objects``) keeps a second test set, evaluated with ``nbv eval --split NAME``."""
+
+
+@dataclass(frozen=True)
 class Recipe(PreprocessParams):
     """A dataset recipe: the preprocessing parameters (inherited, with their defaults) and the inputs."""
 
@@ -49,6 +66,8 @@ class Recipe(PreprocessParams):
     """One line on what the dataset holds."""
     procedural: ProceduralRecipe = field(default_factory=ProceduralRecipe)
     """Procedural buildings to generate (none by default)."""
+    objects: ObjectsRecipe = field(default_factory=ObjectsRecipe)
+    """Procedural objects to generate (none by default)."""
     inputs: tuple[str, ...] = ()
     """Mesh files, folders or globs; relative paths from the recipe's folder."""
     split: str | None = DEFAULT_SPLIT
@@ -95,8 +114,14 @@ def recipe_jobs(recipe: Recipe, source: str | Path, root: str | Path | None = No
         folder = Path(root) if root is not None else base / Path(recipe.root).expanduser()
         jobs += download_jobs(folder, recipe.files, name, str(source))
     jobs += procedural_jobs(recipe.procedural.train, recipe.procedural.test, params.seed, recipe.procedural.val)
+    objects = recipe.objects
+    if objects.test and not re.fullmatch(r"[A-Za-z0-9_-]+", objects.test_split):
+        raise DatasetError(
+            f"{source}: objects.test_split {objects.test_split!r} is not a split name (letters, digits, _ and -)"
+        )
+    jobs += procedural_jobs(objects.train, objects.test, params.seed, objects.val, "objects", objects.test_split)
     if not jobs:
-        raise DatasetError(f"{source}: the recipe names no inputs and no procedural houses")
+        raise DatasetError(f"{source}: the recipe names no inputs and no procedural houses or objects")
     return jobs
 
 

@@ -19,7 +19,7 @@ from nbvtai.data.params import ARRAY_FILES, FORMAT_VERSION, SCENE_FILES, Preproc
 from nbvtai.files import write_atomically, write_json_atomically, write_npz_atomically
 from nbvtai.geometry import procedural
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M
-from nbvtai.geometry.mesh import Mesh, MeshError, clean, load_mesh, normalize
+from nbvtai.geometry.mesh import BUILDING_SIZE_M, Mesh, MeshError, clean, load_mesh, normalize
 from nbvtai.geometry.sampling import distance_field, sample_points, visible_surface, voxelize
 
 STALE_FILES = ("gt_voxels.npz",)
@@ -114,11 +114,17 @@ def _load_job_mesh(job: SceneJob, params: PreprocessParams) -> Mesh:
         mesh = load_mesh(job.path, up_axis=params.up_axis, normalize=True, size=params.size_m)
         mesh.name = job.name
         return mesh
-    raw = procedural.generate_building(job.spec)  # type: ignore[arg-type]
-    mesh = clean(raw)
+    mesh = clean(procedural.generate(job.spec))  # type: ignore[arg-type]
     if mesh.num_triangles == 0:
         raise MeshError(f"{job.source}: the generator produced no triangles")
-    return normalize(mesh, up_axis="z", size=params.size_m)
+    size = params.size_m
+    if isinstance(job.spec, procedural.ObjectSpec):
+        # An object's size belongs to its category (a 3 m crate, a 14 m bridge): the building box is mapped
+        # onto the target box, so objects keep their sizes relative to it instead of each touching it.
+        lo, hi = mesh.bounds()
+        ratio = min(target / box for target, box in zip(params.size_m, BUILDING_SIZE_M))
+        size = tuple(float(v) * ratio for v in hi - lo)
+    return normalize(mesh, up_axis="z", size=size)
 
 
 def remove_leftovers(scene_dir: Path) -> None:
@@ -202,7 +208,7 @@ def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) 
             "gt_voxel_origin_m": [DEFAULT_COVERAGE_ORIGIN_M] * 3,
             "left_out_area_fraction": left_out,
             "clean": {k: mesh.info[k] for k in ("dropped_nonfinite", "dropped_degenerate", "dropped_duplicate")},
-            "generator": {k: v for k, v in mesh.info.items() if k in ("family", "seed", "footprint", "storeys", "roof")}
+            "generator": {k: v for k, v in mesh.info.items() if k in procedural.GENERATOR_INFO_KEYS}
             if job.spec is not None
             else None,
             "parameters": params.to_dict(),

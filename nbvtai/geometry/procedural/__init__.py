@@ -15,6 +15,11 @@ The generator is split at its seams: :mod:`~nbvtai.geometry.procedural.csg` (con
 :mod:`~nbvtai.geometry.procedural.families` (the family table), :mod:`~nbvtai.geometry.procedural.layout`
 (wings of a footprint) and :mod:`~nbvtai.geometry.procedural.parts` (facades, roofs, add-ons). This module
 is the public face: :class:`BuildingSpec`, :func:`house_specs`, :func:`generate_building`.
+
+Objects that are not houses (towers, arches, shelving, blobs, vehicles, rings, ...) come from
+:mod:`~nbvtai.geometry.procedural.objects` in categories (:data:`CATEGORIES`, the unseen ones in
+:data:`TEST_CATEGORIES`): :class:`ObjectSpec`, :func:`object_specs`, :func:`generate_object`.
+:func:`generate` builds either kind of spec.
 """
 
 from __future__ import annotations
@@ -29,18 +34,35 @@ from nbvtai.geometry.mesh import Mesh
 from nbvtai.geometry.procedural.csg import ConvexPart, box_part, hull_part, union_surface
 from nbvtai.geometry.procedural.families import FAMILIES, TEST_FAMILIES, TRAIN_FAMILIES, Family
 from nbvtai.geometry.procedural.layout import draw_uniform, layout_wings
+from nbvtai.geometry.procedural.objects import (
+    CATEGORIES,
+    OBJECT_GENERATOR_VERSION,
+    TEST_CATEGORIES,
+    TRAIN_CATEGORIES,
+    ObjectSpec,
+    generate_object,
+)
 from nbvtai.geometry.procedural.parts import Palette, Style, balcony_parts, facade_parts, porch_parts, roof_parts
 
 __all__ = [
+    "CATEGORIES",
     "FAMILIES",
+    "GENERATOR_INFO_KEYS",
+    "OBJECT_GENERATOR_VERSION",
+    "TEST_CATEGORIES",
+    "TRAIN_CATEGORIES",
     "TEST_FAMILIES",
     "TRAIN_FAMILIES",
     "BuildingSpec",
     "ConvexPart",
     "Family",
+    "ObjectSpec",
     "box_part",
+    "generate",
     "generate_building",
+    "generate_object",
     "house_specs",
+    "object_specs",
     "hull_part",
     "union_surface",
 ]
@@ -66,22 +88,48 @@ def _spec_seed(base_seed: int, family: str, index: int) -> int:
     return int.from_bytes(digest[:8], "little") >> 1
 
 
+def _round_robin(count: int, names: tuple[str, ...], known, what: str):
+    """``(i, name, index within name)`` for ``count`` items spread round-robin over ``names``."""
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ValueError(f"unknown {what} {unknown}; known: {', '.join(known)}")
+    if not names:
+        raise ValueError(f"{what}: at least one is needed")
+    return [(names[i % len(names)], i // len(names)) for i in range(count)]
+
+
 def house_specs(
     count: int, seed: int = 0, families: tuple[str, ...] | list[str] | None = None, prefix: str = "house"
 ) -> list[BuildingSpec]:
     """``count`` building specs spread round-robin over ``families`` (default: all), deterministic in ``seed``."""
     families = tuple(families) if families is not None else tuple(FAMILIES)
-    unknown = [f for f in families if f not in FAMILIES]
-    if unknown:
-        raise ValueError(f"unknown building families {unknown}; known: {', '.join(FAMILIES)}")
-    if not families:
-        raise ValueError("families: at least one family is needed")
-    specs = []
-    for i in range(count):
-        family = families[i % len(families)]
-        index = i // len(families)
-        specs.append(BuildingSpec(f"{prefix}_{family}_{index:04d}", family, _spec_seed(seed, family, index)))
-    return specs
+    return [
+        BuildingSpec(f"{prefix}_{family}_{index:04d}", family, _spec_seed(seed, family, index))
+        for family, index in _round_robin(count, families, FAMILIES, "building families")
+    ]
+
+
+def object_specs(
+    count: int, seed: int = 0, categories: tuple[str, ...] | list[str] | None = None, prefix: str = "object"
+) -> list[ObjectSpec]:
+    """``count`` object specs spread round-robin over ``categories`` (default: all), deterministic in ``seed``.
+
+    Seeds are drawn as the houses' are, from ``objects/<category>``, so no object shares a house's stream.
+    """
+    categories = tuple(categories) if categories is not None else tuple(CATEGORIES)
+    return [
+        ObjectSpec(f"{prefix}_{category}_{index:04d}", category, _spec_seed(seed, f"objects/{category}", index))
+        for category, index in _round_robin(count, categories, CATEGORIES, "object categories")
+    ]
+
+
+GENERATOR_INFO_KEYS = ("family", "category", "seed", "variant", "footprint", "storeys", "roof", "genus", "components")
+"""The keys of a generated mesh's ``info`` that a scene's meta.json records under ``generator``."""
+
+
+def generate(spec: BuildingSpec | ObjectSpec) -> Mesh:
+    """The mesh of a house spec (:func:`generate_building`) or of an object spec (:func:`generate_object`)."""
+    return generate_object(spec) if isinstance(spec, ObjectSpec) else generate_building(spec)
 
 
 def generate_building(spec: BuildingSpec | int, family: str | None = None) -> Mesh:

@@ -99,6 +99,30 @@ def hull_part(points, albedo: float) -> ConvexPart | None:
     return ConvexPart(np.array(planes), faces, albedo)
 
 
+def loft_part(bottom, top, albedo: float) -> ConvexPart:
+    """The convex solid between two polygons with corresponding corners: a prism, a frustum, a torus segment.
+
+    ``bottom`` and ``top`` are (k, 3) corners of convex planar polygons in the same rotational order; the
+    side faces join corner i and i + 1 of both and must be planar (true for parallel similar polygons, and
+    for two polygons that are mirror images across a plane, as the sections of a torus segment are). The
+    winding of every face is set outward from the solid's centroid, so the corners' order may be either.
+    """
+    bottom, top = np.asarray(bottom, dtype=np.float64), np.asarray(top, dtype=np.float64)
+    k = len(bottom)
+    faces = [bottom, top] + [np.array([bottom[i], bottom[(i + 1) % k], top[(i + 1) % k], top[i]]) for i in range(k)]
+    centroid = np.concatenate([bottom, top]).mean(axis=0)
+    planes, oriented = [], []
+    for face in faces:
+        centre = face.mean(axis=0)
+        normal = np.sum(np.cross(face - centre, np.roll(face, -1, axis=0) - centre), axis=0)
+        normal /= np.linalg.norm(normal)
+        if normal @ (centre - centroid) < 0.0:
+            face, normal = face[::-1], -normal
+        planes.append(np.append(normal, normal @ centre))
+        oriented.append(face)
+    return ConvexPart(np.array(planes), oriented, albedo)
+
+
 def _clip(polygon: np.ndarray, normal: np.ndarray, c: float, keep_inside: bool) -> np.ndarray | None:
     """Sutherland-Hodgman: the part of a convex polygon with n . x <= c (or >= c); None when empty."""
     d = polygon @ normal - c
