@@ -25,6 +25,7 @@ device: cpu
 checkpoint_every: 25000
 eval_every: 25000
 eval_views: 30
+# Every val scene: datasets/default.yaml's 32 houses and 16 objects (3 batches of 16 episodes).
 eval_scenes: 0
 env:
   arch: cpu

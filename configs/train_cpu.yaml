@@ -15,8 +15,10 @@
 #   released learning rate (1e-4) keeps the policy from drifting on the weak signal (at 3e-4 the
 #   evaluation AUC peaked early and fell from there).
 # - Selection: the periodic evaluation, and with it best.safetensors, runs on the val split (TrainConfig's
-#   eval_split), all 32 val houses of datasets/default.yaml: the first 16 by name would come from only
-#   three of the six families. The test split is left for one `nbv eval` after training.
+#   eval_split), all 48 val scenes of datasets/default.yaml, its 32 houses and 16 objects: the first 16 by
+#   name would come from only three of the six house families, and a cut at 32 would drop every object
+#   (houses sort first). The 16 objects make each periodic evaluation 3 batches of 16 episodes instead of
+#   2, half as long again. The test splits (test, test_objects) are left for `nbv eval` after training.
 # These values were chosen before the val split existed, by comparing evaluations on the test split; they
 # are to be re-checked on val, and no test figure of those comparisons is quoted here.
 dataset: data/default

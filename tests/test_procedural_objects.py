@@ -10,7 +10,7 @@ import pytest
 from typer.testing import CliRunner
 
 from cli.main import app
-from nbvtai.data import Dataset, DatasetError, load_recipe, procedural_jobs, recipe_jobs
+from nbvtai.data import Dataset, DatasetError, ObjectsRecipe, load_recipe, procedural_jobs, recipe_jobs
 from nbvtai.geometry.mesh import BUILDING_SIZE_M
 from nbvtai.geometry.procedural import (
     CATEGORIES,
@@ -167,7 +167,7 @@ def test_default_recipe_adds_objects_and_leaves_every_house_as_it_was():
     assert {j.spec.category for j in jobs if j.name.startswith("object_") and j.split != "test_objects"} == set(
         TRAIN_CATEGORIES
     )
-    houses_only = recipe_jobs(dataclasses.replace(recipe, objects=type(recipe.objects)()), DEFAULT_RECIPE)
+    houses_only = recipe_jobs(dataclasses.replace(recipe, objects=ObjectsRecipe()), DEFAULT_RECIPE)
     houses = [j for j in jobs if j.name.startswith("house_")]
     assert houses == houses_only
     # The house jobs (names, splits, input hashes) of the recipe before objects existed, as it built them.

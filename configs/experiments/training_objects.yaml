@@ -1,5 +1,6 @@
 # The supplement's Table 2 and Figure 1: how the number of training buildings decides generalisation.
-# Each variant trains on the first K houses of the training split (`train_scenes`) and is tested on the
+# Each variant trains on the first K houses of the training split (`train_scenes`; names sort, so the
+# default dataset's 256 houses come before its training objects) and is tested on the
 # unseen families of the test split; coverage.png is the counterpart of Figure 1.
 # CPU study: `nbv experiment configs/experiments/training_objects.yaml --out runs/training_objects
 # --budget 100000` (about 20 minutes per variant on 2 idle cores, on configs/train_cpu.yaml).
