@@ -163,7 +163,7 @@ def _arch(rng: np.random.Generator) -> Shape:
     depth = float(rng.uniform(1.5, 4.0))
     span = float(rng.uniform(2.0, 5.0))
     length = spans * span + (spans + 1) * pier
-    limit = math.sqrt((2 * _HALF_FOOTPRINT_M) ** 2 - depth**2) - 0.2
+    limit = math.sqrt((2 * _HALF_FOOTPRINT_M) ** 2 - (depth + 0.4) ** 2) - 0.6  # the deck's diagonal fits
     if length > limit:
         span = (limit - (spans + 1) * pier) / spans
         length = spans * span + (spans + 1) * pier
@@ -389,7 +389,7 @@ def _vehicle(rng: np.random.Generator) -> Shape:
         turret = 0.35 * min(width, length)
         top = chassis_top + hull
         parts.append(_prism(_polygon(8, turret, phase=np.pi / 8), top, top + 0.9, detail))
-        barrel = float(rng.uniform(0.5, 0.9)) * length
+        barrel = min(float(rng.uniform(0.5, 0.9)) * length, half + 1.5 - 0.5 * turret)  # overhangs the front
         parts.append(_cylinder((0.5 * barrel + 0.5 * turret, 0.0, top + 0.45), 0, 0.15, barrel, detail, k=8))
     else:  # crane: a boom rising from the back over the cab
         boom = float(rng.uniform(0.5, 0.9)) * length
@@ -504,7 +504,7 @@ def _canopy(rng: np.random.Generator) -> Shape:
     """Canopies, tables and mushrooms: a wide top on a thin stem or legs; its underside is large and high."""
     k = int(rng.choice([4, 8, 12]))
     radius = float(rng.uniform(3.0, _HALF_FOOTPRINT_M - 0.2))
-    height = float(rng.uniform(2.5, 6.5))
+    height = float(rng.uniform(2.5, 6.0))  # with the cap's rim and slab, at most 8 m
     thickness = float(rng.uniform(0.2, 0.8))
     top_albedo, under, stem = _palette(rng, 3)
     phase = np.pi / k
