@@ -89,7 +89,7 @@ def _spec_seed(base_seed: int, family: str, index: int) -> int:
 
 
 def _round_robin(count: int, names: tuple[str, ...], known, what: str):
-    """``(i, name, index within name)`` for ``count`` items spread round-robin over ``names``."""
+    """``(name, index within that name)`` for ``count`` items spread round-robin over ``names``."""
     unknown = [n for n in names if n not in known]
     if unknown:
         raise ValueError(f"unknown {what} {unknown}; known: {', '.join(known)}")

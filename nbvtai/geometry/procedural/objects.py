@@ -102,17 +102,6 @@ def _box(centre, size, albedo: float, yaw: float = 0.0) -> ConvexPart:
     return _prism(turned, z0, z0 + sz, albedo, (cx, cy))
 
 
-def _fits(points: np.ndarray) -> bool:
-    """Whether points stay within the footprint radius (any yaw fits the box) and the height."""
-    points = np.asarray(points, dtype=np.float64)
-    return bool(np.all(np.hypot(points[:, 0], points[:, 1]) <= _HALF_FOOTPRINT_M) and points[:, 2].max() <= _HEIGHT_M)
-
-
-def _extent_radius(length: float, width: float) -> float:
-    """Half the diagonal of a centred length x width rectangle (m)."""
-    return 0.5 * math.hypot(length, width)
-
-
 # ----------------------------------------------------------------------------------------------------
 # Categories
 # ----------------------------------------------------------------------------------------------------
