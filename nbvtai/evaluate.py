@@ -3,8 +3,9 @@
 A policy is a baseline planner (``nbvtai.policies.baselines``) or a trained policy
 (``nbvtai.policies.learned``: a weights-only ``.safetensors`` file, or an SB3 zip the caller trusts).
 Every test scene is evaluated in batches on the batched environment; the random planners over several
-seeds. The report (JSON and CSV) records every episode's coverage curve and metrics, the summary (mean and
-standard deviation), the config, a hash of the dataset's content, the code version and the wall time.
+seeds. The report (JSON and CSV) records every episode's coverage curve, the poses of its views and its
+metrics, the summary (mean and standard deviation), the config, a hash of the dataset's content, the code
+version and the wall time.
 """
 
 from __future__ import annotations

@@ -157,6 +157,10 @@ class EpisodeMetrics:
     """Seed of the episode."""
     coverage_curve: list[float] = field(default_factory=list)
     """CR after each view of the episode (as recorded, not padded)."""
+    poses_m_rad: list = field(default_factory=list)
+    """The pose of every view of the episode, as recorded (one per value of ``coverage_curve``): nested lists
+    shaped like the ``poses`` given to :func:`episode_metrics`, (views, drones, 5) in an evaluation, each pose
+    (x, y, z in metres, pitch, yaw in radians) as in docs/design.md. Empty in reports older than it."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -179,7 +183,7 @@ def episode_metrics(
     Args:
         coverage_curve: CR after each view (view 1 first).
         num_views: T for AUC and FCR (30 for houses, 20 for objects).
-        poses: the poses flown, (T, 5) or (T, A, 5).
+        poses: the poses flown, (T, 5) or (T, A, 5) (metres, radians); kept as ``poses_m_rad``.
         collided: per-step collision flags.
         reconstructed: (K, 3) reconstructed points (e.g. ``CoverageTracker.reconstructed_points``);
             with ``gt_points``, gives the Chamfer distances (NaN when either is missing).
@@ -201,6 +205,8 @@ def episode_metrics(
         scene=scene,
         seed=seed,
         coverage_curve=[float(c) for c in np.asarray(coverage_curve, dtype=np.float64).ravel()],
+        # float64 holds every float32 pose exactly, so a replay of the report's poses renders the same views.
+        poses_m_rad=np.asarray(poses, dtype=np.float64).tolist(),
     )
 
 

@@ -18,8 +18,9 @@ import numpy as np
 from nbvtai.files import write_atomically, write_json_atomically
 from nbvtai.metrics import SUMMARY_FIELDS
 
-REPORT_VERSION = 1
-"""Version of the report layout; a reader that changes what it expects raises it."""
+REPORT_VERSION = 2
+"""Version of the report layout; a reader that changes what it expects raises it. 2: every episode records the
+pose of each view (``poses_m_rad``, which ``nbv show`` replays); 1 had none."""
 
 
 def write_report(report: dict[str, Any], out: str | Path) -> tuple[Path, Path]:

@@ -107,6 +107,12 @@ def test_wall_at_a_round_coordinate_is_covered_without_flicker(axis, coordinate)
 
 def reference_observed(gt_points, voxel_size, origin, frame, poses, scene_ids):
     """Per env, the number of GT cells hit by building points (float32 back-projection like the kernel)."""
+    seen = reference_seen_cells(gt_points, voxel_size, origin, frame, poses, scene_ids)
+    return np.array([len(cells) for cells in seen])
+
+
+def reference_seen_cells(gt_points, voxel_size, origin, frame, poses, scene_ids):
+    """Per env, the set of GT cells (x, y, z ints) hit by building points (float32 back-projection like the kernel)."""
     gt_cells = [set(map(tuple, voxel_cells(p, origin, voxel_size))) for p in gt_points]
     depth, kind = frame["depth"], frame["hit_kind"]
     n, a, h, w = depth.shape
@@ -123,8 +129,8 @@ def reference_observed(gt_points, voxel_size, origin, frame, poses, scene_ids):
             mask = (kind[e, k] == 2) & (depth[e, k] > 0)
             cells = np.floor((p[mask] - origin.astype(F32)) / F32(voxel_size)).astype(np.int64)
             seen |= set(map(tuple, cells)) & gt_cells[scene_ids[e]]
-        counts.append(len(seen))
-    return np.array(counts)
+        counts.append(seen)
+    return counts
 
 
 def views_around_origin(rng, n, a, height, width):
@@ -138,12 +144,16 @@ def views_around_origin(rng, n, a, height, width):
     return {"depth": depth, "hit_kind": kind, "fov_deg": 70.0}, poses
 
 
-def test_update_matches_numpy_reference():
-    rng = np.random.default_rng(11)
+def random_scenes_and_views(seed):
+    """Two scenes of random GT points, 3 envs (scenes 0, 1, 0) of 2 drones viewing them, and a 0.1 m tracker."""
+    rng = np.random.default_rng(seed)
     gt_points = [rng.uniform(-1, 1, (3000, 3)), rng.uniform(-1, 1, (1500, 3)) * [1, 1, 0.5]]
     frame, poses = views_around_origin(rng, 3, 2, 32, 32)
-    scene_ids = np.array([0, 1, 0])
-    cov = CoverageTracker(gt_points, voxel_size=0.1)
+    return gt_points, frame, poses, np.array([0, 1, 0]), CoverageTracker(gt_points, voxel_size=0.1)
+
+
+def test_update_matches_numpy_reference():
+    gt_points, frame, poses, scene_ids, cov = random_scenes_and_views(11)
     gain = cov.update(frame, poses, scene_ids)
     expected = reference_observed(gt_points, 0.1, cov.origin, frame, poses, scene_ids)
     np.testing.assert_array_equal(cov.observed_voxels(), expected)
@@ -151,6 +161,23 @@ def test_update_matches_numpy_reference():
     gt_counts = np.array([len(np.unique(voxel_cells(p, cov.origin, 0.1), axis=0)) for p in gt_points])
     np.testing.assert_array_equal(cov.gt_voxel_counts, gt_counts)
     np.testing.assert_allclose(gain, expected / gt_counts[scene_ids])
+
+
+def test_observed_points_are_the_gt_points_in_observed_voxels():
+    gt_points, frame, poses, scene_ids, cov = random_scenes_and_views(5)
+    cov.update(frame, poses, scene_ids)
+    seen = reference_seen_cells(gt_points, 0.1, cov.origin, frame, poses, scene_ids)
+    far = np.array([[5.0, 5.0, 5.0], [-9.0, 0.0, 0.0]])  # in no GT voxel: never observed
+    for e, scene in enumerate(scene_ids):
+        points = np.concatenate([gt_points[scene], far])
+        expected = [tuple(cell) in seen[e] for cell in voxel_cells(points, cov.origin, 0.1)]
+        covered = cov.observed_points(e, points)
+        np.testing.assert_array_equal(covered, expected)
+        assert 0 < covered.sum() < len(gt_points[scene])
+        # The covered points fill exactly the observed voxels.
+        assert len(np.unique(voxel_cells(points[covered], cov.origin, 0.1), axis=0)) == cov.observed_voxels()[e]
+    cov.reset([1], [1])
+    assert not cov.observed_points(1, gt_points[1]).any()
 
 
 @pytest.mark.parametrize("ground_and_misses", [False, True])

@@ -307,6 +307,37 @@ class CoverageTracker:
         self._require_envs()
         return self._counts.copy()
 
+    def observed_points(self, env: int, points: Any) -> np.ndarray:
+        """(P,) bool: whether the GT voxel holding each of ``points`` (P, 3) metres is observed in env ``env``.
+
+        Given the scene's GT points, it tells the covered ground truth from the missed (``nbv show`` draws
+        both). A point outside every GT voxel of the env's scene is False. The cells are taken in float64 on
+        the host, as the GT voxels were when the tracker was built, so each GT point finds its own voxel;
+        the lookup reads the device's bitmap, ranks and observed bits back once (a read-out, not a hot path).
+        """
+        self._require_envs()
+        if not 0 <= int(env) < self.num_envs:
+            raise ValueError(f"env must lie in [0, {self.num_envs}), got {env}")
+        scene = int(self._scene_of_env[int(env)])
+        if scene < 0:
+            raise ValueError(f"env {env} has no scene yet: reset it first")
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        local = voxel_cells(points, self.origin, self.voxel_size) - self._base.to_numpy()[scene]
+        dims = self._dims.to_numpy()[scene].astype(np.int64)
+        inside = np.all((local >= 0) & (local < dims), axis=1)
+        key = np.where(inside, (local[:, 0] * dims[1] + local[:, 1]) * dims[2] + local[:, 2], 0)
+        # The host twin of _find_key: a cell's GT index is the rank of its word plus the set bits below it.
+        first, last = self._word_offsets.to_numpy()[scene : scene + 2]
+        bitmap = self._bitmap.to_numpy()[first:last].view(np.uint32)[key >> 5]
+        bit = (key & 31).astype(np.uint32)
+        is_gt = inside & ((bitmap >> bit) & 1 == 1)
+        below = bitmap & ((np.uint32(1) << bit) - np.uint32(1))
+        index = self._rank.to_numpy()[first:last][key >> 5].astype(np.int64) + np.bitwise_count(below)
+        index = np.where(is_gt, index, 0)
+        words = self._observed.to_numpy()[int(env) * self._words_per_env : (int(env) + 1) * self._words_per_env]
+        observed = (words.view(np.uint32)[index >> 5] >> (index & 31).astype(np.uint32)) & 1 == 1
+        return is_gt & observed
+
     def reconstructed_points(self, env: int) -> np.ndarray:
         """(K, 3) float32 building-hit points env ``env`` has seen since its reset, one per 1 cm cell.
 
