@@ -44,6 +44,7 @@ BAD_INPUTS = {
     "eval": lambda tmp: ["eval", "--dataset", str(tmp), "--out", str(tmp / "r.json")],
     "experiment": lambda tmp: ["experiment", str(tmp / "missing.yaml"), "--out", str(tmp / "study")],
     "plot-coverage": lambda tmp: ["plot-coverage", _bad_report(tmp), "--out", str(tmp / "c.png")],
+    "show": lambda tmp: ["show", _bad_report(tmp), "--scene", "house", "--out", str(tmp / "s.png")],
     "train": lambda tmp: ["train", "--config", str(tmp / "missing.yaml"), "--out", str(tmp / "run")],
     "plot-training": lambda tmp: ["plot-training", str(tmp / "no_run"), "--out", str(tmp / "t.png")],
     "export-policy": lambda tmp: ["export-policy", str(tmp / "missing.zip"), "--out", str(tmp / "p.zip")],
