@@ -24,9 +24,11 @@ def show(
     """Draw one episode of a report: the scene's mesh, the camera frusta of its views (numbered in order, with
     the path between them), the ground truth covered and missed at the end, beside its coverage curve.
 
-    The episode's recorded poses are replayed with the report's env config on its dataset, which must give the
-    report's coverage curve (a dataset changed since the report is refused). It builds one env: allow a
-    minute for its kernels to compile on a CPU.
+    The episode's recorded poses are replayed with the report's env config on its dataset (or --dataset).
+
+    The replay must give the report's coverage curve: a dataset changed since the report is refused.
+
+    It builds one env: allow a minute for its kernels to compile on a CPU.
     """
     from nbvtai.data import DatasetError
     from nbvtai.reports import read_report
