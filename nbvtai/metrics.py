@@ -160,7 +160,8 @@ class EpisodeMetrics:
     poses_m_rad: list = field(default_factory=list)
     """The pose of every view of the episode, as recorded (one per value of ``coverage_curve``): nested lists
     shaped like the ``poses`` given to :func:`episode_metrics`, (views, drones, 5) in an evaluation, each pose
-    (x, y, z in metres, pitch, yaw in radians) as in docs/design.md. Empty in reports older than it."""
+    (x, y, z in metres, pitch, yaw in radians) as in docs/design.md, float32 values written as their shortest
+    decimals. Empty in reports older than it."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -205,8 +206,9 @@ def episode_metrics(
         scene=scene,
         seed=seed,
         coverage_curve=[float(c) for c in np.asarray(coverage_curve, dtype=np.float64).ravel()],
-        # float64 holds every float32 pose exactly, so a replay of the report's poses renders the same views.
-        poses_m_rad=np.asarray(poses, dtype=np.float64).tolist(),
+        # The env's poses are float32: each as the shortest decimal that reads back as the same float32
+        # (10.1, not 10.100000381469727), so a replay renders the same views from half the digits.
+        poses_m_rad=np.asarray(poses, dtype=np.float32).astype(str).astype(np.float64).tolist(),
     )
 
 

@@ -27,8 +27,9 @@ POSES_KEY = "poses_m_rad"
 """The episode key of the recorded poses (``nbvtai.metrics.EpisodeMetrics.poses_m_rad``)."""
 REPLAY_TOLERANCE = 2e-3
 """Largest difference of coverage ratio (a fraction) at any view between the replay and the report. The
-same machine replays an episode exactly; another arch may round a few depth pixels into neighbouring
-voxels (some 1e-4 of a house's voxels); a changed dataset moves whole views."""
+same machine replays an episode exactly (the tests hold it to that); a report measured on another arch may
+round a few depth pixels into neighbouring voxels (not yet measured on a GPU); a changed mesh or ground truth
+changes what every view covers."""
 MAX_TRIANGLES = 4000
 """Triangles of the mesh drawn at most (a seeded subset beyond it): mplot3d draws polygons one by one."""
 MAX_GT_POINTS = 4000

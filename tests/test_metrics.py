@@ -72,8 +72,12 @@ def test_episode_metrics_and_summary():
     assert first.chamfer_l1_m == pytest.approx(0.0)
     assert first.poses_m_rad == [[0.0, 0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0, 0.0]]  # plain lists, for JSON
     tilted = np.array([[0.1, 0.2, 10.1, math.pi / 2, -math.pi]], dtype=np.float32)
-    # float32 poses survive the report's float64 exactly.
-    assert np.array_equal(np.asarray(episode_metrics([0.5], 1, tilted).poses_m_rad, np.float32), tilted)
+    recorded = episode_metrics([0.5], 1, tilted).poses_m_rad
+    assert recorded[0][:3] == [0.1, 0.2, 10.1]  # short decimals, which read back as the same float32 poses
+    assert np.array_equal(np.asarray(recorded, np.float32), tilted)
+    rng = np.random.default_rng(0)
+    many = rng.uniform(-12, 12, (1000, 5)).astype(np.float32)
+    assert np.array_equal(np.asarray(episode_metrics([0.5], 1, many).poses_m_rad, np.float32), many)
     second = episode_metrics([0.2], 2, poses, scene="b", seed=1)  # no reconstruction: NaN accuracy
     assert isinstance(second, EpisodeMetrics) and math.isnan(second.chamfer_l1_m)
     summary = summarize([first, second])
