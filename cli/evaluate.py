@@ -143,6 +143,12 @@ def plot_coverage_command(
     out: Path = typer.Option(Path("coverage.png"), "--out", help="Picture to write (PNG)."),
     per_scene: bool = typer.Option(False, "--per-scene", help="Add one small panel per scene."),
     title: str = typer.Option(None, "--title", help="Title (default: dataset, split and camera)."),
+    mixed_gt: bool = typer.Option(
+        False,
+        "--mixed-gt",
+        help="Accept reports scored against different ground truths (nbv preprocess --gt); the legend names each "
+        "curve's. Without it such reports are refused: their coverage is not comparable.",
+    ),
 ) -> None:
     """Plot coverage ratio against views for one or more reports (mean and std band, AUC/FCR in the legend)."""
     from nbvtai.plotting import plot_coverage
@@ -150,8 +156,8 @@ def plot_coverage_command(
 
     try:
         loaded = [read_report(path) for path in reports]
+        path = plot_coverage(loaded, out, per_scene=per_scene, title=title, mixed_gt=mixed_gt)
     except ValueError as error:
         raise fail(str(error)) from error
-    path = plot_coverage(loaded, out, per_scene=per_scene, title=title)
     console.print(summary_table(loaded, "coverage"))
     console.print(f"wrote {path}")

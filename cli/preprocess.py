@@ -64,6 +64,13 @@ def preprocess(
     voxel: float = typer.Option(_DEFAULT.voxel_m, help="Ground-truth voxel size in metres."),
     sdf_cell: float = typer.Option(_DEFAULT.sdf_cell_m, help="Distance-field cell size in metres."),
     sampler: str = typer.Option(_DEFAULT.sampler, help="GT sampler: poisson (Open3D, the paper's) or blue-noise."),
+    gt: str = typer.Option(
+        _DEFAULT.gt,
+        help="Ground truth: all (the paper's: every sampled surface point) or visible (only the points seen from a "
+        f"pose: rays cast from each point in {_DEFAULT.visibility_rays} directions, a point kept when one reaches "
+        "the workspace outside the building's bounding box, grown by the drone radius, unblocked; see "
+        "nbvtai.geometry.visibility).",
+    ),
     split: str = typer.Option(DEFAULT_SPLIT, help="Split fractions by name hash; train/, val/ and test/ folders win."),
     seed: int = typer.Option(_DEFAULT.seed, help="Seed of the split, the sampler and the generator."),
     workers: int = typer.Option(1, help="Scenes processed in parallel processes."),
@@ -108,6 +115,7 @@ def preprocess(
                 workers=workers,
                 strict=strict,
                 sampler=sampler,
+                gt=gt,
                 progress=progress,
                 procedural_count=count if procedural else 0,
                 scenes=scenes,

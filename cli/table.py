@@ -21,6 +21,12 @@ def table_command(
         help="With --readme: write between the markers of this named table instead "
         "('<!-- generated table NAME: ...' and '<!-- end of the generated NAME table -->').",
     ),
+    mixed_gt: bool = typer.Option(
+        False,
+        "--mixed-gt",
+        help="Accept reports scored against different ground truths (nbv preprocess --gt); a GT column names each "
+        "row's. Without it such reports are refused: their coverage is not comparable.",
+    ),
 ) -> None:
     """Print a markdown table of reports: policy, AUC %, FCR %, Chamfer L1 (m), path (m); sorted by AUC."""
     from nbvtai.files import write_text_atomically
@@ -28,7 +34,9 @@ def table_command(
     from nbvtai.tables import replace_readme_table, results_table
 
     try:
-        table = results_table([read_report(path) for path in reports], sources=[str(path) for path in reports])
+        table = results_table(
+            [read_report(path) for path in reports], sources=[str(path) for path in reports], mixed_gt=mixed_gt
+        )
         text = (
             None
             if readme is None

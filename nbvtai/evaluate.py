@@ -252,6 +252,8 @@ def evaluation_report(
         "dataset": str(plan.data.path),
         # The scenes' content and parameters (Dataset.content_sha256); the key keeps its name for old reports.
         "dataset_manifest_sha256": plan.data.content_sha256(),
+        # The ground truth coverage and accuracy were scored against ('all' or 'visible'; see nbvtai.tables).
+        "gt": plan.data.gt,
         "split": a["split"],
         "views": int(a["views"]),
         "seeds": list(plan.seeds),

@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from nbvtai.files import write_atomically
+from nbvtai.tables import mixed_gt_error, report_setting
 
 
 def save_figure(figure, out: str | Path, dpi: int = 110) -> Path:
@@ -48,12 +49,21 @@ def _curves(report: dict[str, Any]) -> tuple[list[str], np.ndarray]:
 
 
 def plot_coverage(
-    reports: Sequence[dict[str, Any]], out: str | Path, per_scene: bool = False, title: str | None = None
+    reports: Sequence[dict[str, Any]],
+    out: str | Path,
+    per_scene: bool = False,
+    title: str | None = None,
+    mixed_gt: bool = False,
 ) -> Path:
     """Coverage ratio against views: per report the mean over scenes (and seeds) with a +-1 std band.
 
     The legend gives each policy's AUC and FCR. ``per_scene`` adds small multiples, one panel per scene.
-    Written atomically as PNG (or any format matplotlib knows from the suffix).
+    Reports scored against different ground truths (``nbv preprocess --gt``) are plotted together only with
+    ``mixed_gt``, and then the legend names each one's. Written atomically as PNG (or any format matplotlib
+    knows from the suffix).
+
+    Raises:
+        ValueError: no reports, or reports of different ground truths without ``mixed_gt``.
     """
     import matplotlib
 
@@ -62,6 +72,9 @@ def plot_coverage(
 
     if not reports:
         raise ValueError("plot_coverage needs at least one report")
+    gt_error = mixed_gt_error(reports, [str(r["policy"]) for r in reports])
+    if gt_error is not None and not mixed_gt:
+        raise ValueError(gt_error)
     out = Path(out)
     scenes = sorted({str(e["scene"]) for r in reports for e in r["episodes"]})
     columns = min(6, max(1, len(scenes)))
@@ -84,6 +97,8 @@ def plot_coverage(
         )
         if mixed:
             label += f"  ({_camera(report)})"
+        if gt_error is not None:
+            label += f"  (GT {report_setting(report, 'gt')})"
         colour = colours[k % len(colours)]
         main.plot(views, 100 * mean, color=colour, label=label, linewidth=2)
         main.fill_between(
@@ -100,6 +115,10 @@ def plot_coverage(
     first = reports[0]
     dataset = Path(str(first.get("dataset", ""))).name
     detail = "cameras differ: see the legend" if mixed else _camera(first)
+    if gt_error is not None:
+        detail += ", ground truths differ: see the legend"
+    elif report_setting(first, "gt") != "all":
+        detail += f", GT {report_setting(first, 'gt')}"
     main.set_title(
         title or f"Coverage on {dataset} / {first.get('split', '')} ({first.get('num_scenes', '?')} scenes, {detail})"
     )

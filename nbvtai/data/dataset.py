@@ -9,7 +9,14 @@ from typing import Any
 
 import numpy as np
 
-from nbvtai.data.params import ARRAY_FILES, FORMAT_VERSION, DatasetError, read_json
+from nbvtai.data.params import (
+    ARRAY_FILES,
+    FORMAT_VERSION,
+    DatasetError,
+    hashed_parameters,
+    read_json,
+    stored_parameters,
+)
 from nbvtai.data.scene import recorded_sha256
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M
 from nbvtai.geometry.mesh import Mesh, load_mesh
@@ -44,8 +51,14 @@ class Dataset:
 
     @property
     def parameters(self) -> dict[str, Any]:
-        """The preprocessing parameters (points, voxel_m, sdf_cell_m, sampler, ...)."""
-        return self.manifest["parameters"]
+        """The preprocessing parameters (points, voxel_m, sdf_cell_m, sampler, gt, ...); a dataset built before a
+        parameter existed has its earlier value (:func:`nbvtai.data.params.stored_parameters`)."""
+        return stored_parameters(self.manifest["parameters"])
+
+    @property
+    def gt(self) -> str:
+        """The ground truth the dataset was built with: 'all' (every sampled surface point) or 'visible'."""
+        return str(self.parameters["gt"])
 
     @property
     def splits(self) -> list[str]:
@@ -112,7 +125,7 @@ class Dataset:
         if self._content_sha256 is None:
             content = {
                 "format_version": self.manifest["format_version"],
-                "parameters": self.parameters,
+                "parameters": hashed_parameters(self.parameters),
                 "splits": self.manifest["splits"],
                 "scenes": {name: self.array_sha256(name) for name in self.scenes()},
             }

@@ -4,7 +4,8 @@ Layout of a dataset folder ``DIR``::
 
     DIR/manifest.json            format version, parameters, scenes with their split, splits, failed inputs
     DIR/<scene>/mesh.npz         cleaned, rescaled mesh (Mesh.save: vertices, triangles, albedo)
-    DIR/<scene>/gt_points.npy    (N, 3) float32 ground-truth surface points, metres
+    DIR/<scene>/gt_points.npy    (N, 3) float32 ground-truth surface points, metres (under ``gt: visible``
+                                 only those a pose sees: N may be less than ``points``)
     DIR/<scene>/sdf.npz          distance (X, Y, Z) float16 metres at cell centres origin + (i + 0.5) * cell_m
     DIR/<scene>/meta.json        source, input hash, content hashes, scale, counts, parameters, timings
 
@@ -23,8 +24,15 @@ from pathlib import Path
 from typing import Any
 
 from nbvtai.data.inputs import SceneJob, file_jobs, procedural_jobs
-from nbvtai.data.params import FORMAT_VERSION, DatasetError, PreprocessError, PreprocessParams, read_json
-from nbvtai.data.scene import SceneResult, process_scene
+from nbvtai.data.params import (
+    FORMAT_VERSION,
+    GT_KINDS,
+    DatasetError,
+    PreprocessError,
+    PreprocessParams,
+    read_json,
+)
+from nbvtai.data.scene import SceneResult, meta_matches, process_scene
 from nbvtai.data.splits import DEFAULT_SPLIT, parse_split
 from nbvtai.files import write_json_atomically
 from nbvtai.geometry.sampling import SAMPLERS
@@ -103,6 +111,10 @@ def run_jobs(
     """
     if params.sampler not in SAMPLERS:
         raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}, got {params.sampler!r}")
+    if params.gt not in GT_KINDS:
+        raise ValueError(f"gt must be one of {', '.join(GT_KINDS)}, got {params.gt!r}")
+    if params.visibility_rays < 1:
+        raise ValueError(f"visibility_rays must be at least 1, got {params.visibility_rays}")
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     names = [j.name for j in jobs]
@@ -165,7 +177,7 @@ def write_manifest(
             failed.append({"name": job.name, "source": job.source, "reason": result.reason})
             continue
         meta = read_json(out / job.name / "meta.json")
-        if isinstance(meta, dict) and meta.get("parameters") == params.to_dict():
+        if isinstance(meta, dict) and meta_matches(meta, params):
             scenes[job.name] = {
                 "split": job.split,
                 "source": job.source,
@@ -201,6 +213,8 @@ def preprocess(
     workers: int = 1,
     strict: bool = False,
     sampler: str = _DEFAULT.sampler,
+    gt: str = _DEFAULT.gt,
+    visibility_rays: int = _DEFAULT.visibility_rays,
     progress: bool = True,
     procedural_count: int = 0,
     scenes: SceneRunner | None = None,
@@ -225,6 +239,8 @@ def preprocess(
         workers: parallel processes.
         strict: stop at the first failure.
         sampler: 'poisson' or 'blue-noise'.
+        gt: the ground truth, 'all' (every sampled point) or 'visible' (only those a pose of the workspace sees).
+        visibility_rays: directions tried from each point by the visibility test of ``gt='visible'``.
         progress: show a progress bar.
         procedural_count: number of procedural houses to add.
         scenes: where the scenes run (default: ``workers`` local processes; see :func:`run_jobs`).
@@ -237,6 +253,8 @@ def preprocess(
         sdf_cell_m=float(sdf_cell),
         sampler=sampler,
         seed=int(seed),
+        gt=gt,
+        visibility_rays=int(visibility_rays),
     )
     jobs = file_jobs(inputs, split, seed) if inputs else []
     if procedural_count:

@@ -15,12 +15,20 @@ from typing import Any
 import numpy as np
 
 from nbvtai.data.inputs import SceneJob
-from nbvtai.data.params import ARRAY_FILES, FORMAT_VERSION, SCENE_FILES, PreprocessParams, read_json
+from nbvtai.data.params import (
+    ARRAY_FILES,
+    FORMAT_VERSION,
+    SCENE_FILES,
+    PreprocessParams,
+    read_json,
+    stored_parameters,
+)
 from nbvtai.files import write_atomically, write_json_atomically, write_npz_atomically
 from nbvtai.geometry import procedural
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M
 from nbvtai.geometry.mesh import Mesh, MeshError, clean, load_mesh, normalize
 from nbvtai.geometry.sampling import distance_field, sample_points, visible_surface, voxelize
+from nbvtai.geometry.visibility import seen_from_poses
 
 STALE_FILES = ("gt_voxels.npz",)
 """Files that earlier versions wrote into a scene and that a rebuilt scene no longer has (nothing reads them)."""
@@ -75,6 +83,13 @@ def recorded_sha256(path: Path, record: dict[str, Any] | None) -> str:
     return array_file_sha256(path)
 
 
+def meta_matches(meta: Any, params: PreprocessParams) -> bool:
+    """True when a scene's parsed meta.json records these parameters (a meta.json that predates a parameter
+    records its :data:`~nbvtai.data.params.EARLIER_PARAMETERS` value)."""
+    stored = meta.get("parameters") if isinstance(meta, dict) else None
+    return isinstance(stored, dict) and stored_parameters(stored) == params.to_dict()
+
+
 def scene_is_complete(scene_dir: Path, params: PreprocessParams, input_hash: str) -> bool:
     """True when ``meta.json`` exists, matches the parameters and the input, and every file is there."""
     meta = read_json(scene_dir / "meta.json")
@@ -82,7 +97,7 @@ def scene_is_complete(scene_dir: Path, params: PreprocessParams, input_hash: str
         return False
     return (
         meta.get("format_version") == FORMAT_VERSION
-        and meta.get("parameters") == params.to_dict()
+        and meta_matches(meta, params)
         and meta.get("input_hash") == input_hash
         and all((scene_dir / name).is_file() for name in SCENE_FILES)
     )
@@ -166,6 +181,14 @@ def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) 
             raise MeshError(f"{job.source}: no surface above the ground to sample")
         points = sample_points(visible, params.points, params.sampler, seed=params.seed)
         timings["sample_s"] = time.perf_counter() - t
+        hidden = None
+        if params.gt == "visible":
+            t = time.perf_counter()
+            seen = seen_from_poses(mesh, points, params.visibility_rays, seed=params.seed)
+            hidden, points = int((~seen).sum()), points[seen]
+            timings["visibility_s"] = time.perf_counter() - t
+            if len(points) == 0:
+                raise MeshError(f"{job.source}: no ground-truth point is visible from the workspace")
         t = time.perf_counter()
         gt_voxels = _gt_voxel_count(points, params)
         timings["voxelize_s"] = time.perf_counter() - t
@@ -196,6 +219,7 @@ def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) 
                 "vertices": int(len(mesh.vertices)),
                 "triangles": int(mesh.num_triangles),
                 "gt_points": int(len(points)),
+                **({} if hidden is None else {"gt_hidden_points": hidden}),
                 "gt_voxels": gt_voxels,
                 "sdf_shape": list(field_.values.shape),
             },

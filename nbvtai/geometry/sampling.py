@@ -154,6 +154,18 @@ def voxelize(points: np.ndarray, voxel_size_m: float, origin_m=DEFAULT_COVERAGE_
     return np.unique(voxel_cells(points, origin_m, voxel_size_m), axis=0).astype(np.int32)
 
 
+def raycasting_scene(mesh: Mesh):
+    """An Open3D ``RaycastingScene`` (CPU ray casting and distance queries) holding the mesh's triangles."""
+    import open3d as o3d
+
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
+        o3d.core.Tensor(np.ascontiguousarray(mesh.triangles, dtype=np.uint32)),
+    )
+    return scene
+
+
 @dataclass
 class DistanceField:
     """Unsigned distance to the mesh in metres, sampled at cell centres ``origin + (index + 0.5) * cell_m``."""
@@ -191,11 +203,7 @@ def distance_field(mesh: Mesh, cell_m: float = 0.25, margin_m: float = 1.0, lo_m
     import open3d as o3d
 
     origin, shape = distance_field_grid(cell_m, margin_m, lo_m, hi_m)
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(
-        o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
-        o3d.core.Tensor(np.ascontiguousarray(mesh.triangles, dtype=np.uint32)),
-    )
+    scene = raycasting_scene(mesh)
     axes = [origin[i] + (np.arange(shape[i], dtype=np.float32) + 0.5) * cell_m for i in range(3)]
     centres = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3).astype(np.float32)
     values = scene.compute_distance(o3d.core.Tensor(centres)).numpy().reshape(shape)
@@ -240,11 +248,7 @@ def surface_distance(mesh: Mesh, points: np.ndarray, recheck_above_m: float = 1e
     """
     import open3d as o3d
 
-    scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(
-        o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
-        o3d.core.Tensor(np.ascontiguousarray(mesh.triangles, dtype=np.uint32)),
-    )
+    scene = raycasting_scene(mesh)
     points = np.asarray(points, dtype=np.float32).reshape(-1, 3)
     distance = scene.compute_distance(o3d.core.Tensor(points)).numpy().astype(np.float64)
     corners = mesh.triangle_vertices().astype(np.float64)
