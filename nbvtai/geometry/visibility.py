@@ -16,7 +16,8 @@ The test is ray-cast from the points, with Open3D's RaycastingScene on the CPU (
   position that leaves the box beyond it still counts.
 - A point is seen when one of ``rays`` directions from it (a Fibonacci sphere, turned by a random rotation
   of its own, so that no direction is missed by every point alike) reaches the grown box's surface at a
-  pose, i.e. inside the workspace and no lower than the drone radius, without meeting the mesh on the way.
+  pose, i.e. inside the workspace and no lower than the drone radius, without meeting the mesh on the way
+  (the box is added to Open3D's scene, so one ray cast says which it meets first).
   The segment is occluded by any triangle, front or back face, so a point behind a wall (on its inner
   side, or on a part inside another) is hidden, and the ground (z = 0) is never crossed, because a
   segment that descends to a pose ends above it. The camera may point anywhere within the pitch range,
@@ -25,15 +26,22 @@ The test is ray-cast from the points, with Open3D's RaycastingScene on the CPU (
 - Density: 1024 directions (:data:`VISIBILITY_RAYS`) leave no direction farther than 4.8 degrees from
   one of them. A point is therefore kept whenever the directions it can be seen along contain a cone of
   that half-angle: an opening (a window, a gap between two wings) at least 0.17 times as wide as its
-  distance from the point, e.g. 0.17 m wide at 1 m, 1.7 m wide at 10 m. Narrower lines of sight are found
-  by chance only (a pixel of the 200 x 200 evaluation camera spans 0.45 degrees).
-- Tolerance: each segment starts :data:`SELF_HIT_FRACTION` of the point spacing away from its point, so
+  distance from the point, e.g. 0.17 m wide at 1 m, 1.7 m wide at 10 m. Narrower lines of sight (a slot
+  between two parts, seen along its length) are looked for next: for a point still hidden, 64 directions
+  in a cone of twice that half-angle about its farthest-reaching ray (the one that got farthest above the
+  drone's lowest height before it hit the mesh), then about the farthest of those, three times. A pixel of
+  the 200 x 200 evaluation camera spans 0.45 degrees, so a line of sight narrower than the cones can still
+  show a camera a point that the test drops: on procedural houses (100,000 points) a grid of poses 0.5 m
+  apart over the same region sees up to 0.014 % of all points that the test drops (14 of the chalet's 157).
+- Tolerance: each ray starts :data:`SELF_HIT_FRACTION` of the point spacing away from its point, so
   that the point's own face does not block it; that is far below the thickness of any wall whose two
   sides the points resolve.
 
 Cost: a point that is seen stops after its first few directions (they are tried in rounds of growing
-size); a hidden point tries all of them. Measured on procedural houses (2 busy CPU cores, 100,000
-points): about 1 s per scene, 99.9 to 100 % of the points kept; a hidden point costs about 0.2 ms.
+size); a hidden point tries all of them and the cones. ``benchmarks/visibility.py`` prints the figures:
+one house of each procedural family, 100,000 points, kept 99.84 to 100 %, in 1.4 to 6.4 s (beside 6 to
+13 s for sampling the points) on 2 busy cores; a hidden point costs about 3 ms there (Open3D's casting of
+its 1024 rays alone about 1 ms), so a mesh with half its points hidden takes minutes rather than seconds.
 """
 
 from __future__ import annotations
