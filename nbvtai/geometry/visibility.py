@@ -61,15 +61,15 @@ POSE_LO_M = (ActionConfig.x_m[0], ActionConfig.y_m[0], max(ActionConfig.z_m[0], 
 POSE_HI_M = WORKSPACE_HI_M
 """High corner of the poses in metres (the default action bounds)."""
 SELF_HIT_FRACTION = 0.01
-"""Where a segment starts from its point, as a fraction of the point spacing sqrt(area / points)."""
+"""Where a ray starts from its point, as a fraction of the point spacing sqrt(area / points)."""
 _FIRST_ROUND = 4
 """Directions per point in the first round; each later round doubles it."""
 _REFINE_RAYS = 64
-"""Directions per point in each cone searched about a hidden point's longest ray."""
+"""Directions per point in each cone searched about a hidden point's farthest-reaching ray."""
 _REFINE_STEPS = 3
 """Cones searched in turn about a hidden point's farthest-reaching ray (a hill climb towards an opening)."""
 _RAYS_PER_CAST = 1 << 21
-"""Segments handed to Open3D at once (bounds the memory of a round: about 100 MB)."""
+"""Rays handed to Open3D at once (bounds the memory of a round: a few hundred MB)."""
 
 
 def fibonacci_directions(count: int) -> np.ndarray:
