@@ -179,20 +179,29 @@ def seen_from_poses(
         step = max(1, _RAYS_PER_CAST // len(local))
         for first in range(0, len(todo), step):
             rows = slice(first, first + step)
-            d = local @ frames[rows]  # (n, k, 3)
-            origin = points[todo[rows]][:, None, :] + offset_m * d
-            hits = scene.cast_rays(o3d.core.Tensor(np.concatenate([origin, d], axis=2).reshape(-1, 6)))
-            t_hit = hits["t_hit"].numpy().reshape(d.shape[:2])
-            pose = origin + t_hit[..., None] * d  # the box encloses every point: every ray hits something
+            chunk = todo[rows]
+            # Each ray is (origin, direction), built in place: the arrays are large and their last axis short.
+            rays = np.empty((len(chunk), len(local), 6), np.float32)
+            d = rays[..., 3:]
+            np.matmul(local, frames[rows], out=d)
+            np.multiply(d, offset_m, out=rays[..., :3])
+            rays[..., :3] += points[chunk][:, None, :]
+            hits = scene.cast_rays(o3d.core.Tensor(rays.reshape(-1, 6)))
+            t_hit = hits["t_hit"].numpy().reshape(rays.shape[:2])
             on_box = hits["geometry_ids"].numpy().reshape(t_hit.shape) == box_id
-            at_pose = on_box & np.all((pose >= pose_lo) & (pose <= pose_hi), axis=2)
-            found[rows] = at_pose.any(axis=1)
+            # The box encloses every point, so every ray hits something; where a ray meets the box first, the
+            # hit is a pose when it lies in the workspace and no lower than the drone's clearance.
+            n, k = np.nonzero(on_box)
+            pose = rays[n, k, :3] + t_hit[n, k, None] * rays[n, k, 3:]
+            at_pose = np.all((pose >= pose_lo) & (pose <= pose_hi), axis=1)
+            found[rows] = np.bincount(n[at_pose], minlength=len(chunk)) > 0
             # A ray's reach: how far it gets before a hit or before it sinks below the poses (a ray down to
             # the ground under the building is long, but leads to no pose); none for a ray that hits a face
             # from behind, which ran inside the solid (for outward-facing triangles; the choice of the cones
             # searched alone rests on it).
+            dz = rays[..., 5]
             with np.errstate(divide="ignore", invalid="ignore"):
-                to_floor = np.where(d[..., 2] < 0, (pose_lo[2] - origin[..., 2]) / d[..., 2], np.inf)
+                to_floor = np.where(dz < 0, (pose_lo[2] - rays[..., 2]) / dz, np.inf)
             normals = hits["primitive_normals"].numpy().reshape(d.shape)
             inside = ~on_box & (np.einsum("nkj,nkj->nk", normals, d) > 0)
             reach = np.where(inside, 0.0, np.minimum(t_hit, to_floor))
