@@ -39,10 +39,10 @@ The test is ray-cast from the points, with Open3D's RaycastingScene on the CPU (
 
 Cost: a point that is seen stops after its first few directions (they are tried in rounds of growing
 size); a hidden point tries all of them and the cones. ``benchmarks/visibility.py`` prints the figures:
-one house of each procedural family, 100,000 points, kept 99.84 to 100 %, in 0.8 to 6 s, about the time
-of sampling the points (2.5 to 4.7 s in the same run, 2 busy cores); a hidden point costs 2 to 3 ms there
-(Open3D's casting of its 1024 rays alone 0.4 to 1 ms; the rest is numpy), so a mesh with half of its
-100,000 points hidden takes about two minutes.
+one house of each procedural family, 100,000 points, kept 99.84 to 100 %, in 0.5 to 2.6 s, less than
+sampling the points takes (2.2 to 3.1 s in the same run, on 2 cores shared with other jobs); a hidden point
+costs 0.7 ms there (Open3D's casting of its 1024 rays alone 0.3 ms; the rest is numpy), up to 3 ms on
+busier cores, so a mesh with half of its 100,000 points hidden takes half a minute to two minutes.
 """
 
 from __future__ import annotations
