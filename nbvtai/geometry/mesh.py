@@ -3,10 +3,17 @@
 A :class:`Mesh` is plain numpy: float32 vertices in metres, int32 triangles, and a per-triangle
 grayscale albedo in [0, 1] that the renderer shades. Everything else in nbvtai (BVH, scene bank,
 Poisson sampling) starts from it.
+
+Colour (docs/design.md, "Colour"): a mesh may also carry a per-triangle base colour RGB and, for
+UV-textured files (OBJ + MTL, GLB/GLTF), per-corner texture coordinates with a texture index per
+triangle and the texture images. A triangle's colour is its base colour times its texel (1 without a
+texture); its gray is the Rec. 709 luma of that colour (:data:`LUMA_WEIGHTS`). The grayscale albedo
+of an untextured triangle is that luma, so a mesh without colours is the case R = G = B = albedo.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +25,10 @@ from nbvtai.files import write_npz_atomically
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".off", ".glb", ".gltf", ".npz")
 DEFAULT_ALBEDO = 0.7
 """Albedo of meshes without colours (a light grey)."""
+LUMA_WEIGHTS = (0.2126, 0.7152, 0.0722)
+"""Gray from linear RGB: the Rec. 709 (ITU-R BT.709) luma weights of R, G and B, the one definition."""
+NO_TEXTURE = -1
+"""``Mesh.texture_index`` of a triangle without a texture."""
 BUILDING_SIZE_M = (15.0, 15.0, 8.0)
 """Target box of the supplement's rescaling (x, y, z extent in metres)."""
 
@@ -42,10 +53,51 @@ class Mesh:
     """Path of the file the mesh came from, or a description of its generator."""
     info: dict = field(default_factory=dict)
     """What loading and normalising did: dropped faces, up axis, scale factor, offset."""
+    color: np.ndarray | None = None
+    """(T, 3) float32 base colour RGB in [0, 1] per triangle; None: gray, R = G = B = ``albedo``."""
+    uv: np.ndarray | None = None
+    """(T, 3, 2) float32 texture coordinates of every triangle's corners, or None without textures.
+    OpenGL convention, as Open3D reads OBJ and glTF alike: (0, 0) is the image's bottom-left corner, v
+    points up the image; the image repeats outside [0, 1]."""
+    texture_index: np.ndarray | None = None
+    """(T,) int32 index into ``textures`` per triangle, :data:`NO_TEXTURE` for none; None without textures."""
+    textures: list[np.ndarray] = field(default_factory=list)
+    """Texture images, each (H, W, 3) uint8 RGB with row 0 the top of the image."""
 
     @property
     def num_triangles(self) -> int:
         return int(self.triangles.shape[0])
+
+    @property
+    def is_textured(self) -> bool:
+        """Whether some triangle samples a texture."""
+        return self.texture_index is not None and bool(np.any(self.texture_index != NO_TEXTURE))
+
+    def base_rgb(self) -> np.ndarray:
+        """(T, 3) float32 base colour of every triangle in [0, 1] (the albedo in all three channels when gray)."""
+        if self.color is not None:
+            return np.asarray(self.color, dtype=np.float32)
+        return np.repeat(np.asarray(self.albedo, dtype=np.float32).reshape(-1, 1), 3, axis=1)
+
+    def _colour_arrays(self) -> dict[str, np.ndarray]:
+        """The optional colour arrays as mesh.npz stores them; empty for a gray, untextured mesh.
+
+        The images are stored flat, one after the other (``texture_texels``), with their (H, W) in
+        ``texture_shapes``: an npz holds no ragged list without pickle.
+        """
+        arrays: dict[str, np.ndarray] = {}
+        if self.color is not None:
+            arrays["color"] = np.asarray(self.color, dtype=np.float32)
+        if self.texture_index is not None and self.uv is not None:
+            arrays["uv"] = np.asarray(self.uv, dtype=np.float32)
+            arrays["texture_index"] = np.asarray(self.texture_index, dtype=np.int32)
+            arrays["texture_shapes"] = np.array([t.shape[:2] for t in self.textures], dtype=np.int32).reshape(-1, 2)
+            arrays["texture_texels"] = (
+                np.concatenate([np.asarray(t, dtype=np.uint8).reshape(-1) for t in self.textures])
+                if self.textures
+                else np.zeros(0, dtype=np.uint8)
+            )
+        return arrays
 
     def bounds(self) -> np.ndarray:
         """(2, 3) float64: the min and max corner of the vertices that triangles use, metres."""
@@ -57,9 +109,15 @@ class Mesh:
         return self.vertices[self.triangles]
 
     def content_hash(self) -> str:
-        """SHA-256 of vertices, triangles and albedo: equal meshes give equal hashes."""
+        """SHA-256 of vertices, triangles, albedo and the colour arrays: equal meshes give equal hashes.
+
+        A gray, untextured mesh hashes its first three arrays alone, as before colours existed.
+        """
         digest = hashlib.sha256()
         for array in (self.vertices, self.triangles, self.albedo):
+            digest.update(np.ascontiguousarray(array).tobytes())
+        for name, array in self._colour_arrays().items():
+            digest.update(name.encode())
             digest.update(np.ascontiguousarray(array).tobytes())
         return digest.hexdigest()
 
@@ -81,6 +139,7 @@ class Mesh:
             "albedo": self.albedo.astype(np.float32),
             "name": np.array(self.name),
             "source": np.array(self.source),
+            **self._colour_arrays(),
         }
         write_npz_atomically(path, arrays)
 
@@ -88,7 +147,8 @@ class Mesh:
 def clean(mesh: Mesh) -> Mesh:
     """Drop faces with non-finite vertices, repeated or out-of-range indices, zero area, and duplicates.
 
-    Unused vertices are removed and the indices compacted. ``mesh.info`` counts what was dropped.
+    Unused vertices are removed and the indices compacted; per-triangle colours, UVs and texture
+    indices follow the triangles kept. ``mesh.info`` counts what was dropped.
     """
     vertices = np.asarray(mesh.vertices, dtype=np.float32)
     triangles = np.asarray(mesh.triangles, dtype=np.int64).reshape(-1, 3)
@@ -96,19 +156,20 @@ def clean(mesh: Mesh) -> Mesh:
     if albedo.shape[0] != triangles.shape[0]:
         albedo = np.full(triangles.shape[0], DEFAULT_ALBEDO, dtype=np.float32)
     total = triangles.shape[0]
+    kept = np.arange(total)  # original index of every triangle still in
     keep = np.all((triangles >= 0) & (triangles < len(vertices)), axis=1)
-    triangles, albedo = triangles[keep], albedo[keep]
+    triangles, kept = triangles[keep], kept[keep]
     finite_vertex = np.all(np.isfinite(vertices), axis=1)
     keep = finite_vertex[triangles].all(axis=1)
     dropped_nonfinite = int((~keep).sum())
-    triangles, albedo = triangles[keep], albedo[keep]
+    triangles, kept = triangles[keep], kept[keep]
     corners = vertices[triangles].astype(np.float64)
     area2 = np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
     t0, t1, t2 = triangles[:, 0], triangles[:, 1], triangles[:, 2]
     repeated = (t0 == t1) | (t1 == t2) | (t0 == t2)
     keep = ~repeated & (area2 > 1e-12)
     dropped_degenerate = int((~keep).sum())
-    triangles, albedo = triangles[keep], albedo[keep]
+    triangles, kept = triangles[keep], kept[keep]
     # Duplicates: the same three vertex positions in any order (OBJ exports often repeat faces).
     if len(triangles):
         _, canonical = np.unique(vertices, axis=0, return_inverse=True)
@@ -118,7 +179,7 @@ def clean(mesh: Mesh) -> Mesh:
     else:
         first = np.zeros(0, dtype=np.int64)
     dropped_duplicate = int(len(triangles) - len(first))
-    triangles, albedo = triangles[first], albedo[first]
+    triangles, kept = triangles[first], kept[first]
     used, inverse = np.unique(triangles, return_inverse=True)
     info = dict(mesh.info)
     info.update(
@@ -127,13 +188,18 @@ def clean(mesh: Mesh) -> Mesh:
         dropped_degenerate=dropped_degenerate,
         dropped_duplicate=dropped_duplicate,
     )
+    textured = mesh.texture_index is not None and mesh.uv is not None
     return Mesh(
         vertices=vertices[used],
         triangles=inverse.reshape(-1, 3).astype(np.int32),
-        albedo=np.clip(albedo, 0.0, 1.0),
+        albedo=np.clip(albedo[kept], 0.0, 1.0),
         name=mesh.name,
         source=mesh.source,
         info=info,
+        color=None if mesh.color is None else np.clip(np.asarray(mesh.color, np.float32)[kept], 0.0, 1.0),
+        uv=np.asarray(mesh.uv, np.float32)[kept] if textured else None,
+        texture_index=np.asarray(mesh.texture_index, np.int32)[kept] if textured else None,
+        textures=list(mesh.textures) if textured else [],
     )
 
 
@@ -174,62 +240,136 @@ def normalize(mesh: Mesh, up_axis: str = "z", size: tuple[float, float, float] =
     out = vertices * scale + offset
     info = dict(mesh.info)
     info.update(up_axis=up_axis, scale=scale, offset_m=offset.tolist(), size_m=list(map(float, size)))
-    return Mesh(
-        vertices=out.astype(np.float32),
-        triangles=mesh.triangles.copy(),
-        albedo=mesh.albedo.copy(),
-        name=mesh.name,
-        source=mesh.source,
-        info=info,
+    return dataclasses.replace(
+        mesh, vertices=out.astype(np.float32), triangles=mesh.triangles.copy(), albedo=mesh.albedo.copy(), info=info
     )
 
 
 _normalize = normalize  # load_mesh's flag of the same name shadows the function
 
 
-def _luminance(rgb: np.ndarray) -> np.ndarray:
+def luma(rgb: np.ndarray) -> np.ndarray:
+    """Gray of RGB values (last axis R, G, B; a fourth channel is ignored), float32: :data:`LUMA_WEIGHTS`."""
     rgb = np.asarray(rgb, dtype=np.float64)[..., :3]
-    return (0.2126 * rgb[..., 0] + 0.7152 * rgb[..., 1] + 0.0722 * rgb[..., 2]).astype(np.float32)
+    red, green, blue = LUMA_WEIGHTS
+    return (red * rgb[..., 0] + green * rgb[..., 1] + blue * rgb[..., 2]).astype(np.float32)
 
 
-def _from_open3d_mesh(o3d_mesh, base_albedo: float | None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _texture_image(image) -> np.ndarray:
+    """An Open3D image as (H, W, 3) uint8 RGB: gray replicated, alpha dropped, 16 bits scaled to 8."""
+    pixels = np.asarray(image)
+    if pixels.ndim == 2:
+        pixels = pixels[:, :, None]
+    pixels = pixels[:, :, :3] if pixels.shape[2] >= 3 else np.repeat(pixels[:, :, :1], 3, axis=2)
+    if pixels.dtype == np.uint16:
+        pixels = pixels // 257
+    elif pixels.dtype != np.uint8:
+        pixels = np.clip(np.round(pixels.astype(np.float64) * 255.0), 0, 255)
+    return np.ascontiguousarray(pixels, dtype=np.uint8)
+
+
+def _from_open3d_mesh(o3d_mesh, base_rgb: np.ndarray | None, texture: np.ndarray | None) -> dict:
+    """One Open3D sub-mesh as per-triangle arrays; ``base_rgb`` its material colour, ``texture`` its image.
+
+    Vertex colours win over the material colour. A textured triangle's base colour is the material's
+    (white by default: the texture alone); an untextured one without colours gets :data:`DEFAULT_ALBEDO`.
+    """
     vertices = np.asarray(o3d_mesh.vertices, dtype=np.float64)
     triangles = np.asarray(o3d_mesh.triangles, dtype=np.int64).reshape(-1, 3)
+    uvs = np.asarray(o3d_mesh.triangle_uvs, dtype=np.float32)
+    textured = texture is not None and len(triangles) > 0 and uvs.shape == (3 * len(triangles), 2)
     if o3d_mesh.has_vertex_colors() and len(o3d_mesh.vertex_colors) == len(vertices):
-        vertex_gray = _luminance(np.asarray(o3d_mesh.vertex_colors))
-        albedo = vertex_gray[triangles].mean(axis=1) if len(triangles) else np.zeros(0, np.float32)
+        vertex_rgb = np.asarray(o3d_mesh.vertex_colors, dtype=np.float64)
+        # The gray of each vertex, then the triangle's mean: the albedo as before colours were kept.
+        albedo = luma(vertex_rgb)[triangles].mean(axis=1) if len(triangles) else np.zeros(0, np.float32)
+        color = vertex_rgb[triangles].mean(axis=1) if len(triangles) else np.zeros((0, 3))
     else:
-        value = DEFAULT_ALBEDO if base_albedo is None else base_albedo
-        albedo = np.full(len(triangles), value, dtype=np.float32)
-    return vertices, triangles, albedo.astype(np.float32)
+        if base_rgb is None:
+            base_rgb = np.ones(3) if textured else np.full(3, DEFAULT_ALBEDO)
+        gray = DEFAULT_ALBEDO if np.all(base_rgb == DEFAULT_ALBEDO) else luma(base_rgb)
+        albedo = np.full(len(triangles), gray, dtype=np.float32)
+        color = np.tile(np.asarray(base_rgb, dtype=np.float64), (len(triangles), 1))
+    part = {
+        "vertices": vertices,
+        "triangles": triangles,
+        "albedo": albedo.astype(np.float32),
+        "color": color.astype(np.float32),
+        "uv": None,
+        "texture": None,
+    }
+    if textured:
+        part["uv"] = uvs.reshape(-1, 3, 2)
+        part["texture"] = texture
+        # The gray albedo of a textured triangle: its base colour times the image's mean colour.
+        part["albedo"] = luma(color * (texture.reshape(-1, 3).mean(axis=0) / 255.0)).astype(np.float32)
+    return part
 
 
-def _read_file(path: Path) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _read_file(path: Path) -> Mesh:
     import open3d as o3d
 
     suffix = path.suffix.lower()
-    parts: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    parts: list[dict] = []
     if suffix in (".glb", ".gltf", ".obj"):
-        # The model reader keeps sub-meshes apart with their materials, so base colours survive.
+        # The model reader keeps sub-meshes apart with their materials, so base colours and texture
+        # images survive; its UVs follow the OpenGL convention for OBJ and glTF alike (v up).
         model = o3d.io.read_triangle_model(str(path), print_progress=False)
         for info in model.meshes:
-            base = None
+            base, texture = None, None
             if 0 <= info.material_idx < len(model.materials):
                 material = model.materials[info.material_idx]
                 color = np.asarray(material.base_color, dtype=np.float64)
-                if color.shape[0] >= 3 and not np.allclose(color[:3], 1.0):
-                    base = float(_luminance(color[:3]))
-            parts.append(_from_open3d_mesh(info.mesh, base))
-    if not parts or sum(len(p[1]) for p in parts) == 0:
+                if material.albedo_img is not None and np.asarray(material.albedo_img).size:
+                    texture = _texture_image(material.albedo_img)
+                    base = color[:3] if color.shape[0] >= 3 else None
+                elif color.shape[0] >= 3 and not np.allclose(color[:3], 1.0):
+                    base = color[:3]
+            parts.append(_from_open3d_mesh(info.mesh, base, texture))
+    if not parts or sum(len(p["triangles"]) for p in parts) == 0:
         o3d_mesh = o3d.io.read_triangle_mesh(str(path), enable_post_processing=False)
-        parts = [_from_open3d_mesh(o3d_mesh, None)]
-    offset, vertices, triangles, albedo = 0, [], [], []
-    for v, t, a in parts:
-        vertices.append(v)
-        triangles.append(t + offset)
-        albedo.append(a)
-        offset += len(v)
-    return np.concatenate(vertices), np.concatenate(triangles), np.concatenate(albedo)
+        parts = [_from_open3d_mesh(o3d_mesh, None, None)]
+    offset, textures = 0, []
+    texture_index, uv = [], []
+    for part in parts:
+        part["triangles"] = part["triangles"] + offset
+        offset += len(part["vertices"])
+        count = len(part["triangles"])
+        if part["texture"] is None:
+            texture_index.append(np.full(count, NO_TEXTURE, dtype=np.int32))
+            uv.append(np.zeros((count, 3, 2), dtype=np.float32))
+        else:
+            texture_index.append(np.full(count, len(textures), dtype=np.int32))
+            uv.append(part["uv"])
+            textures.append(part["texture"])
+
+    def joined(key):
+        return np.concatenate([part[key] for part in parts])
+
+    return Mesh(
+        joined("vertices"),
+        joined("triangles"),
+        joined("albedo"),
+        color=joined("color"),
+        uv=np.concatenate(uv) if textures else None,
+        texture_index=np.concatenate(texture_index) if textures else None,
+        textures=textures,
+    )
+
+
+def _read_npz(path: Path) -> Mesh:
+    """nbvtai's mesh.npz (:meth:`Mesh.save`); the colour arrays are optional (files written before them lack them)."""
+    with np.load(path, allow_pickle=False) as data:
+        mesh = Mesh(data["vertices"], data["triangles"], data["albedo"])
+        if "color" in data:
+            mesh.color = data["color"]
+        if "texture_index" in data:
+            mesh.uv, mesh.texture_index = data["uv"], data["texture_index"]
+            texels, start = data["texture_texels"], 0
+            for height, width in data["texture_shapes"]:
+                size = int(height) * int(width) * 3
+                mesh.textures.append(texels[start : start + size].reshape(int(height), int(width), 3))
+                start += size
+    return mesh
 
 
 def load_mesh(
@@ -257,19 +397,16 @@ def load_mesh(
     if suffix not in MESH_SUFFIXES:
         raise MeshError(f"{path}: unknown mesh format {suffix!r} (expected one of {', '.join(MESH_SUFFIXES)})")
     try:
-        if suffix == ".npz":
-            with np.load(path) as data:
-                vertices, triangles, albedo = data["vertices"], data["triangles"], data["albedo"]
-        else:
-            vertices, triangles, albedo = _read_file(path)
+        read = _read_npz(path) if suffix == ".npz" else _read_file(path)
     except MeshError:
         raise
     except Exception as error:  # Open3D and numpy raise many kinds; the user needs file + reason
         reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise MeshError(f"{path}: unreadable ({reason})") from error
-    if len(triangles) == 0:
+    if read.num_triangles == 0:
         raise MeshError(f"{path}: no triangles (unreadable or empty file)")
-    mesh = clean(Mesh(vertices, triangles, albedo, name=path.stem, source=str(path)))
+    read.name, read.source = path.stem, str(path)
+    mesh = clean(read)
     if mesh.num_triangles == 0:
         raise MeshError(f"{path}: no triangles left after cleaning (all were degenerate or non-finite)")
     if normalize:
