@@ -111,6 +111,9 @@ class CameraConfig:
     """Near clipping distance along the ray in metres."""
     far_m: Annotated[float, Above("near_m")] = 50.0
     """Far clipping distance in metres; depth beyond it reads as no hit (0)."""
+    rgb: bool = False
+    """Also render the grayscale view's RGB twin (G x G x 3 uint8, textured meshes in colour); off: no
+    colour is rendered, so nothing slows down for a run that needs none."""
 
 
 @dataclass

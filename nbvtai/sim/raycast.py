@@ -1,10 +1,11 @@
-"""Batched BVH ray casting: depth, hit kind, triangle id and grayscale for every view in one launch.
+"""Batched BVH ray casting: depth, hit kind, triangle id, grayscale (and RGB) for every view in one launch.
 
 :class:`Renderer` renders poses of shape (N envs, A drones, 5) against a :class:`SceneBank`; env n
 sees scene ``scene_ids[n]``. One kernel launch covers every pixel of every view, of both images: the
 depth image (W x H, with hit kind and triangle id) and the grayscale view (G x G, its own resolution,
-not a downsampled depth image). Conventions (docs/design.md): ray ``d = f + a r - b u`` has unit component
-along the optical axis, so the ray parameter of a hit *is* its z-depth; ``near`` and ``far`` bound
+not a downsampled depth image; optionally its RGB twin at the same resolution). Conventions
+(docs/design.md): ray ``d = f + a r - b u`` has unit component along the optical axis, so the ray
+parameter of a hit *is* its z-depth; ``near`` and ``far`` bound
 that z-depth.
 
 Traversal: one thread renders an 8 x 8 tile of pixels. It first walks the BVH once with the tile's
@@ -25,6 +26,12 @@ never descends into anything below the ground.
 On the CPU the kernel writes the frame straight into fresh numpy arrays (a kernel reads and writes
 numpy memory in place), so ``render`` copies nothing out; elsewhere it renders into preallocated
 device buffers and copies those out.
+
+Colour (docs/design.md): a building pixel's colour is its triangle's base RGB times, for a textured
+triangle, the texel its UV falls in (nearest texel, repeat wrap; the UV interpolated with the hit's
+barycentrics, which are recomputed for the one hit triangle), times the headlight shading. Its gray
+is the Rec. 709 luma of that colour; an untextured triangle's gray is its grayscale albedo times the
+shading, as before colours existed.
 """
 
 # No `from __future__ import annotations`: Taichi reads kernel annotations as objects, not strings.
@@ -37,6 +44,7 @@ import taichi as ti
 from nbvtai import backend
 from nbvtai.config import CameraConfig
 from nbvtai.geometry.bvh import MAX_DEPTH
+from nbvtai.geometry.mesh import LUMA_WEIGHTS
 from nbvtai.sim.camera import camera_basis, pixel_direction, pixel_offsets
 from nbvtai.sim.frame import HIT_BUILDING, HIT_GROUND, HIT_SKY
 from nbvtai.sim.scene_bank import SceneBank
@@ -87,6 +95,8 @@ class Renderer:
         fov_deg: horizontal field of view in degrees (both images).
         gray_size: side in pixels of the square grayscale view; 0 renders none.
         near, far: z-depth range in metres; hits outside it read as no hit (depth 0, hit kind sky).
+        rgb: also render the grayscale view's colour twin (``rgb`` of :meth:`render`); off by default,
+            so that a renderer that needs no colour compiles and runs no colour code.
     """
 
     def __init__(
@@ -98,6 +108,7 @@ class Renderer:
         gray_size: int = 64,
         near: float = 0.001,
         far: float = 50.0,
+        rgb: bool = False,
     ) -> None:
         backend.ensure_initialized()
         if not isinstance(bank, SceneBank):
@@ -114,6 +125,7 @@ class Renderer:
         self.width, self.height, self.gray_size = int(width), int(height), int(gray_size)
         self.fov_deg = float(fov_deg)
         self.near, self.far = float(near), float(far)
+        self.rgb = bool(rgb)
         tan_half = math.tan(math.radians(self.fov_deg) / 2.0)
         self.focal_px = (self.width / 2.0) / tan_half
         self.gray_focal_px = (max(self.gray_size, 1) / 2.0) / tan_half
@@ -131,6 +143,7 @@ class Renderer:
             gray_size=config.gray_size,
             near=config.near_m,
             far=config.far_m,
+            rgb=config.rgb,
         )
 
     # ------------------------------------------------------------------ device code
@@ -272,8 +285,8 @@ class Renderer:
         )
 
     @ti.func
-    def _shade(self, tri, direction) -> ti.f32:
-        """Grayscale in [0, 255] of a hit on leaf-order triangle ``tri``: albedo x (ambient + diffuse).
+    def _light(self, tri, direction) -> ti.f32:
+        """Headlight shading in [AMBIENT, 1] of a hit on leaf-order triangle ``tri``: ambient + diffuse.
 
         The light sits at the camera, so the diffuse term is |cos| of the angle between the ray and the
         face normal (two-sided: meshes from the wild do not agree on winding).
@@ -283,7 +296,55 @@ class Renderer:
             ti.math.vec3(record[3], record[4], record[5]), ti.math.vec3(record[6], record[7], record[8])
         )
         cosine = ti.abs(ti.math.dot(normal, direction)) / ti.max(normal.norm() * direction.norm(), 1e-30)
-        return 255.0 * self.bank.tri_albedo[tri] * (AMBIENT + (1.0 - AMBIENT) * cosine)
+        return AMBIENT + (1.0 - AMBIENT) * cosine
+
+    @ti.func
+    def _texel(self, tri, texture, origin, direction):
+        """RGB in [0, 1] of the texel of ``texture`` that the ray's hit on leaf-order ``tri`` falls in.
+
+        The barycentrics (u, v) of the hit (hit = v0 + u e1 + v e2) are Moller-Trumbore's, recomputed
+        for this one triangle; they weight the corners' UVs. Nearest texel, repeat wrap; UV v points up
+        the image (row 0 is its top).
+        """
+        record = self.bank.triangles[tri]
+        e1 = ti.math.vec3(record[3], record[4], record[5])
+        e2 = ti.math.vec3(record[6], record[7], record[8])
+        p = ti.math.cross(direction, e2)
+        inv_det = 1.0 / ti.math.dot(e1, p)  # nonzero: the ray hit this triangle
+        s = origin - ti.math.vec3(record[0], record[1], record[2])
+        u = ti.math.dot(s, p) * inv_det
+        v = ti.math.dot(direction, ti.math.cross(s, e1)) * inv_det
+        corners = self.bank.tri_uv[tri]
+        w = 1.0 - u - v
+        tex_u = w * corners[0] + u * corners[2] + v * corners[4]
+        tex_v = w * corners[1] + u * corners[3] + v * corners[5]
+        shape = self.bank.texture_shape[texture]
+        width, height = shape[1], shape[2]
+        across = tex_u - ti.floor(tex_u)
+        down = (1.0 - tex_v) - ti.floor(1.0 - tex_v)
+        column = ti.min(ti.cast(across * width, ti.i32), width - 1)
+        row = ti.min(ti.cast(down * height, ti.i32), height - 1)
+        texel = self.bank.texels[shape[0] + row * width + column]
+        return ti.math.vec3(ti.cast(texel[0], ti.f32), ti.cast(texel[1], ti.f32), ti.cast(texel[2], ti.f32)) / 255.0
+
+    @ti.func
+    def _shade(self, tri, origin, direction):
+        """Gray in [0, 255] and RGB in [0, 255] of a hit on leaf-order triangle ``tri``.
+
+        Untextured: gray = 255 albedo x light (the grayscale albedo, exactly as before colours existed)
+        and RGB = 255 base colour x light. Textured: the colour is base colour x texel, the gray its luma.
+        """
+        light = self._light(tri, direction)
+        color = self.bank.tri_color[tri]
+        texture = self.bank.tri_texture[tri]
+        gray = 0.0
+        if texture >= 0:
+            color = color * self._texel(tri, texture, origin, direction)
+            luma = LUMA_WEIGHTS[0] * color[0] + LUMA_WEIGHTS[1] * color[1] + LUMA_WEIGHTS[2] * color[2]
+            gray = 255.0 * luma * light
+        else:
+            gray = 255.0 * self.bank.tri_albedo[tri] * light
+        return gray, 255.0 * color * light
 
     @ti.func
     def _ground(self, origin, direction, near, far, ground):
@@ -502,6 +563,8 @@ class Renderer:
         hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
         triangle_id: ti.types.ndarray(dtype=ti.i32, ndim=4),
         gray: ti.types.ndarray(dtype=ti.u8, ndim=4),
+        rgb: ti.types.ndarray(dtype=ti.u8, ndim=5),
+        with_rgb: ti.template(),
         gray_size: ti.i32,
         focal_px: ti.f32,
         gray_focal_px: ti.f32,
@@ -587,11 +650,16 @@ class Renderer:
                     )
                     if is_gray:
                         value = 0.0
+                        color = ti.math.vec3(0.0)
                         if kind == HIT_BUILDING:
-                            value = self._shade(tri, direction)
+                            value, color = self._shade(tri, origin, direction)
                         elif kind == HIT_GROUND:
                             value = GROUND_GRAY
+                            color = ti.math.vec3(GROUND_GRAY)
                         gray[env, drone, i, j] = ti.u8(ti.min(ti.round(value), 255.0))
+                        if ti.static(with_rgb):
+                            for c in ti.static(range(3)):
+                                rgb[env, drone, i, j, c] = ti.u8(ti.min(ti.round(color[c]), 255.0))
                     else:
                         depth[env, drone, i, j] = t
                         hit_kind[env, drone, i, j] = ti.u8(kind)
@@ -655,8 +723,9 @@ class Renderer:
             A dict of numpy arrays: ``depth`` (N, A, H, W) float32 z-depth in metres (0: no hit within
             near and far), ``hit_kind`` (N, A, H, W) uint8 (0 sky, 1 ground, 2 building),
             ``triangle_id`` (N, A, H, W) int32 (index into the original mesh's triangles, -1 where no
-            building is hit), ``gray`` (N, A, G, G) uint8; plus ``fov_deg`` (float) and ``poses``
-            (the (N, A, 5) float32 poses used).
+            building is hit), ``gray`` (N, A, G, G) uint8; with ``rgb`` set, ``rgb`` (N, A, G, G, 3)
+            uint8 (the gray view's colour twin); plus ``fov_deg`` (float) and ``poses`` (the (N, A, 5)
+            float32 poses used).
 
         Raises:
             ValueError: poses of the wrong shape or with NaN or infinite values; scene ids out of range.
@@ -679,6 +748,8 @@ class Renderer:
             "hit_kind": ((num_envs, num_drones, self.height, self.width), ti.u8),
             "triangle_id": ((num_envs, num_drones, self.height, self.width), ti.i32),
             "gray": ((num_envs, num_drones, gray_side, gray_side), ti.u8),
+            # Without colour the kernel writes no RGB: one texel of a placeholder keeps its signature.
+            "rgb": ((num_envs, num_drones, gray_side, gray_side, 3) if self.rgb else (1, 1, 1, 1, 3), ti.u8),
         }
         key = ("render", num_envs, num_drones)
         if backend.current_arch() == "cpu":
@@ -694,11 +765,13 @@ class Renderer:
             buffers["scene_ids"].from_numpy(ids)
             self._launch(buffers)
             self._last = (key, shapes, None)
-            frame = {name: buffers[name].to_numpy() for name in ("depth", "hit_kind", "triangle_id", "gray")}
-        gray = frame["gray"]
+            names = ("depth", "hit_kind", "triangle_id", "gray") + (("rgb",) if self.rgb else ())
+            frame = {name: buffers[name].to_numpy() for name in names}
+        gray, rgb = frame["gray"], frame["rgb"]
         if self.gray_size == 0:
             gray = np.zeros((num_envs, num_drones, 0, 0), dtype=np.uint8)
-        return {
+            rgb = np.zeros((num_envs, num_drones, 0, 0, 3), dtype=np.uint8)
+        result = {
             "depth": frame["depth"],
             "hit_kind": frame["hit_kind"],
             "triangle_id": frame["triangle_id"],
@@ -706,6 +779,9 @@ class Renderer:
             "fov_deg": self.fov_deg,
             "poses": poses.copy(),
         }
+        if self.rgb:
+            result["rgb"] = rgb
+        return result
 
     def _launch(self, arrays: dict[str, object]) -> None:
         """Run the render kernel on a dict of arrays (numpy on the CPU, Taichi ndarrays elsewhere)."""
@@ -716,6 +792,8 @@ class Renderer:
             arrays["hit_kind"],
             arrays["triangle_id"],
             arrays["gray"],
+            arrays["rgb"],
+            self.rgb,
             self.gray_size,
             self.focal_px,
             self.gray_focal_px,

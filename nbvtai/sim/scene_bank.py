@@ -13,6 +13,11 @@ Device layout, chosen for the traversal in :mod:`nbvtai.sim.raycast`:
   e2 = v2 - v0; plus ``tri_albedo`` (float32) and ``tri_id`` (int32, the index into the *original*
   mesh's triangle array).
 - per scene: ``scene_root`` (int32, global index of the root node).
+- colour, in leaf order: ``tri_color`` (RGB float32 in [0, 1], the base colour), ``tri_texture``
+  (int32 global texture index, -1 for none) and ``tri_uv`` (6 float32: u, v of the three corners;
+  one unused entry when no scene has a texture).
+- textures: every scene's images in one flat texel field ``texels`` (RGB uint8, row after row, row 0
+  the top of an image), ``texture_shape`` (int32 first texel, width, height per texture).
 """
 
 from __future__ import annotations
@@ -52,6 +57,7 @@ class SceneBank:
         if bvhs is not None and len(bvhs) != len(meshes):
             raise ValueError(f"bvhs: expected {len(meshes)} BVHs (one per mesh), got {len(bvhs)}")
         corners_all, albedo_all, ids_all = [], [], []
+        color_all, texture_all, uv_all, images = [], [], [], []
         node_min_all, node_max_all, node_first_all, node_count_all = [], [], [], []
         bounds = np.zeros((len(meshes), 2, 3), dtype=np.float32)
         triangle_offsets = np.zeros(len(meshes), dtype=np.int64)
@@ -73,6 +79,16 @@ class SceneBank:
                 raise ValueError(f"meshes[{k}]: albedo has {albedo.shape[0]} values for {mesh.num_triangles} triangles")
             albedo_all.append(albedo[order])
             ids_all.append(order.astype(np.int32))
+            color_all.append(mesh.base_rgb()[order])
+            if mesh.is_textured:
+                # Texture indices are made global: scene k's images follow the images of scenes 0..k-1.
+                local = np.asarray(mesh.texture_index, dtype=np.int32)[order]
+                texture_all.append(np.where(local >= 0, local + len(images), -1).astype(np.int32))
+                uv_all.append(np.asarray(mesh.uv, dtype=np.float32)[order].reshape(-1, 6))
+                images.extend(np.asarray(image, dtype=np.uint8) for image in mesh.textures)
+            else:
+                texture_all.append(np.full(mesh.num_triangles, -1, dtype=np.int32))
+                uv_all.append(None)
             leaf = bvh.count > 0
             node_min_all.append(bvh.bounds_min)
             node_max_all.append(bvh.bounds_max)
@@ -109,25 +125,45 @@ class SceneBank:
         triangles = np.concatenate(
             [corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]], axis=1
         )
+        self.num_textures = len(images)
+        uv = np.zeros((self.total_triangles if images else 1, 6), dtype=np.float32)
+        if images:
+            uv[:] = np.concatenate(
+                [np.zeros((len(t), 6), np.float32) if u is None else u for u, t in zip(uv_all, texture_all)]
+            )
+        shapes = np.array([(0, image.shape[1], image.shape[0]) for image in images] or [(0, 1, 1)], dtype=np.int64)
+        shapes[:, 0] = np.concatenate([[0], np.cumsum(shapes[:-1, 1] * shapes[:-1, 2])])
+        texels = np.concatenate([image.reshape(-1, 3) for image in images]) if images else np.zeros((1, 3), np.uint8)
+        if len(texels) >= 2**31:
+            raise ValueError("meshes: more than 2^31 texels in one bank (int32 indices)")
         fields = FieldGroup()
         self.nodes = fields.vector(8, ti.f32, self.total_nodes)
         self.triangles = fields.vector(9, ti.f32, self.total_triangles)
         self.tri_albedo = fields.scalar(ti.f32, self.total_triangles)
         self.tri_id = fields.scalar(ti.i32, self.total_triangles)
         self.scene_root = fields.scalar(ti.i32, self.num_scenes)
+        self.tri_color = fields.vector(3, ti.f32, self.total_triangles)
+        self.tri_texture = fields.scalar(ti.i32, self.total_triangles)
+        self.tri_uv = fields.vector(6, ti.f32, len(uv))
+        self.texels = fields.vector(3, ti.u8, len(texels))
+        self.texture_shape = fields.vector(3, ti.i32, len(shapes))
         fields.finalize()
+        self._nbytes = fields.nbytes
         self.nodes.from_numpy(nodes)
         self.triangles.from_numpy(np.ascontiguousarray(triangles, dtype=np.float32))
         self.tri_albedo.from_numpy(np.clip(np.concatenate(albedo_all), 0.0, 1.0))
         self.tri_id.from_numpy(np.concatenate(ids_all))
         self.scene_root.from_numpy(node_offsets.astype(np.int32))
+        self.tri_color.from_numpy(np.clip(np.concatenate(color_all), 0.0, 1.0).astype(np.float32))
+        self.tri_texture.from_numpy(np.concatenate(texture_all))
+        self.tri_uv.from_numpy(uv)
+        self.texels.from_numpy(np.ascontiguousarray(texels, dtype=np.uint8))
+        self.texture_shape.from_numpy(shapes.astype(np.int32))
 
     @property
     def nbytes(self) -> int:
-        """Device bytes of all the bank's fields."""
-        per_triangle = 3 * 12 + 4 + 4  # v0, e1, e2, albedo, id
-        per_node = 2 * 12 + 4 + 4  # min, max, first, count
-        return int(self.total_triangles * per_triangle + self.total_nodes * per_node + 4 * self.num_scenes)
+        """Device bytes of all the bank's fields (geometry, colour and textures)."""
+        return int(self._nbytes)
 
     @property
     def bytes_per_triangle(self) -> float:
