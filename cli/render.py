@@ -41,6 +41,13 @@ def _write_png(path: Path, depth: np.ndarray, gray: np.ndarray, far_m: float) ->
         plt.close(figure)
 
 
+def _write_rgb_png(path: Path, rgb: np.ndarray) -> None:
+    """The RGB view as a plain H x W picture, atomically."""
+    from PIL import Image
+
+    write_atomically(path, lambda tmp: Image.fromarray(rgb, mode="RGB").save(tmp, format="png"))
+
+
 @app.command()
 def render(
     source: Path = typer.Argument(
@@ -51,6 +58,11 @@ def render(
     ),
     out: Path = typer.Option(..., "--out", help="Output .npz with depth, hit_kind and gray."),
     png: Path | None = typer.Option(None, "--png", help="Also write a picture: depth beside grayscale."),
+    rgb_png: Path | None = typer.Option(
+        None,
+        "--rgb-png",
+        help="Also render the colour view (textures in colour) and write it as a PNG; adds rgb to --out.",
+    ),
     width: int = typer.Option(400, help="Image width in pixels."),
     height: int = typer.Option(400, help="Image height in pixels."),
     fov: float = typer.Option(90.0, "--fov", help="Horizontal field of view in degrees."),
@@ -75,8 +87,9 @@ def render(
         raise fail(f"{out}: the output must end in .npz")
     if not out.parent.is_dir():
         raise fail(f"{out}: the folder {out.parent} does not exist")
-    if png is not None and not png.parent.is_dir():
-        raise fail(f"{png}: the folder {png.parent} does not exist")
+    for picture in (png, rgb_png):
+        if picture is not None and not picture.parent.is_dir():
+            raise fail(f"{picture}: the folder {picture.parent} does not exist")
     try:
         if source.is_dir():
             scene_mesh = source / "mesh.npz"
@@ -96,16 +109,23 @@ def render(
     side = max(width, height)
     focal_px = (width / 2.0) / math.tan(math.radians(fov) / 2.0)
     square_fov = math.degrees(2.0 * math.atan((side / 2.0) / focal_px))
-    renderer = Renderer(SceneBank([mesh]), width=side, height=side, fov_deg=square_fov, gray_size=side)
+    renderer = Renderer(
+        SceneBank([mesh]), width=side, height=side, fov_deg=square_fov, gray_size=side, rgb=rgb_png is not None
+    )
     poses = np.array([[[x, y, z, math.radians(pitch_deg), math.radians(yaw_deg)]]], dtype=np.float32)
     frame = renderer.render(poses, [0])
     top, left = (side - height) // 2, (side - width) // 2  # exact when W and H have the same parity
     crop = (slice(top, top + height), slice(left, left + width))
     depth, hits, gray = (frame[name][0, 0][crop] for name in ("depth", "hit_kind", "gray"))
+    arrays = {"depth": depth, "hit_kind": hits, "gray": gray, "pose": poses[0, 0]}
+    if rgb_png is not None:
+        arrays["rgb"] = frame["rgb"][0, 0][crop]
     try:
-        _write_npz(out, {"depth": depth, "hit_kind": hits, "gray": gray, "pose": poses[0, 0]})
+        _write_npz(out, arrays)
         if png is not None:
             _write_png(png, depth, gray, renderer.far)
+        if rgb_png is not None:
+            _write_rgb_png(rgb_png, arrays["rgb"])
     except OSError as error:
         raise fail(f"{error.filename or out}: cannot write ({error.strerror or error})", EXIT_FAILED) from error
     console.print(

@@ -263,3 +263,44 @@ def test_cleaning_keeps_uvs_with_their_triangles():
     np.testing.assert_array_equal(cleaned.uv, mesh.uv[[0, 2]])
     np.testing.assert_array_equal(cleaned.color, mesh.color[[0, 2]])
     np.testing.assert_array_equal(cleaned.texture_index, [0, 0])
+
+
+def test_nbv_render_writes_the_rgb_view(tmp_path):
+    from typer.testing import CliRunner
+
+    from cli.main import app
+
+    uvs = np.array([[0.01, 0.01], [0.99, 0.01], [0.99, 0.99], [0.01, 0.99]], np.float32)
+    _write_glb(tmp_path / "quad.glb", uvs)
+    out, picture = tmp_path / "view.npz", tmp_path / "view.png"
+    # The flat quad is rescaled to 15 x 15 m on the ground; straight down from 20 m it is the view's middle.
+    args = [
+        "render",
+        str(tmp_path / "quad.glb"),
+        "--pose",
+        "0",
+        "0",
+        "20",
+        "90",
+        "0",
+        "--width",
+        "32",
+        "--height",
+        "32",
+    ]
+    result = CliRunner().invoke(app, args + ["--out", str(out), "--rgb-png", str(picture), "--arch", "cpu"])
+    assert result.exit_code == 0, result.output
+    with np.load(out) as data:
+        rgb, gray = data["rgb"], data["gray"]
+    np.testing.assert_array_equal(np.asarray(Image.open(picture)), rgb)
+    assert rgb.shape == (32, 32, 3) and rgb.dtype == np.uint8
+    dominant = {
+        tuple(int(c) for c in np.argmax(pixel) == np.arange(3)) for pixel in rgb.reshape(-1, 3) if pixel.max() > 60
+    }
+    assert dominant == {
+        (1, 0, 0),
+        (0, 1, 0),
+        (0, 0, 1),
+    }  # the red, green and blue texels show; ground, black texels are gray
+    weights = np.array(LUMA_WEIGHTS)
+    assert np.abs(rgb.astype(float) @ weights - gray).max() <= 2  # gray is the colour's luma (two roundings)
