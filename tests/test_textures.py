@@ -128,6 +128,16 @@ def test_untextured_mesh_renders_its_albedo_in_gray_and_rgb_alike(frames):
     np.testing.assert_array_equal(rgb, np.repeat(gray[:, :, None], 3, axis=2))
 
 
+def test_gray_bank_renders_rgb_as_its_gray(frames):
+    """A bank of gray meshes alone (no colour fields read) gives the gray of the mixed bank, in three channels."""
+    bank = SceneBank([_quad(textured=False)])
+    assert not bank.has_color and not bank.has_textures
+    pose = np.array([[[0.0, 0.0, HEIGHT_M, 0.0, 0.0]]], dtype=np.float32)
+    frame = Renderer(bank, width=8, height=8, gray_size=GRAY, rgb=True).render(pose, [0])
+    np.testing.assert_array_equal(frame["gray"][0], frames[0]["gray"][1])
+    np.testing.assert_array_equal(frame["rgb"][0], frames[0]["rgb"][1])
+
+
 def test_scene_bank_packs_textures_with_global_offsets():
     second = _quad(textured=True)
     second.textures = [np.full((2, 3, 3), 7, np.uint8), _checker()]

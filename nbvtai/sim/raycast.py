@@ -335,15 +335,17 @@ class Renderer:
         and RGB = 255 base colour x light. Textured: the colour is base colour x texel, the gray its luma.
         """
         light = self._light(tri, direction)
-        color = self.bank.tri_color[tri]
-        texture = self.bank.tri_texture[tri]
-        gray = 0.0
-        if texture >= 0:
-            color = color * self._texel(tri, texture, origin, direction)
-            luma = LUMA_WEIGHTS[0] * color[0] + LUMA_WEIGHTS[1] * color[1] + LUMA_WEIGHTS[2] * color[2]
-            gray = 255.0 * luma * light
-        else:
-            gray = 255.0 * self.bank.tri_albedo[tri] * light
+        gray = 255.0 * self.bank.tri_albedo[tri] * light
+        color = ti.math.vec3(self.bank.tri_albedo[tri])
+        # A bank without colours or textures compiles without their reads (the gray path of a gray bank).
+        if ti.static(self.bank.has_color):
+            color = self.bank.tri_color[tri]
+        if ti.static(self.bank.has_textures):
+            texture = self.bank.tri_texture[tri]
+            if texture >= 0:
+                color = color * self._texel(tri, texture, origin, direction)
+                luma = LUMA_WEIGHTS[0] * color[0] + LUMA_WEIGHTS[1] * color[1] + LUMA_WEIGHTS[2] * color[2]
+                gray = 255.0 * luma * light
         return gray, 255.0 * color * light
 
     @ti.func

@@ -14,8 +14,9 @@ Device layout, chosen for the traversal in :mod:`nbvtai.sim.raycast`:
   mesh's triangle array).
 - per scene: ``scene_root`` (int32, global index of the root node).
 - colour, in leaf order: ``tri_color`` (RGB float32 in [0, 1], the base colour), ``tri_texture``
-  (int32 global texture index, -1 for none) and ``tri_uv`` (6 float32: u, v of the three corners;
-  one unused entry when no scene has a texture).
+  (int32 global texture index, -1 for none) and ``tri_uv`` (6 float32: u, v of the three corners).
+  A bank without colours (``has_color`` False) or without textures (``has_textures`` False) holds one
+  unused entry in those fields, and the renderer compiles without the code that reads them.
 - textures: every scene's images in one flat texel field ``texels`` (RGB uint8, row after row, row 0
   the top of an image), ``texture_shape`` (int32 first texel, width, height per texture).
 """
@@ -126,6 +127,10 @@ class SceneBank:
             [corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]], axis=1
         )
         self.num_textures = len(images)
+        self.has_textures = bool(images)
+        self.has_color = any(mesh.color is not None for mesh in meshes) or self.has_textures
+        colors = np.concatenate(color_all) if self.has_color else np.zeros((1, 3), np.float32)
+        textures = np.concatenate(texture_all) if self.has_textures else np.full(1, -1, np.int32)
         uv = np.zeros((self.total_triangles if images else 1, 6), dtype=np.float32)
         if images:
             uv[:] = np.concatenate(
@@ -142,8 +147,8 @@ class SceneBank:
         self.tri_albedo = fields.scalar(ti.f32, self.total_triangles)
         self.tri_id = fields.scalar(ti.i32, self.total_triangles)
         self.scene_root = fields.scalar(ti.i32, self.num_scenes)
-        self.tri_color = fields.vector(3, ti.f32, self.total_triangles)
-        self.tri_texture = fields.scalar(ti.i32, self.total_triangles)
+        self.tri_color = fields.vector(3, ti.f32, len(colors))
+        self.tri_texture = fields.scalar(ti.i32, len(textures))
         self.tri_uv = fields.vector(6, ti.f32, len(uv))
         self.texels = fields.vector(3, ti.u8, len(texels))
         self.texture_shape = fields.vector(3, ti.i32, len(shapes))
@@ -154,8 +159,8 @@ class SceneBank:
         self.tri_albedo.from_numpy(np.clip(np.concatenate(albedo_all), 0.0, 1.0))
         self.tri_id.from_numpy(np.concatenate(ids_all))
         self.scene_root.from_numpy(node_offsets.astype(np.int32))
-        self.tri_color.from_numpy(np.clip(np.concatenate(color_all), 0.0, 1.0).astype(np.float32))
-        self.tri_texture.from_numpy(np.concatenate(texture_all))
+        self.tri_color.from_numpy(np.clip(colors, 0.0, 1.0).astype(np.float32))
+        self.tri_texture.from_numpy(textures)
         self.tri_uv.from_numpy(uv)
         self.texels.from_numpy(np.ascontiguousarray(texels, dtype=np.uint8))
         self.texture_shape.from_numpy(shapes.astype(np.int32))
