@@ -314,3 +314,51 @@ def test_nbv_render_writes_the_rgb_view(tmp_path):
     }  # the red, green and blue texels show; ground, black texels are gray
     weights = np.array(LUMA_WEIGHTS)
     assert np.abs(rgb.astype(float) @ weights - gray).max() <= 2  # gray is the colour's luma (two roundings)
+
+
+# ---------------------------------------------------------------------- procedural houses
+
+
+def test_procedural_house_walls_carry_texture_edges():
+    import dataclasses
+
+    from nbvtai.data.inputs import SceneJob
+    from nbvtai.geometry import procedural
+    from nbvtai.geometry.procedural.textures import HOUSE_TEXTURE_VERSION
+
+    spec = procedural.house_specs(2, seed=0)[1]
+    assert spec.textures == HOUSE_TEXTURE_VERSION
+    plain_spec = dataclasses.replace(spec, textures=0)
+    textured, plain = clean(procedural.generate(spec)), clean(procedural.generate(plain_spec))
+    # The textures leave the geometry alone, and the untextured spec is the palette albedo alone.
+    np.testing.assert_array_equal(textured.vertices, plain.vertices)
+    np.testing.assert_array_equal(textured.triangles, plain.triangles)
+    np.testing.assert_array_equal(textured.albedo, plain.albedo)
+    assert plain.texture_index is None and textured.is_textured
+    assert SceneJob("a", "train", spec=spec).input_hash() != SceneJob("a", "train", spec=plain_spec).input_hash()
+    # The same pose on both, depth and gray views on one pixel grid: a wall's gray has edges with the texture.
+    size = 64
+    renderer = Renderer(SceneBank([textured, plain]), width=size, height=size, gray_size=size)
+    pose = np.array([[[-9.0, -3.0, 4.0, 0.15, 0.3]]] * 2, dtype=np.float32)
+    frame = renderer.render(pose, [0, 1])
+    ids = frame["triangle_id"][0, 0]
+    corners = textured.triangle_vertices().astype(np.float64)
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals = np.round(normals / np.linalg.norm(normals, axis=1, keepdims=True), 3)
+    # One wall plane: the wall-textured pixels whose triangles share the most common normal (one shading).
+    on_wall = (ids >= 0) & (textured.texture_index[np.maximum(ids, 0)] == 0)
+    planes, counts = np.unique(normals[ids[on_wall]], axis=0, return_counts=True)
+    wall = on_wall & np.all(normals[np.maximum(ids, 0)] == planes[np.argmax(counts)], axis=-1)
+    assert wall.sum() > 200
+    np.testing.assert_array_equal(frame["triangle_id"][1, 0], ids)
+
+    def edge_strength(gray: np.ndarray) -> float:
+        """Mean |difference| of vertically and horizontally adjacent pixels both on the wall: edges, not shading."""
+        gray = gray.astype(float)
+        down = np.abs(np.diff(gray, axis=0))[wall[1:] & wall[:-1]]
+        across = np.abs(np.diff(gray, axis=1))[wall[:, 1:] & wall[:, :-1]]
+        return float(np.concatenate([down, across]).mean())
+
+    textured_edges, plain_edges = edge_strength(frame["gray"][0, 0]), edge_strength(frame["gray"][1, 0])
+    assert textured_edges > 5.0 and textured_edges > 4.0 * plain_edges, (textured_edges, plain_edges)
+    assert frame["gray"][0, 0][wall].std() > frame["gray"][1, 0][wall].std()

@@ -13,7 +13,8 @@ Units are metres; the base lies on z = 0 and the footprint is centred at the ori
 
 The generator is split at its seams: :mod:`~nbvtai.geometry.procedural.csg` (convex parts and their union),
 :mod:`~nbvtai.geometry.procedural.families` (the family table), :mod:`~nbvtai.geometry.procedural.layout`
-(wings of a footprint) and :mod:`~nbvtai.geometry.procedural.parts` (facades, roofs, add-ons). This module
+(wings of a footprint), :mod:`~nbvtai.geometry.procedural.parts` (facades, roofs, add-ons) and
+:mod:`~nbvtai.geometry.procedural.textures` (the materials' images and planar UVs). This module
 is the public face: :class:`BuildingSpec`, :func:`house_specs`, :func:`generate_building`.
 
 Objects that are not houses (towers, arches, shelving, blobs, vehicles, rings, ...) come from
@@ -43,11 +44,13 @@ from nbvtai.geometry.procedural.objects import (
     generate_object,
 )
 from nbvtai.geometry.procedural.parts import Palette, Style, balcony_parts, facade_parts, porch_parts, roof_parts
+from nbvtai.geometry.procedural.textures import HOUSE_TEXTURE_VERSION, WALL_KINDS, texture_house
 
 __all__ = [
     "CATEGORIES",
     "FAMILIES",
     "GENERATOR_INFO_KEYS",
+    "HOUSE_TEXTURE_VERSION",
     "OBJECT_GENERATOR_VERSION",
     "TEST_CATEGORIES",
     "TRAIN_CATEGORIES",
@@ -70,11 +73,14 @@ __all__ = [
 
 @dataclass(frozen=True)
 class BuildingSpec:
-    """What determines one procedural building: its name, family and seed."""
+    """What determines one procedural building: its name, family, seed and the version of its textures."""
 
     name: str
     family: str
     seed: int
+    textures: int = HOUSE_TEXTURE_VERSION
+    """:data:`HOUSE_TEXTURE_VERSION` for textured materials, 0 for the untextured houses of earlier
+    datasets (palette albedo alone); part of the spec, so a new version makes only house scenes stale."""
 
     @property
     def source(self) -> str:
@@ -191,6 +197,10 @@ def generate_building(spec: BuildingSpec | int, family: str | None = None) -> Me
     if wings[-1].annex:
         added.append("annex")
     triangles, albedo = union_surface(parts)
+    # Each face keeps its part's albedo, which names its palette entry (draws from continuous ranges).
+    materials = np.full(len(albedo), "trim", dtype=object)
+    for material in ("door", "trim", "roof", "window", "wall"):
+        materials[albedo == np.float32(getattr(palette, material))] = material
     corners = triangles.reshape(-1, 3)
     # Centre the footprint at the origin; round so that shared corners become one vertex exactly.
     lo, hi = corners.min(axis=0), corners.max(axis=0)
@@ -213,4 +223,7 @@ def generate_building(spec: BuildingSpec | int, family: str | None = None) -> Me
             "extras": added,
         },
     )
+    if spec.textures:
+        # The wall's kind comes from the seed's low bit, not from ``rng``: the geometry's draws stay as they were.
+        mesh = texture_house(mesh, materials, WALL_KINDS[spec.seed % len(WALL_KINDS)])
     return mesh
