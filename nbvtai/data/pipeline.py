@@ -3,7 +3,8 @@
 Layout of a dataset folder ``DIR``::
 
     DIR/manifest.json            format version, parameters, scenes with their split, splits, failed inputs
-    DIR/<scene>/mesh.npz         cleaned, rescaled mesh (Mesh.save: vertices, triangles, albedo)
+    DIR/<scene>/mesh.npz         cleaned, rescaled mesh (Mesh.save: vertices, triangles, albedo; colours, UVs
+                                 and texture images when it has them)
     DIR/<scene>/gt_points.npy    (N, 3) float32 ground-truth surface points, metres (under ``gt: visible``
                                  only those a pose sees: N may be less than ``points``)
     DIR/<scene>/sdf.npz          distance (X, Y, Z) float16 metres at cell centres origin + (i + 0.5) * cell_m
