@@ -275,8 +275,9 @@ def test_preprocess_interrupted_run_then_rerun_is_complete(tmp_path):
     args += ["preprocess", "--procedural", "houses", "--count", "6", "--out", str(out), "--points", "3000"]
     args += ["--sampler", "poisson", "--sdf-cell", "0.5", "--no-progress"]
     process = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    deadline = time.time() + 60
-    while time.time() < deadline and len(list(out.glob("*/meta.json"))) < 2:
+    # Wait for two finished scenes however loaded the machine is (the limit only stops a hung run).
+    deadline = time.time() + 900
+    while time.time() < deadline and process.poll() is None and len(list(out.glob("*/meta.json"))) < 2:
         time.sleep(0.05)
     process.kill()
     process.wait()
