@@ -51,7 +51,10 @@ def summary_table(reports: list[dict], title: str) -> Table:
 @app.command("eval")
 def eval_command(
     policy: str = typer.Option(
-        None, "--policy", help="Baseline: random, random-hemisphere, uniform-hemisphere, greedy-ig, oracle-greedy."
+        None,
+        "--policy",
+        help="Baseline: random, random-hemisphere, uniform-hemisphere, greedy-ig, oracle-greedy, "
+        "uncertainty-nerf, activermap (the last two fit a radiance field per scene: seconds per view).",
     ),
     checkpoint: Path = typer.Option(
         None,
@@ -70,6 +73,9 @@ def eval_command(
     ),
     config: Path = typer.Option(None, "--config", help="Env config YAML (camera, grid, coverage voxel)."),
     num_envs: int = typer.Option(16, "--num-envs", help="Scenes evaluated at once."),
+    scene_count: int = typer.Option(
+        None, "--scenes", min=1, help="Evaluate only the first N scenes of the split (slow planners, quick checks)."
+    ),
     trust_checkpoint: bool = typer.Option(
         False,
         "--trust-checkpoint",
@@ -95,6 +101,8 @@ def eval_command(
         from nbvtai.data import Dataset
 
         scenes = Dataset(dataset).scenes(split)
+        if scene_count is not None:
+            scenes = scenes[:scene_count]
         total = len(scenes) * (len(seed_list) if seed_list else (5 if policy and policy.startswith("random") else 1))
         with Progress(
             TextColumn(f"[bold]eval {policy or checkpoint.name}"),
@@ -122,7 +130,8 @@ def eval_command(
                 config=config,
                 num_envs=num_envs,
                 checkpoint=checkpoint,
-                on_batch=lambda count: bar.advance(task, count),
+                scenes=scenes if scene_count is not None else None,
+                on_batch=lambda count: bar.update(task, completed=round(bar.tasks[0].completed + count, 6)),
                 trust=trust_checkpoint,
                 runner=runner,
             )

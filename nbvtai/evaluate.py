@@ -62,7 +62,7 @@ def run_episodes(
     config: str | Path | EnvConfig | None = None,
     num_envs: int = 16,
     scenes: Sequence[str] | None = None,
-    on_batch: Callable[[int], None] | None = None,
+    on_batch: Callable[[float], None] | None = None,
     env: BatchedNBVEnv | None = None,
     batches: Sequence[tuple[int, int]] | None = None,
 ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
@@ -77,7 +77,9 @@ def run_episodes(
         config: the env config (camera, grid, coverage voxel...); its ``max_steps`` is raised to T if lower.
         num_envs: scenes evaluated at once.
         scenes: a subset of the split's scene names.
-        on_batch: called with the number of episodes finished after every batch (progress bars).
+        on_batch: called with the episodes done (progress bars): after every view of a batch with its share,
+            ``len(batch) / views``, so that a bar moves with each view of a slow planner; the shares of a batch
+            add up to its episodes.
         env: reuse an env built for this dataset and split (its num_envs decides the batch size).
         batches: the ``(seed, start)`` batches to run, of those :func:`evaluation_batches` lists (default:
             all, in that order). An episode depends only on its batch, so the batches of one evaluation can
@@ -116,6 +118,8 @@ def run_episodes(
             curves[:, t] = env.coverage.ratio()
             poses[t] = env.poses
             collided[t] = np.any([infos[a]["collision"] for a in env.possible_agents], axis=0)
+            if on_batch is not None:
+                on_batch(len(batch) / views)
         for k, name in enumerate(batch):
             scene = index_of[name]
             ended = _episode_end(env, k, views)
@@ -137,7 +141,7 @@ def run_episodes(
             for k, name in enumerate(batch):
                 per_scene[name] = value[k]
         if on_batch is not None:
-            on_batch(len(batch))
+            on_batch(len(batch) / views)  # the last share: the batch's episodes are scored
     return episodes, facts
 
 

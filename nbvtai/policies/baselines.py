@@ -379,8 +379,17 @@ PLANNERS = {
 }
 
 
+RADIANCE_PLANNERS = ("uncertainty-nerf", "activermap")
+"""The radiance-field planners of :mod:`nbvtai.policies.radiance` (built on this module, so imported on demand)."""
+
+
 def make_planner(name: str, **kwargs: Any) -> Planner:
     """A baseline planner by name (``random``, ``random-hemisphere``, ``uniform-hemisphere``, ...)."""
+    if name in RADIANCE_PLANNERS:
+        from nbvtai.policies.radiance import ActiveRMapPlanner, UncertaintyGuidedPlanner
+
+        return {planner.name: planner for planner in (UncertaintyGuidedPlanner, ActiveRMapPlanner)}[name](**kwargs)
     if name not in PLANNERS:
-        raise ValueError(f"unknown policy {name!r}; choose one of {', '.join(sorted(PLANNERS))}")
+        names = ", ".join(sorted([*PLANNERS, *RADIANCE_PLANNERS]))
+        raise ValueError(f"unknown policy {name!r}; choose one of {names}")
     return PLANNERS[name](**kwargs)

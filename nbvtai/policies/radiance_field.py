@@ -1,0 +1,237 @@
+"""A small explicit-grid radiance field in torch (host side): one field per env, fitted to its views.
+
+The radiance-field planners (:mod:`nbvtai.policies.radiance`) need, per scene, a field that is optimised
+further after every view and that says how uncertain it is along any ray. The paper's baselines used
+TensoRF on a GPU; on a CPU this is the simplest field of the same family (DVGO/Plenoxels-style dense
+voxel grids): a density grid and a ``channels``-channel colour grid of ``resolution``^3 cells each over the
+scene's box, sampled trilinearly with ``torch.nn.functional.grid_sample``, rendered by standard volume
+rendering (NeRF's quadrature, Mildenhall et al. 2020; density = exp(grid value), Instant-NGP's
+activation, so that Adam's steps scale the density and a surface becomes opaque in tens of steps), and
+fitted to the images alone (RGB-only, as the baselines are: no depth is used) by Adam on the photometric
+squared error plus two priors (:class:`RadianceFieldConfig`).
+
+Two facts of the simulator bound the field instead of being learned: its box (the building's bounding box
+plus :data:`FIELD_MARGIN_M`, from the ground up) and the ground plane z = 0. A ray marches through the box
+up to where it leaves the box or meets the ground; the transmittance left there ends on the ground (a
+learned ground colour) or in the sky (a learned sky colour) beyond. So the ray termination distribution
+has ``samples_per_ray + 1`` bins (the samples and the end) that sum to one.
+
+All N fields of a batch are one tensor each, so one ``grid_sample`` serves every env of a step.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+
+FIELD_MARGIN_M = 0.5
+"""Margin (metres) added around the building's bounding box on every side but the ground, as the occupancy grid's."""
+INITIAL_DENSITY_PER_M = 1.0
+"""Density (1/m) of every cell before any view. The field starts opaque-ish and the views carve the free
+space (rays that see the ground or the sky through it): started nearly empty (0.15/m), a texture-less face
+in front of the uniform ground was fitted as a half-transparent blend of the two and its expected depth
+came out 0.5-1 m too far on the toy box. Unseen space keeps this density: its rays spread their weight
+over several metres (a geometric distribution, about 2 nats at 0.33 m samples), seen surfaces over one or
+two samples."""
+SKY_DEPTH_M = 50.0
+"""Distance (metres) given to the sky bin in the expected depth: the camera's far plane (``camera.far_m``)."""
+
+
+@dataclass
+class RadianceFieldConfig:
+    """Size and fitting schedule of the per-scene radiance field (the defaults keep a view near a second on 2 cores).
+
+    Attributes:
+        resolution: cells per axis of the density and the colour grids (48^3: 0.35 x 0.35 x 0.19 m cells
+            over a 16 x 16 x 9 m house box).
+        channels: colour channels (1: the grayscale view; 3 for RGB views).
+        samples_per_ray: stratified samples per ray between the box entry and the ray's end in the box.
+        rays_per_iteration: rays per env in each Adam iteration, drawn uniformly from all pixels of all views.
+        first_iterations: Adam iterations after the first view of an episode (a field from scratch).
+        iterations_per_view: Adam iterations after every later view (warm-started from the previous field).
+        learning_rate: Adam's step on the raw grids (dense grids take large steps, as DVGO's 0.1).
+        uncertainty_side: a candidate's uncertainty is averaged over side x side rays across its field of view.
+        density_tv_weight: weight of the total variation of the log-density grid in the loss (DVGO's
+            regulariser; 1e-3 halved the toy box's depth error, a few views leave much of the grid loose).
+        ray_entropy_weight: weight of the mean termination entropy of the training rays in the loss (InfoNeRF's
+            ray entropy prior, Kim et al. 2022): seen surfaces sharpen while unseen space keeps its spread
+            weights, which is what makes the entropy an uncertainty. Without it a seen face of the toy box kept
+            3.2 nats after 150 iterations, as much as an unseen one; 2e-3 gives 2.2 against 3.0 (box rays)
+            and costs 0.05 m of the toy box's depth error; 1e-2 gave 0.9 against 2.9 but doubled that error.
+        torch_threads: torch threads while fitting and rendering (restored after): the operators are small
+            (about 50k samples), and on cores busy with the simulator two threads ran 7 x slower than one.
+    """
+
+    resolution: int = 48
+    channels: int = 1
+    samples_per_ray: int = 48
+    rays_per_iteration: int = 1024
+    first_iterations: int = 150
+    iterations_per_view: int = 60
+    learning_rate: float = 0.1
+    uncertainty_side: int = 12
+    density_tv_weight: float = 1e-3
+    ray_entropy_weight: float = 2e-3
+    torch_threads: int = 1
+
+
+def ray_box_interval(
+    origins: torch.Tensor, directions: torch.Tensor, bounds: torch.Tensor
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Entry and exit distances (slab test) of rays ``(N, R, 3)`` (unit directions) through boxes ``(N, 2, 3)``.
+
+    The entry is clamped at 0 (a camera inside the box starts there); a ray that misses has exit <= entry.
+    """
+    inverse = 1.0 / torch.where(directions.abs() < 1e-9, torch.full_like(directions, 1e-9), directions)
+    t0 = (bounds[:, None, 0] - origins) * inverse
+    t1 = (bounds[:, None, 1] - origins) * inverse
+    near = torch.minimum(t0, t1).amax(dim=-1).clamp(min=0.0)
+    far = torch.maximum(t0, t1).amin(dim=-1)
+    return near, far
+
+
+def ground_distance(origins: torch.Tensor, directions: torch.Tensor) -> torch.Tensor:
+    """Distance along unit rays to the ground plane z = 0; infinity for rays that never reach it."""
+    down = directions[..., 2] < -1e-9
+    t = -origins[..., 2] / torch.where(down, directions[..., 2], torch.full_like(directions[..., 2], -1.0))
+    return torch.where(down & (t > 0), t, torch.full_like(t, math.inf))
+
+
+@contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """Run the block with ``count`` torch threads, then restore the previous count."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+def total_variation(grid: torch.Tensor) -> torch.Tensor:
+    """Mean squared difference of neighbouring cells of grids (N, C, D, H, W), over the three axes."""
+    return (
+        (grid[:, :, 1:] - grid[:, :, :-1]).square().mean()
+        + (grid[:, :, :, 1:] - grid[:, :, :, :-1]).square().mean()
+        + (grid[:, :, :, :, 1:] - grid[:, :, :, :, :-1]).square().mean()
+    )
+
+
+class RadianceField:
+    """N independent explicit-grid radiance fields, one per env, over boxes ``bounds`` (N, 2, 3) metres.
+
+    Views are added as rays (origins and unit directions) with their pixel colours in [0, 1]; :meth:`fit`
+    runs Adam iterations on random rays of all views so far; :meth:`render` gives colour, expected depth
+    and the entropy of the ray termination distribution of any rays.
+    """
+
+    def __init__(
+        self, bounds: np.ndarray, config: RadianceFieldConfig | None = None, generator: torch.Generator | None = None
+    ):
+        self.config = config or RadianceFieldConfig()
+        self.bounds = torch.as_tensor(np.asarray(bounds, np.float32))
+        self.generator = generator or torch.Generator().manual_seed(0)
+        n, r, c = self.bounds.shape[0], self.config.resolution, self.config.channels
+        # Layout (N, channels, z, y, x): grid_sample's coordinate (u, v, w) indexes (x, y, z).
+        self.density = torch.full((n, 1, r, r, r), math.log(INITIAL_DENSITY_PER_M)).requires_grad_()
+        self.colour = torch.zeros((n, c, r, r, r)).requires_grad_()  # sigmoid(0): mid grey
+        self.sky = torch.zeros((n, c)).requires_grad_()
+        self.ground = torch.zeros((n, c)).requires_grad_()
+        self.optimizer = torch.optim.Adam(
+            [self.density, self.colour, self.sky, self.ground], lr=self.config.learning_rate
+        )
+        self.origins = torch.zeros((n, 0, 3))
+        self.directions = torch.zeros((n, 0, 3))
+        self.colours = torch.zeros((n, 0, c))
+
+    @property
+    def num_rays(self) -> int:
+        """Training rays per env (all pixels of all views added)."""
+        return int(self.origins.shape[1])
+
+    def add_views(self, origins: np.ndarray, directions: np.ndarray, colours: np.ndarray) -> None:
+        """Add training rays: ``origins``, ``directions`` (N, P, 3) (normalised here), ``colours`` (N, P, C), 0..1."""
+        directions = torch.as_tensor(np.asarray(directions, np.float32))
+        directions = directions / directions.norm(dim=-1, keepdim=True)
+        self.origins = torch.cat([self.origins, torch.as_tensor(np.asarray(origins, np.float32))], dim=1)
+        self.directions = torch.cat([self.directions, directions], dim=1)
+        self.colours = torch.cat([self.colours, torch.as_tensor(np.asarray(colours, np.float32))], dim=1)
+
+    def fit(self, iterations: int) -> float:
+        """Run ``iterations`` Adam steps on random training rays (jittered samples); return the last loss."""
+        cfg = self.config
+        n = self.bounds.shape[0]
+        rows = torch.arange(n)[:, None]
+        loss_value = float("nan")
+        with torch_threads(cfg.torch_threads):
+            for _ in range(int(iterations)):
+                pick = torch.randint(0, self.num_rays, (n, cfg.rays_per_iteration), generator=self.generator)
+                out = self._render(self.origins[rows, pick], self.directions[rows, pick], jitter=True)
+                loss = F.mse_loss(out["colour"], self.colours[rows, pick])
+                if cfg.ray_entropy_weight > 0.0:
+                    loss = loss + cfg.ray_entropy_weight * out["entropy"].mean()
+                if cfg.density_tv_weight > 0.0:
+                    loss = loss + cfg.density_tv_weight * total_variation(self.density)
+                self.optimizer.zero_grad(set_to_none=True)
+                loss.backward()
+                self.optimizer.step()
+                loss_value = float(loss.detach())
+        return loss_value
+
+    @torch.no_grad()
+    def render(
+        self, origins: np.ndarray | torch.Tensor, directions: np.ndarray | torch.Tensor, chunk: int = 8192
+    ) -> dict[str, torch.Tensor]:
+        """Colour (N, R, C), expected depth (N, R) in metres along the ray and termination entropy (N, R) in
+        nats of rays (N, R, 3) (origins and directions; samples at the strata's midpoints)."""
+        origins = torch.as_tensor(np.asarray(origins, np.float32)) if not torch.is_tensor(origins) else origins
+        directions = (
+            torch.as_tensor(np.asarray(directions, np.float32)) if not torch.is_tensor(directions) else directions
+        )
+        directions = directions / directions.norm(dim=-1, keepdim=True)
+        with torch_threads(self.config.torch_threads):
+            parts = [
+                self._render(origins[:, s : s + chunk], directions[:, s : s + chunk], jitter=False)
+                for s in range(0, origins.shape[1], chunk)
+            ]
+        return {key: torch.cat([p[key] for p in parts], dim=1) for key in parts[0]}
+
+    def _render(self, origins: torch.Tensor, directions: torch.Tensor, jitter: bool) -> dict[str, torch.Tensor]:
+        """Volume rendering of rays (N, R, 3) (unit directions) through the fields and on to the ground or the sky."""
+        cfg = self.config
+        s = cfg.samples_per_ray
+        near, far = ray_box_interval(origins, directions, self.bounds)
+        to_ground = ground_distance(origins, directions)
+        end = torch.minimum(far, to_ground)
+        length = (end - near).clamp(min=0.0)  # 0: the ray misses the box, all weight goes to its end
+        offsets = torch.rand(*near.shape, s, generator=self.generator) if jitter else torch.full((*near.shape, s), 0.5)
+        step = length / s  # (N, R)
+        t = near[..., None] + (torch.arange(s, dtype=torch.float32) + offsets) * step[..., None]  # (N, R, S)
+        points = origins[..., None, :] + t[..., None] * directions[..., None, :]  # (N, R, S, 3)
+        low, high = self.bounds[:, 0], self.bounds[:, 1]
+        normalised = 2.0 * (points - low[:, None, None]) / (high - low)[:, None, None] - 1.0
+        grids = torch.cat([self.density, self.colour], dim=1)
+        sampled = F.grid_sample(grids, normalised[:, None], mode="bilinear", padding_mode="border", align_corners=True)
+        sampled = sampled[:, :, 0]  # (N, 1 + C, R, S)
+        sigma = torch.exp(sampled[:, 0])  # (N, R, S), 1/m
+        rgb = torch.sigmoid(sampled[:, 1:]).permute(0, 2, 3, 1)  # (N, R, S, C)
+        alpha = 1.0 - torch.exp(-sigma * step[..., None])
+        transmittance = torch.cumprod(torch.cat([torch.ones_like(alpha[..., :1]), 1.0 - alpha + 1e-10], dim=-1), dim=-1)
+        weights = alpha * transmittance[..., :-1]  # (N, R, S)
+        remaining = transmittance[..., -1]  # (N, R): what reaches the ray's end (ground or sky)
+        hits_ground = torch.isfinite(to_ground)
+        end_colour = torch.where(
+            hits_ground[..., None], torch.sigmoid(self.ground)[:, None], torch.sigmoid(self.sky)[:, None]
+        )
+        colour = (weights[..., None] * rgb).sum(dim=2) + remaining[..., None] * end_colour
+        end_depth = torch.where(hits_ground, to_ground, torch.full_like(to_ground, SKY_DEPTH_M))
+        depth = (weights * t).sum(dim=-1) + remaining * end_depth
+        bins = torch.cat([weights, remaining[..., None]], dim=-1).clamp(min=1e-12)
+        entropy = -(bins * torch.log(bins)).sum(dim=-1)
+        return {"colour": colour, "depth": depth, "entropy": entropy}
