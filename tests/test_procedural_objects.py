@@ -170,9 +170,10 @@ def test_default_recipe_adds_objects_and_leaves_every_house_as_it_was():
     houses_only = recipe_jobs(dataclasses.replace(recipe, objects=ObjectsRecipe()), DEFAULT_RECIPE)
     houses = [j for j in jobs if j.name.startswith("house_")]
     assert houses == houses_only
-    # The house jobs (names, splits, input hashes) of the recipe before objects existed, as it built them.
+    # The house jobs (names, splits, input hashes) as the recipe builds them with textures version 1: a change
+    # here makes every house scene of an existing dataset stale, so it must be deliberate.
     digest = hashlib.sha256("".join(j.name + j.split + j.input_hash() for j in houses).encode()).hexdigest()
-    assert digest == "c8ceb167310583e4b627b692af5e87b5adb6de9f2be23cddc2019e8cfbd87f0e"
+    assert digest == "ec73b8aa45f491a5e4aae7bbbe70f23df0f18a2fcf19d833aebfea465013db1c"
 
 
 def test_recipe_objects_test_split_must_be_a_name(tmp_path):
