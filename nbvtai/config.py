@@ -173,9 +173,11 @@ class CoverageConfig:
 class ActionConfig:
     """The 5-D absolute pose action (x, y, z, pitch, yaw)."""
 
-    kind: Literal["continuous", "multidiscrete", "orbit"] = "continuous"
+    kind: Literal["continuous", "multidiscrete", "orbit", "hemisphere"] = "continuous"
     """'continuous': Box [-1, 1]^5 mapped to the bounds (paper); 'multidiscrete': the released grid;
-    'orbit': Box [-1, 1]^5 read as a move around the building (see the ``orbit_*`` fields)."""
+    'orbit': Box [-1, 1]^5 read as a move around the building (see the ``orbit_*`` fields); 'hemisphere':
+    Box [-1, 1]^3 read as a view on the hemisphere (Scan-RL's 3-D action: azimuth over the full circle,
+    elevation in ``orbit_elevation_deg``, distance in ``orbit_radius_scale``), looking at the building."""
     x_m: Annotated[tuple[float, float], Increasing()] = (-12.0, 12.0)
     """Bounds of x in metres."""
     y_m: Annotated[tuple[float, float], Increasing()] = (-12.0, 12.0)
@@ -196,9 +198,11 @@ class ActionConfig:
     """Orbit action 0: the azimuth step about the footprint centre from the current position (degrees,
     counter-clockwise). Its midpoint, 60 degrees, is the uniform baseline's step, so the zero action circles."""
     orbit_elevation_deg: Annotated[tuple[float, float], Increasing(), AtLeast(0.0), AtMost(90.0)] = (10.0, 75.0)
-    """Orbit action 1: elevation of the new position seen from the footprint centre at ground level (degrees)."""
+    """Orbit action 1 (hemisphere action 1): elevation of the new position seen from the footprint centre at
+    ground level (degrees)."""
     orbit_radius_scale: Annotated[tuple[float, float], Increasing(), Above(0.0)] = (0.9, 1.3)
-    """Orbit action 2: distance from the footprint centre as a multiple of the scene's hemisphere radius."""
+    """Orbit action 2 (hemisphere action 2): distance from the footprint centre as a multiple of the scene's
+    hemisphere radius."""
     orbit_offset_deg: Annotated[float, Above(0.0), AtMost(180.0)] = 30.0
     """Orbit actions 3 and 4: pitch and yaw offsets (+- degrees) from looking at the footprint centre."""
 
@@ -233,6 +237,9 @@ class EpisodeConfig:
     """Start each episode from a random collision-free pose instead of start_pose."""
     gray_history: Annotated[int, AtLeast(1)] = 5
     """Grayscale views kept in the observation (M)."""
+    rgb_history: Annotated[int, AtLeast(0)] = 0
+    """RGB views kept in the observation (Scan-RL's representation: 6), as an ``rgb`` entry of 3 x this
+    many channels (uint8); needs ``camera.rgb``. 0: no RGB entry."""
     include_depth: bool = False
     """Add the last depth image to the observation."""
     depth_obs_size: Annotated[int, AtLeast(1)] = 64
@@ -438,7 +445,7 @@ def resolve_config(config: str | Path | EnvConfig | None = None, **overrides: An
     Overrides are the keyword names a user expects on an env's constructor, each mapped to its place in
     :class:`EnvConfig`: ``depth_size`` (sets both ``camera.depth_width`` and ``camera.depth_height``),
     ``depth_width``, ``depth_height``, ``fov_deg``, ``gray_size``, ``grid_shape``, ``voxel_size_m``,
-    ``max_steps``, ``gray_history``, ``include_depth``, ``random_start``, ``action_kind``,
+    ``max_steps``, ``gray_history``, ``rgb``, ``rgb_history``, ``include_depth``, ``random_start``, ``action_kind``,
     ``drone_radius_m``, ``on_collision``, ``arch``. An unknown name is a TypeError; a value of the wrong
     type is a :class:`ConfigError`, as in a YAML file.
     """
@@ -452,6 +459,8 @@ def resolve_config(config: str | Path | EnvConfig | None = None, **overrides: An
         "voxel_size_m": ("coverage.voxel_size_m",),
         "max_steps": ("episode.max_steps",),
         "gray_history": ("episode.gray_history",),
+        "rgb": ("camera.rgb",),
+        "rgb_history": ("episode.rgb_history",),
         "include_depth": ("episode.include_depth",),
         "random_start": ("episode.random_start",),
         "action_kind": ("action.kind",),
@@ -527,8 +536,13 @@ class PPOConfig:
 
 @dataclass
 class PolicyConfig:
-    """GenNBV network: which sources it sees and how wide it is."""
+    """The policy's network: GenNBV's multi-source state embedding (which sources it sees, how wide it is)
+    or Scan-RL's RGB-history encoder."""
 
+    network: Literal["gennbv", "scan-rl"] = "gennbv"
+    """'gennbv': the multi-source embedding of grid, grayscale views and pose history (the ``use_*`` keys);
+    'scan-rl': Scan-RL's encoder of the RGB history only (``nbvtai.policies.scan_rl``; needs
+    ``env.episode.rgb_history``), the ``use_*`` and ``pose_encoding`` keys unread."""
     use_grid: bool = True
     """Occupancy-grid branch f^G."""
     use_gray: bool = True

@@ -33,12 +33,12 @@ def collect_demonstrations(vec_env: Any, teacher: str, episodes: int, gamma: flo
     """Fly ``episodes`` episodes in every env of ``vec_env`` (an ``NBVVecEnv``), labelled by the planner ``teacher``.
 
     Without ``student`` the teacher flies. With ``student`` (a callable from SB3's flattened observation
-    dict to (N x A, 5) actions) the student flies and the teacher only labels (DAgger): each sample is a
+    dict to (N x A, D) actions) the student flies and the teacher only labels (DAgger): each sample is a
     state the student reached, with the action the teacher takes there; the teacher's own bookkeeping
     (e.g. the views it has visited) follows its labels.
 
     Returns a dict with ``observations`` (SB3's flattened observation dict, one sample per action),
-    ``actions`` (S, 5) float32, the teacher's, in the env's action space, ``returns`` (S,) float32
+    ``actions`` (S, D) float32, the teacher's, in the env's action space, ``returns`` (S,) float32
     discounted returns of the rest of each flown episode (``gamma`` per step; 0 after its end) and
     ``final_coverage`` (episodes, N x A) the coverage ratio each flown episode ended with.
     """
@@ -90,14 +90,17 @@ def collect_demonstrations(vec_env: Any, teacher: str, episodes: int, gamma: flo
 
 
 def action_periods(config: EnvConfig) -> np.ndarray:
-    """(5,) period of each action component in action units (0: not periodic).
+    """(D,) period of each action component in action units (0: not periodic), D values per action.
 
     The continuous box maps yaw linearly onto [-1, 1]; when the yaw bounds span 360 degrees, -1 and +1 are
     one heading, so yaw is periodic with period 2. A squared error without the wrap would pull the mean
-    of a view from behind the building (yaw near +-180 degrees) to 0, the opposite heading.
+    of a view from behind the building (yaw near +-180 degrees) to 0, the opposite heading. The hemisphere
+    action's azimuth spans the full circle the same way.
     """
-    periods = np.zeros(5)
     a = config.action
+    if a.kind == "hemisphere":
+        return np.array([2.0, 0.0, 0.0])
+    periods = np.zeros(5)
     if a.kind == "continuous" and math.isclose(a.yaw_deg[1] - a.yaw_deg[0], 360.0):
         periods[4] = 2.0
     return periods

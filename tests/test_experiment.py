@@ -60,7 +60,27 @@ def test_shipped_experiments_load_with_the_published_figures(path):
         assert variant.paper is not None and 0 < variant.paper.auc <= variant.paper.fcr <= 100, variant.name
         assert variant.eval_config is not None and variant.eval_config.camera.depth_width == 200
     assert {path.stem for path in EXPERIMENTS.glob("*.yaml")} == {
-        "ablation", "occupancy_threshold", "occupancy_ratio", "training_objects", "gray_history"}  # fmt: skip
+        "ablation", "occupancy_threshold", "occupancy_ratio", "training_objects", "gray_history",
+        "scan_rl_representation"}  # fmt: skip
+
+
+def test_the_representation_study_sets_scan_rls_encoder_against_gennbvs_grayscale_branch():
+    experiment = load_experiment(EXPERIMENTS / "scan_rl_representation.yaml")
+    seen = {}
+    for variant in experiment.variants:
+        config = variant.config
+        # GenNBV's free 5-D action, teleported, for every variant.
+        assert config.env.action.kind == "continuous" and config.env.collision.check == "pose"
+        if config.policy.network == "scan-rl":
+            assert config.env.camera.rgb
+            seen[("scan-rl", config.env.episode.rgb_history)] = variant.paper.auc
+        else:
+            p = config.policy
+            assert (p.use_grid, p.use_gray, p.use_poses) == (False, True, False)
+            assert config.env.episode.rgb_history == 0
+            seen[("gray", config.env.episode.gray_history)] = variant.paper.auc
+    # The supplement's table: 2 frames 76.31 / 81.24 AUC, 6 frames 87.39 / 87.95.
+    assert seen == {("scan-rl", 2): 76.31, ("gray", 2): 81.24, ("scan-rl", 6): 87.39, ("gray", 6): 87.95}
 
 
 def test_the_ablation_switches_the_papers_sources_and_carries_its_figures():

@@ -1,9 +1,10 @@
 """The drone's action spaces: maps between actions and absolute poses (x, y, z, pitch, yaw), and flown paths.
 
-:class:`PoseSpace` holds the bounds of the 5-D absolute pose (``ActionConfig``, radians inside) and three
-action kinds that reach the same poses: the paper's continuous box, the released code's multidiscrete grid
-and the orbit box (a move around the building). It is host code (numpy) and knows nothing of the simulator:
-the env passes it the drones' current poses and the scenes' hemisphere radii where the orbit action needs them.
+:class:`PoseSpace` holds the bounds of the 5-D absolute pose (``ActionConfig``, radians inside) and four
+action kinds that reach poses in them: the paper's continuous box, the released code's multidiscrete grid,
+the orbit box (a move around the building) and Scan-RL's 3-D hemisphere box (a view on the hemisphere).
+It is host code (numpy) and knows nothing of the simulator: the env passes it the drones' current poses
+and the scenes' hemisphere radii where the orbit and hemisphere actions need them.
 """
 
 from __future__ import annotations
@@ -31,6 +32,9 @@ class PoseSpace:
     building and the zero action circles it at the uniform baseline's step, which is what lets a policy
     trained for a CPU budget (under 1 M steps against the paper's 32.8 M) learn in time. The orbit maps
     need the drones' current poses and the scenes' hemisphere radii (``current``, ``radius``).
+    'hemisphere' (Scan-RL's "3-dim hemisphere space") reads Box [-1, 1]^3 as (azimuth over the full
+    circle from -180 degrees, elevation, radius scale) with the orbit's elevation and radius ranges: an
+    absolute view on the hemisphere looking at the footprint centre; it needs ``radius`` only.
 
     Args:
         config: the env's settings; only ``config.action`` is read.
@@ -39,6 +43,7 @@ class PoseSpace:
         low, high: (5,) float64 bounds of (x, y, z, pitch, yaw), metres and radians.
         step: (5,) grid step of the multidiscrete action, metres and radians.
         nvec: (5,) grid points per dimension of the multidiscrete action (yaw's upper end excluded).
+        action_dims: values per action, 3 for the hemisphere action, else 5.
         orbit_low, orbit_high: (5,) ranges of the orbit action's (azimuth step, elevation, radius scale,
             pitch offset, yaw offset), radians except the radius scale.
     """
@@ -71,6 +76,8 @@ class PoseSpace:
             [a.orbit_azimuth_step_deg[1], a.orbit_elevation_deg[1], 0.0, a.orbit_offset_deg, a.orbit_offset_deg]
         )
         self.orbit_low[2], self.orbit_high[2] = a.orbit_radius_scale
+        if self.kind in ("orbit", "hemisphere") and not np.all(self.orbit_high[1:3] > self.orbit_low[1:3]):
+            raise ValueError(f"{self.kind} action: every range's upper end must exceed its lower end")
         if self.kind == "orbit" and not np.all(self.orbit_high > self.orbit_low):
             raise ValueError("orbit action: every range's upper end must exceed its lower end")
         if self.kind == "orbit" and self.orbit_high[0] - self.orbit_low[0] > 2.0 * math.pi:
@@ -79,22 +86,29 @@ class PoseSpace:
         counts = np.floor((self.high - self.low) / steps + 1e-6).astype(np.int64) + 1
         counts[4] = max(1, int(round((self.high[4] - self.low[4]) / steps[4])))
         self.nvec = counts
+        self.action_dims = 3 if self.kind == "hemisphere" else 5
 
     def action_space(self) -> spaces.Space:
-        """One drone's action space: Box [-1, 1]^5 ('continuous', 'orbit') or MultiDiscrete(``nvec``)."""
-        if self.kind in ("continuous", "orbit"):
-            return spaces.Box(-1.0, 1.0, shape=(5,), dtype=np.float32)
+        """One drone's action space: Box [-1, 1]^5 ('continuous', 'orbit'), Box [-1, 1]^3 ('hemisphere') or
+        MultiDiscrete(``nvec``)."""
+        if self.kind in ("continuous", "orbit", "hemisphere"):
+            return spaces.Box(-1.0, 1.0, shape=(self.action_dims,), dtype=np.float32)
         return spaces.MultiDiscrete(self.nvec.astype(np.int64))
 
     def to_pose(
         self, actions: np.ndarray, current: np.ndarray | None = None, radius: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray]:
-        """Map actions (..., 5) to poses (..., 5) float32 (radians); also return which were clipped.
+        """Map actions (..., :attr:`action_dims`) to poses (..., 5) float32 (radians); also return which were
+        clipped.
 
         ``current`` (..., 5) poses and ``radius`` (broadcast to ``actions[..., 0]``, metres) are the
-        orbit action's context: the drones' poses before the move and their scenes' hemisphere radii.
+        orbit action's context: the drones' poses before the move and their scenes' hemisphere radii (the
+        hemisphere action reads ``radius`` only).
         """
         actions = np.asarray(actions, dtype=np.float64)
+        if self.kind == "hemisphere":
+            clipped = np.any((actions < -1.0) | (actions > 1.0), axis=-1)
+            return self._hemisphere_to_pose(np.clip(actions, -1.0, 1.0), radius), clipped
         if self.kind == "orbit":
             clipped = np.any((actions < -1.0) | (actions > 1.0), axis=-1)
             return self._orbit_to_pose(np.clip(actions, -1.0, 1.0), current, radius), clipped
@@ -112,11 +126,15 @@ class PoseSpace:
     def to_action(
         self, poses: np.ndarray, current: np.ndarray | None = None, radius: np.ndarray | None = None
     ) -> np.ndarray:
-        """The action (..., 5) that reaches ``poses`` (..., 5) in radians; yaw is wrapped into its range first.
+        """The action (..., :attr:`action_dims`) that reaches ``poses`` (..., 5) in radians; yaw is wrapped into
+        its range first.
 
         For the orbit action (context as in :meth:`to_pose`) a pose outside the orbit's ranges gets the
-        action of the nearest reachable one.
+        action of the nearest reachable one; the hemisphere action gets the view at the pose's position
+        (clipped to its ranges), which looks at the centre whatever the pose's pitch and yaw.
         """
+        if self.kind == "hemisphere":
+            return self._pose_to_hemisphere(poses, radius)
         if self.kind == "orbit":
             return self._pose_to_orbit(poses, current, radius)
         poses = np.asarray(poses, dtype=np.float64).copy()
@@ -131,6 +149,36 @@ class PoseSpace:
     def _wrap_yaw(self, yaw: np.ndarray) -> np.ndarray:
         """Yaw (radians) wrapped into the bounds' period, [low, low + span)."""
         return self.low[4] + np.mod(yaw - self.low[4], self.high[4] - self.low[4])
+
+    def _hemisphere_ranges(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper ends (3,) of the hemisphere action's (azimuth, elevation, radius scale)."""
+        low = np.array([-math.pi, self.orbit_low[1], self.orbit_low[2]])
+        high = np.array([math.pi, self.orbit_high[1], self.orbit_high[2]])
+        return low, high
+
+    def _hemisphere_to_pose(self, actions: np.ndarray, radius: np.ndarray | None) -> np.ndarray:
+        if radius is None:
+            raise ValueError("the hemisphere action needs the scenes' hemisphere radii")
+        low, high = self._hemisphere_ranges()
+        azimuth, elevation, scale = np.moveaxis(low + (actions + 1.0) / 2.0 * (high - low), -1, 0)
+        position = spherical_to_position(scale * np.asarray(radius, np.float64), elevation, azimuth)
+        return self._looking_at_centre(np.clip(position, self.low[:3], self.high[:3]))
+
+    def _pose_to_hemisphere(self, poses: np.ndarray, radius: np.ndarray | None) -> np.ndarray:
+        if radius is None:
+            raise ValueError("the hemisphere action needs the scenes' hemisphere radii")
+        distance, elevation, azimuth = position_to_spherical(np.asarray(poses, np.float64)[..., :3])
+        low, high = self._hemisphere_ranges()
+        azimuth = np.mod(azimuth + math.pi, 2.0 * math.pi) - math.pi
+        values = np.stack([azimuth, elevation, distance / np.asarray(radius, np.float64)], axis=-1)
+        return np.clip((values - low) / (high - low) * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
+
+    def _looking_at_centre(self, position: np.ndarray) -> np.ndarray:
+        """Poses (..., 5) float32 at ``position`` (..., 3) looking at the footprint centre at ground level."""
+        look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
+        pitch = np.clip(look[..., 3], self.low[3], self.high[3])
+        yaw = self._wrap_yaw(look[..., 4])
+        return np.concatenate([position, pitch[..., None], yaw[..., None]], axis=-1).astype(np.float32)
 
     def _orbit_context(self, current: np.ndarray | None, radius: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         if current is None or radius is None:
@@ -167,14 +215,16 @@ class PoseSpace:
 
     def _azimuth_step(self, azimuth_from: np.ndarray, azimuth_to: np.ndarray) -> np.ndarray:
         """The orbit's azimuth step (radians) between two azimuths, read in the 360 degrees that start at the
-        step range's lower end."""
-        return self.orbit_low[0] + np.mod(azimuth_to - azimuth_from - self.orbit_low[0], 2.0 * math.pi)
+        step range's lower end; for the hemisphere action, the shorter way round (from -180 degrees)."""
+        lowest = -math.pi if self.kind == "hemisphere" else self.orbit_low[0]
+        return lowest + np.mod(azimuth_to - azimuth_from - lowest, 2.0 * math.pi)
 
     def orbit_path(self, start: np.ndarray, end: np.ndarray, segments: int = 12) -> np.ndarray:
         """Waypoints (..., segments + 1, 3) of an orbit move from ``start`` to ``end`` positions (..., 3), metres.
 
-        An orbit move flies around the building, not through it: azimuth (by the step the action took),
-        elevation and distance from the footprint centre change linearly along the way.
+        An orbit move flies around the building, not through it: azimuth (by the step the action took; a
+        hemisphere move the shorter way round), elevation and distance from the footprint centre change
+        linearly along the way.
         """
         start, end = np.asarray(start, np.float64), np.asarray(end, np.float64)
         distance0, elevation0, azimuth0 = position_to_spherical(start)

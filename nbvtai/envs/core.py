@@ -2,10 +2,10 @@
 
 :class:`BatchedNBVEnv` owns the simulator (scene bank, renderer, occupancy grids, coverage tracker,
 collision checker) and runs every stage as one kernel launch over all environments. It speaks
-PettingZoo's vocabulary with one batch dimension added: ``step`` takes an (N, A, 5) array or a dict
-``{agent: (N, 5)}`` and returns the five dicts of a ParallelEnv, keyed by agent, every value batched
-over the N scenes. The adapters in ``pettingzoo.py``, ``sb3.py`` and ``gymnasium.py`` are thin faces
-over it.
+PettingZoo's vocabulary with one batch dimension added: ``step`` takes an (N, A, D) array or a dict
+``{agent: (N, D)}`` (D = 5, or 3 for the hemisphere action) and returns the five dicts of a ParallelEnv,
+keyed by agent, every value batched over the N scenes. The adapters in ``pettingzoo.py``, ``sb3.py`` and
+``gymnasium.py`` are thin faces over it.
 
 Episode (GenNBV): the first view is fixed at ``episode.start_pose`` (default (0, 0, 10.1) looking
 straight down) and is taken at reset, so view 1 exists before the first action. Each step moves every
@@ -138,6 +138,10 @@ class BatchedNBVEnv:
         self.pose_history = np.zeros((n, a, t, 5), np.float32)
         self.step_count = np.zeros(n, np.int64)  # views taken in the current episode (1 after reset)
         self.gray_stack = np.zeros((n, a, m, g, g), np.uint8)
+        if cfg.episode.rgb_history and not cfg.camera.rgb:
+            raise ValueError("env config: episode.rgb_history needs camera.rgb: true (the views' colour is rendered)")
+        self.rgb_stack = np.zeros((n, a, cfg.episode.rgb_history, 3, g, g), np.uint8)
+        """The last ``episode.rgb_history`` RGB views of each drone, oldest first, channels first."""
         self.depth_obs = np.zeros((n, a, cfg.episode.depth_obs_size, cfg.episode.depth_obs_size), np.float32)
         self.clipped_count = np.zeros((n, a), np.int64)
         self.collision_count = np.zeros((n, a), np.int64)
@@ -175,6 +179,9 @@ class BatchedNBVEnv:
             "pose_mask": spaces.Box(0.0, 1.0, shape=(self.max_steps,), dtype=np.float32),
             "step": spaces.Box(0.0, 1.0, shape=(1,), dtype=np.float32),
         }
+        if cfg.episode.rgb_history:
+            # The views stacked oldest first, each as its R, G, B planes: an image space SB3 scales to [0, 1].
+            entries["rgb"] = spaces.Box(0, 255, shape=(3 * cfg.episode.rgb_history, g, g), dtype=np.uint8)
         if cfg.episode.include_depth:
             d = cfg.episode.depth_obs_size
             entries["depth"] = spaces.Box(0.0, cfg.camera.far_m, shape=(d, d), dtype=np.float32)
@@ -232,13 +239,13 @@ class BatchedNBVEnv:
         """(N, A) whether each drone's move from ``start`` to ``end`` (N, A, 3) collides, and (N, A) the length
         of the move's path in metres.
 
-        ``collision.check`` 'path': box actions fly the straight segment, orbit actions an arc around the
-        building (``PoseSpace.orbit_path``), and a move collides where its path touches the building or the
+        ``collision.check`` 'path': box actions fly the straight segment, orbit and hemisphere actions an arc
+        around the building (``PoseSpace.orbit_path``), and a move collides where its path touches the building or the
         ground. 'pose': the drone is teleported, and only the new pose is tested (:meth:`_pose_collides`);
         the length is still that of the path, the distance between the poses the reports compare.
         """
         n, a = start.shape[:2]
-        if self.pose_space.kind != "orbit":
+        if self.pose_space.kind not in ("orbit", "hemisphere"):
             path = np.stack([np.asarray(start, np.float64), np.asarray(end, np.float64)], axis=-2)
         else:
             path = self.pose_space.orbit_path(start, end)
@@ -262,6 +269,9 @@ class BatchedNBVEnv:
         gray = frame["gray"]
         self.gray_stack[env_mask] = np.roll(self.gray_stack[env_mask], -1, axis=2)
         self.gray_stack[env_mask, :, -1] = gray[env_mask]
+        if self.rgb_stack.shape[2]:
+            self.rgb_stack[env_mask] = np.roll(self.rgb_stack[env_mask], -1, axis=2)
+            self.rgb_stack[env_mask, :, -1] = np.moveaxis(frame["rgb"][env_mask], -1, -3)
         if self.config.episode.include_depth:
             self.depth_obs[env_mask] = _resize_depth(frame["depth"][env_mask], self.depth_obs.shape[-1])
         self.occupancy.observation(out=self._grid_obs, env_mask=env_mask)
@@ -339,6 +349,7 @@ class BatchedNBVEnv:
         self.scene_ids[idx] = chosen
         self.pose_history[idx] = 0.0
         self.gray_stack[idx] = 0
+        self.rgb_stack[idx] = 0
         self.depth_obs[idx] = 0.0
         self.clipped_count[idx] = 0
         self.collision_count[idx] = 0
@@ -357,8 +368,9 @@ class BatchedNBVEnv:
         """Move every drone to its new absolute pose and take one view each.
 
         Args:
-            actions: (N, A, 5) array, or a dict ``{agent: (N, 5)}``; continuous actions in [-1, 1]
-                (values outside are clipped and counted), multidiscrete actions as grid indices.
+            actions: (N, A, D) array, or a dict ``{agent: (N, D)}``, D = ``pose_space.action_dims`` (5, or 3
+                for the hemisphere action); continuous actions in [-1, 1] (values outside are clipped and
+                counted), multidiscrete actions as grid indices.
 
         Returns:
             ``observations, rewards, terminations, truncations, infos``: dicts keyed by agent, every value
@@ -484,11 +496,17 @@ class BatchedNBVEnv:
         "_truncated",
     )
 
+    @property
+    def _state_arrays(self) -> tuple[str, ...]:
+        """The arrays of :meth:`get_state`: the RGB views only where the observation keeps them, so that the
+        states of envs without them read as before."""
+        return self._STATE_ARRAYS + (("rgb_stack",) if self.rgb_stack.shape[2] else ())
+
     def get_state(self) -> dict[str, Any]:
         """Everything an episode in progress depends on (grids, coverage, poses, views, the generator's
         state), as picklable copies: :meth:`set_state` on an env of the same dataset, split and config
         continues every episode exactly where it was (training checkpoints use it to resume)."""
-        state: dict[str, Any] = {name: getattr(self, name).copy() for name in self._STATE_ARRAYS}
+        state: dict[str, Any] = {name: getattr(self, name).copy() for name in self._state_arrays}
         state["rng"] = self._rng.bit_generator.state
         state["occupancy"] = self.occupancy.state()
         state["coverage"] = self.coverage.state()
@@ -499,7 +517,7 @@ class BatchedNBVEnv:
         """Restore a state saved by :meth:`get_state`."""
         if list(state["scene_names"]) != self.scene_names:
             raise ValueError("env state belongs to an env over other scenes (dataset or split differ)")
-        for name in self._STATE_ARRAYS:
+        for name in self._state_arrays:
             value = np.asarray(state[name])
             current = getattr(self, name)
             if value.shape != current.shape:
@@ -534,6 +552,8 @@ class BatchedNBVEnv:
                 "pose_mask": pose_mask.copy(),
                 "step": step.copy(),
             }
+            if self.rgb_stack.shape[2]:
+                entry["rgb"] = self.rgb_stack[:, a].reshape(self.num_envs, -1, *self.rgb_stack.shape[-2:]).copy()
             if self.config.episode.include_depth:
                 entry["depth"] = self.depth_obs[:, a].copy()
             out[agent] = entry
@@ -556,16 +576,16 @@ class BatchedNBVEnv:
         }
 
     def _parse_actions(self, actions: np.ndarray | dict[str, np.ndarray]) -> np.ndarray:
-        n, a = self.num_envs, self.num_drones
+        n, a, d = self.num_envs, self.num_drones, self.pose_space.action_dims
         if isinstance(actions, dict):
             missing = [agent for agent in self.possible_agents if agent not in actions]
             if missing:
                 raise ValueError(f"actions: no action for {', '.join(missing)}")
-            acts = np.stack([np.asarray(actions[agent], np.float64).reshape(n, 5) for agent in self.possible_agents], 1)
+            acts = np.stack([np.asarray(actions[agent], np.float64).reshape(n, d) for agent in self.possible_agents], 1)
         else:
             acts = np.asarray(actions, np.float64)
-            if acts.shape != (n, a, 5):
-                raise ValueError(f"actions must have shape ({n}, {a}, 5), got {acts.shape}")
+            if acts.shape != (n, a, d):
+                raise ValueError(f"actions must have shape ({n}, {a}, {d}), got {acts.shape}")
         bad = ~np.isfinite(acts).all(axis=-1)
         if bad.any():
             env, drone = map(int, np.argwhere(bad)[0])
@@ -575,7 +595,7 @@ class BatchedNBVEnv:
         return acts
 
     def to_action(self, poses: np.ndarray) -> np.ndarray:
-        """The (N, A, 5) actions that move the drones from their current poses to ``poses`` (radians)."""
+        """The (N, A, D) actions that move the drones from their current poses to ``poses`` (N, A, 5) radians."""
         return self.pose_space.to_action(poses, self.poses, self._orbit_radius())
 
     def _orbit_radius(self) -> np.ndarray:

@@ -73,7 +73,7 @@ class NBVParallelEnv(ParallelEnv):
         for agent in self.possible_agents:
             if agent not in actions:
                 raise ValueError(f"actions: no action for {agent}")
-            batched[agent] = np.asarray(actions[agent], np.float64).reshape(1, 5)
+            batched[agent] = np.asarray(actions[agent], np.float64).reshape(1, self.core.pose_space.action_dims)
         obs, rewards, terminations, truncations, infos = self.core.step(batched)
         live = self.agents
         out = (

@@ -365,8 +365,8 @@ def observation_compatible(config: EnvConfig, trained: EnvConfig) -> EnvConfig:
     """``config`` with the settings that shape a trained policy's observation and action taken from ``trained``.
 
     The evaluation camera and coverage voxel may differ from training (the observation does not depend
-    on the depth resolution); the grid, the grayscale views, the pose history length and the action
-    space may not. The collision rule is the evaluation's to choose, but a policy evaluated under another
+    on the depth resolution); the grid, the grayscale and RGB views, the pose history length and the
+    action space may not. The collision rule is the evaluation's to choose, but a policy evaluated under another
     rule than it was trained with meets moves it never learnt the consequences of: that warns.
     """
     if config.collision.check != trained.collision.check:
@@ -382,7 +382,12 @@ def observation_compatible(config: EnvConfig, trained: EnvConfig) -> EnvConfig:
             "occupancy": to_dict(trained.occupancy),
             "episode": to_dict(trained.episode),
             "action": to_dict(trained.action),
-            "camera": {"gray_size": trained.camera.gray_size, "fov_deg": trained.camera.fov_deg},
+            # Colour is rendered where the policy sees RGB views (episode.rgb_history) or the evaluation asks.
+            "camera": {
+                "gray_size": trained.camera.gray_size,
+                "fov_deg": trained.camera.fov_deg,
+                "rgb": config.camera.rgb or trained.episode.rgb_history > 0,
+            },
         },
         source="trained policy's config",
     )
