@@ -11,7 +11,11 @@ from .app import EXIT_FAILED, app, console, fail
 
 @app.command("table")
 def table_command(
-    reports: list[Path] = typer.Argument(..., help="Report JSON files from nbv eval (e.g. results/*.json)."),
+    reports: list[Path] = typer.Argument(
+        ...,
+        help="Report JSON files from nbv eval (e.g. results/*.json), or one experiment's table.json from nbv "
+        "experiment (its settings line and table, the paper's figures beside).",
+    ),
     readme: Path = typer.Option(
         None, "--readme", help="Also write the table into this file, between its two results-table markers."
     ),
@@ -28,15 +32,23 @@ def table_command(
         "row's. Without it such reports are refused: their coverage is not comparable.",
     ),
 ) -> None:
-    """Print a markdown table of reports: policy, AUC %, FCR %, Chamfer L1 (m), path (m); sorted by AUC."""
+    """Print a markdown table of reports: policy, AUC %, FCR %, Chamfer L1 (m), path (m); sorted by AUC.
+
+    Given an experiment's table.json instead, print that experiment's table (variants in the file's order)."""
     from nbvtai.files import write_text_atomically
     from nbvtai.reports import read_report
     from nbvtai.tables import replace_readme_table, results_table
 
     try:
-        table = results_table(
-            [read_report(path) for path in reports], sources=[str(path) for path in reports], mixed_gt=mixed_gt
-        )
+        experiment = _experiment_table(reports)
+        if experiment is not None:
+            from nbvtai.experiment import readme_section
+
+            table = readme_section(experiment)
+        else:
+            table = results_table(
+                [read_report(path) for path in reports], sources=[str(path) for path in reports], mixed_gt=mixed_gt
+            )
         text = (
             None
             if readme is None
@@ -53,3 +65,24 @@ def table_command(
         except OSError as error:
             raise fail(f"{readme}: cannot write ({error.strerror or error})", EXIT_FAILED) from error
         console.print(f"wrote the table into {readme}")
+
+
+def _experiment_table(paths: list[Path]) -> dict | None:
+    """The data of an experiment's table.json when ``paths`` names one (and nothing else), else None."""
+    import json
+
+    from nbvtai.experiment import is_table_data
+
+    tables = []
+    for path in paths:
+        try:
+            data = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            continue  # read_report names what is wrong with it
+        if is_table_data(data):
+            tables.append(path)
+    if not tables:
+        return None
+    if len(paths) > 1:
+        raise ValueError(f"{tables[0]}: an experiment's table.json is printed alone, not beside other files")
+    return data

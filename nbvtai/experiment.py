@@ -577,6 +577,18 @@ def table_markdown(data: dict[str, Any]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def is_table_data(data: Any) -> bool:
+    """Whether ``data`` (parsed JSON) is an experiment's ``table.json`` (:func:`table_data`), not a report."""
+    return isinstance(data, dict) and {"experiment", "splits", "rows"} <= set(data)
+
+
+def readme_section(data: dict[str, Any]) -> str:
+    """:func:`table_markdown` of an experiment's ``table.json`` without its title line: the settings line and
+    the table, for a README section (``nbv table runs/NAME/table.json --readme README.md --section NAME``)."""
+    lines = table_markdown(data).splitlines()
+    return "\n".join(lines[2:])
+
+
 def write_outputs(experiment: Experiment, out: Path) -> dict[str, Any]:
     """Write ``table.md``, ``table.json`` and (once a variant is evaluated) ``coverage.png`` (on the last
     split), atomically; return the table's data."""

@@ -227,6 +227,17 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
     assert "Budget: 64 env steps per variant" in markdown
     assert (out / "coverage.png").read_bytes()[:4] == b"\x89PNG"
     assert json.loads((out / "experiment.json").read_text())["budget"] == 64
+    # nbv table puts the experiment's table into a README section (settings line and rows), and nothing else.
+    readme = tmp_path / "README.md"
+    readme.write_text(
+        "# x\n<!-- generated table study: from table.json -->\nold\n<!-- end of the generated study table -->\n"
+    )
+    result = runner.invoke(app, ["table", str(out / "table.json"), "--readme", str(readme), "--section", "study"])
+    assert result.exit_code == 0, result.output
+    section = readme.read_text().split("-->\n", 1)[1].split("\n<!-- end", 1)[0]
+    assert section == markdown.split("\n", 2)[2].rstrip("\n")
+    result = runner.invoke(app, ["table", str(out / "table.json"), str(run / "eval_test.json")])
+    assert result.exit_code != 0 and "printed alone" in result.output
 
     # A rerun finds both variants finished: nothing is trained or evaluated again.
     before = _digests(out / "variants")
