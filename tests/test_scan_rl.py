@@ -2,6 +2,7 @@
 
 import math
 
+import gymnasium
 import numpy as np
 import pytest
 import torch
@@ -55,8 +56,14 @@ def test_hemisphere_actions_round_trip_through_poses():
     np.testing.assert_allclose(space.to_action(poses, radius=radius), actions, atol=2e-4)
 
 
-def test_hemisphere_env_steps_three_values_per_drone_and_flies_round_the_building(nbv_dataset):
-    env = BatchedNBVEnv(nbv_dataset, "train", num_envs=2, seed=0, **RGB)
+@pytest.fixture(scope="module")
+def rgb_env(nbv_dataset):
+    """Two envs with the hemisphere action and 3 RGB views in the observation (each test resets it)."""
+    return BatchedNBVEnv(nbv_dataset, "train", num_envs=2, seed=0, **RGB)
+
+
+def test_hemisphere_env_steps_three_values_per_drone_and_flies_round_the_building(rgb_env):
+    env = rgb_env
     env.reset(scene_ids=[0, 1])
     with pytest.raises(ValueError, match=r"\(2, 1, 3\)"):
         env.step(np.zeros((2, 1, 5)))
@@ -74,8 +81,8 @@ def test_hemisphere_env_steps_three_values_per_drone_and_flies_round_the_buildin
     assert env.to_action(env.poses).shape == (2, 1, 3)
 
 
-def test_rgb_history_stacks_the_rendered_colour_views(nbv_dataset):
-    env = BatchedNBVEnv(nbv_dataset, "train", num_envs=2, seed=0, **RGB)
+def test_rgb_history_stacks_the_rendered_colour_views(rgb_env):
+    env = rgb_env
     assert env.observation_space()["rgb"].shape == (9, 16, 16)
     obs, _ = env.reset(scene_ids=[0, 1])
     first = np.moveaxis(env.last_frame["rgb"][:, 0], -1, 1)  # (N, 3, G, G)
@@ -110,8 +117,8 @@ def _scan_rl_network(env: BatchedNBVEnv):
     return settings, build_network(settings, env.observation_space(), env.action_space())
 
 
-def test_scan_rl_network_reads_the_rgb_history_only(nbv_dataset):
-    env = BatchedNBVEnv(nbv_dataset, "train", num_envs=2, seed=0, **RGB)
+def test_scan_rl_network_reads_the_rgb_history_only(rgb_env):
+    env = rgb_env
     obs, _ = env.reset(scene_ids=[0, 1])
     _, network = _scan_rl_network(env)
     extractor = network.features_extractor
@@ -134,14 +141,14 @@ def test_scan_rl_network_reads_the_rgb_history_only(nbv_dataset):
         np.testing.assert_array_equal(extractor(others).numpy(), features.numpy())
         assert not torch.equal(extractor({**batch, "rgb": torch.rand_like(batch["rgb"])}), features)
     # Without RGB views in the observation there is nothing for it to read.
-    plain = BatchedNBVEnv(nbv_dataset, "train", num_envs=1, seed=0, **SMALL)
+    plain = gymnasium.spaces.Dict({k: v for k, v in env.observation_space().spaces.items() if k != "rgb"})
     with pytest.raises(ValueError, match="rgb_history"):
-        ScanRLExtractor(plain.observation_space())
+        ScanRLExtractor(plain)
     assert network_kwargs(PolicyConfig())["features_extractor_class"].__name__ == "GenNBVExtractor"
 
 
-def test_scan_rl_policy_file_round_trip_acts_with_three_values(nbv_dataset, tmp_path):
-    env = BatchedNBVEnv(nbv_dataset, "train", num_envs=2, seed=0, **RGB)
+def test_scan_rl_policy_file_round_trip_acts_with_three_values(rgb_env, tmp_path):
+    env = rgb_env
     obs, _ = env.reset(scene_ids=[0, 1])
     settings, network = _scan_rl_network(env)
     path = save_policy(tmp_path / "scan_rl.safetensors", network, settings, num_timesteps=64)

@@ -83,6 +83,8 @@ class BatchedNBVEnv:
         **overrides: Any,
     ):
         self.config = resolve_config(config, **overrides)
+        if self.config.episode.rgb_history and not self.config.camera.rgb:
+            raise ValueError("env config: episode.rgb_history needs camera.rgb: true (the views' colour is rendered)")
         if num_envs < 1 or num_drones < 1:
             raise ValueError(f"num_envs and num_drones must be at least 1, got {num_envs} and {num_drones}")
         from nbvtai import backend
@@ -138,8 +140,6 @@ class BatchedNBVEnv:
         self.pose_history = np.zeros((n, a, t, 5), np.float32)
         self.step_count = np.zeros(n, np.int64)  # views taken in the current episode (1 after reset)
         self.gray_stack = np.zeros((n, a, m, g, g), np.uint8)
-        if cfg.episode.rgb_history and not cfg.camera.rgb:
-            raise ValueError("env config: episode.rgb_history needs camera.rgb: true (the views' colour is rendered)")
         self.rgb_stack = np.zeros((n, a, cfg.episode.rgb_history, 3, g, g), np.uint8)
         """The last ``episode.rgb_history`` RGB views of each drone, oldest first, channels first."""
         self.depth_obs = np.zeros((n, a, cfg.episode.depth_obs_size, cfg.episode.depth_obs_size), np.float32)
