@@ -10,8 +10,11 @@
 # - Hemisphere: the orbit action's elevation range (10 to 75 degrees) and distance (0.9 to 1.3 x the
 #   scene's hemisphere radius), the same rings the hemisphere baselines fly; moves fly an arc around the
 #   building (collision.check: path), as the orbit policy's do.
-# - Camera, coverage voxel, episode length: those of configs/train_cpu.yaml; the colour views are
-#   64 x 64 (camera.gray_size), Scan-RL's were 84 x 84.
+# - Views: 32 x 32 colour views (camera.gray_size; Scan-RL's were 84 x 84). Scan-RL's first convolution
+#   runs at full resolution (8 x 8 kernels, no stride): at 64 x 64 one PPO minibatch (256 samples of 6
+#   views) took 9 s forward and backward on 2 cores, 11 x the GenNBV network's, about 5 env steps/s for
+#   training; at 32 x 32 it is 4 x cheaper.
+# - Camera, coverage voxel, episode length: otherwise those of configs/train_cpu.yaml.
 dataset: data/default
 num_envs: 16
 total_timesteps: 1000000
@@ -25,7 +28,7 @@ eval_scenes: 0
 eval_split: val
 env:
   arch: cpu
-  camera: {depth_width: 96, depth_height: 96, fov_deg: 90.0, gray_size: 64, rgb: true}
+  camera: {depth_width: 96, depth_height: 96, fov_deg: 90.0, gray_size: 32, rgb: true}
   coverage: {voxel_size_m: 0.3}
   action: {kind: hemisphere}
   episode: {max_steps: 30, gray_history: 5, rgb_history: 6}

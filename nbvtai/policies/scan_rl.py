@@ -63,5 +63,8 @@ class ScanRLExtractor(BaseFeaturesExtractor):
         """Nothing to freeze: Scan-RL's encoder has no BatchNorm (training calls this on every extractor)."""
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
-        # SB3 has already scaled the uint8 image space to [0, 1] (normalize_images=True).
-        return self.rgb_head(self.rgb_net(observations["rgb"].float()))
+        # SB3 has already scaled the uint8 image space to [0, 1] (normalize_images=True). Channels-last input
+        # takes oneDNN's faster path for the full-resolution first convolution: 1.6 to 1.9 x for a minibatch's
+        # forward and backward pass at 32 x 32 x 18 on 2 cores.
+        rgb = observations["rgb"].float().contiguous(memory_format=torch.channels_last)
+        return self.rgb_head(self.rgb_net(rgb))
