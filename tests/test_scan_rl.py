@@ -159,3 +159,13 @@ def test_scan_rl_policy_file_round_trip_acts_with_three_values(rgb_env, tmp_path
     assert actions.shape == (2, 1, 3)
     np.testing.assert_allclose(actions, LearnedPolicy(network).act(env, obs), atol=1e-6)
     env.step(actions)
+
+
+def test_hemisphere_rgb_env_passes_sb3_check_env(nbv_dataset):
+    from stable_baselines3.common.env_checker import check_env
+
+    from nbvtai.envs import NBVEnv
+
+    env = NBVEnv(nbv_dataset, "train", **RGB)
+    assert env.action_space.shape == (3,) and env.observation_space["rgb"].shape == (9, 16, 16)
+    check_env(env, warn=False)
