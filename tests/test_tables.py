@@ -203,3 +203,26 @@ def test_readme_claims_about_the_box_policy_follow_the_teleport_reports():
     text = " ".join(ROOT.joinpath("README.md").read_text().split())
     for claim in claims:
         assert claim in text, claim
+
+
+def test_readme_ablation_table_is_the_experiments_table_of_its_committed_reports():
+    folder = ROOT / "results" / "ablation"
+    table = json.loads((folder / "table.json").read_text())
+    result = runner.invoke(app, ["table", str(folder / "table.json")])
+    assert result.exit_code == 0, result.output
+    assert readme_table(ROOT.joinpath("README.md").read_text(), section="ablation") == result.stdout.strip()
+    assert len(table["rows"]) == table["variants_planned"] == 6
+    # Every number of the table is the mean of the variant's committed report on that split.
+    for row in table["rows"]:
+        for split in table["splits"]:
+            report = read_report(folder / "variants" / row["variant"] / f"eval_{split}.json")
+            assert report["split"] == split and report["views"] == table["views"]
+            for metric in ("auc", "final_coverage"):
+                assert row[metric][split] == pytest.approx(report["summary"][metric]["mean"], abs=1e-12)
+    # The summary's range and ranking claims follow the table.
+    test_auc = {row["variant"]: 100 * row["auc"]["test"] for row in table["rows"]}
+    text = " ".join(ROOT.joinpath("README.md").read_text().split())
+    assert f"within one point of test AUC ({min(test_auc.values()):.2f} to {max(test_auc.values()):.2f} %)" in text
+    assert max(test_auc.values()) - min(test_auc.values()) < 1.0
+    ranked = sorted(test_auc, key=test_auc.get, reverse=True)
+    assert ranked[:2] == ["all_three", "pose_only"]
