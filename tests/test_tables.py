@@ -226,3 +226,33 @@ def test_readme_ablation_table_is_the_experiments_table_of_its_committed_reports
     assert max(test_auc.values()) - min(test_auc.values()) < 1.0
     ranked = sorted(test_auc, key=test_auc.get, reverse=True)
     assert ranked[:2] == ["all_three", "pose_only"]
+
+
+def test_readme_radiance_table_and_its_claims_follow_the_radiance_reports():
+    reports = sorted(ROOT.joinpath("results", "radiance").glob("*.json"))
+    result = runner.invoke(app, ["table", *map(str, reports)])
+    assert result.exit_code == 0, result.output
+    assert readme_table(ROOT.joinpath("README.md").read_text(), section="radiance") == result.stdout.strip()
+    loaded = {read_report(path)["policy"]: read_report(path) for path in reports}
+    assert {"uncertainty-nerf", "activermap"} <= set(loaded)
+    assert {report["num_scenes"] for report in loaded.values()} == {10}
+    text = " ".join(ROOT.joinpath("README.md").read_text().split())
+
+    def per_view(name: str) -> float:
+        return loaded[name]["wall_time_s"] / (loaded[name]["views"] - 1)
+
+    def at_view(name: str, view: int) -> float:
+        curves = [e["coverage_curve"] for e in loaded[name]["episodes"]]
+        return 100 * float(np.mean([c[min(view, len(c)) - 1] for c in curves]))
+
+    nerf, rmap = per_view("uncertainty-nerf"), per_view("activermap")
+    assert f"They cost {nerf:.1f} s (`uncertainty-nerf`) and {rmap:.1f} s" in text
+    assert f"{per_view('uncertainty-nerf') / 10:.1f} s per view per house" in text
+    assert f"`uniform-hemisphere` took {per_view('uniform-hemisphere'):.1f} s per view for the 10" in text
+    claim = (
+        f"{at_view('uncertainty-nerf', 5):.1f} and {at_view('activermap', 5):.1f} % mean coverage at view 5, against "
+        f"{at_view('uniform-hemisphere', 5):.1f} % for `uniform-hemisphere` and {at_view('greedy-ig', 5):.1f} %"
+    )
+    assert claim in text
+    for name in ("uncertainty-nerf", "activermap"):
+        assert at_view("random-hemisphere", 20) - at_view(name, 20) < 2.0
