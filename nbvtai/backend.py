@@ -97,6 +97,7 @@ def init(
     kwargs: dict[str, object] = {"offline_cache": True, "debug": debug, "log_level": ti.WARN}
     if os.environ.get(FAST_COMPILE_ENV_VAR, "").strip() == "1":
         kwargs["advanced_optimization"] = False
+        _short_source_positions()
     if offline_cache_path is not None:
         kwargs["offline_cache_file_path"] = str(offline_cache_path)
     if wanted != "cpu" and not _supported(wanted):
@@ -106,6 +107,26 @@ def init(
     if verbose or arch == "auto":
         print(f"nbvtai: Taichi runs on {wanted}", file=sys.stderr)
     return wanted
+
+
+def _short_source_positions() -> None:
+    """With fast compiles, Taichi's kernel source positions keep file, line and function, not the source diagram.
+
+    For every AST node of a kernel it materialises, Taichi draws a caret diagram of the node's source lines
+    (through ``textwrap``) for its error messages. That is about half the Python-side work of preparing a new
+    env's kernels (1.4 of 2.7 s at the test suite's sizes, profiled), and each env pays it again, since its
+    kernels take its own fields as template arguments. A compile error still names the file and the line.
+    """
+    from taichi.lang.ast import ast_transformer_utils
+
+    context = getattr(ast_transformer_utils, "ASTTransformerContext", None)
+    if context is None or not hasattr(context, "get_pos_info"):  # another Taichi: keep its own
+        return
+
+    def get_pos_info(self, node) -> str:
+        return f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}:\n'
+
+    context.get_pos_info = get_pos_info
 
 
 def ensure_initialized() -> str:

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 from cli.main import app
 from nbvtai.config import ConfigError, TrainConfig
 from nbvtai.experiment import ExperimentError, apply_budget, load_experiment, prepare_folder
+from nbvtai.tables import readme_table
 
 runner = CliRunner()
 EXPERIMENTS = Path(__file__).resolve().parent.parent / "configs" / "experiments"
@@ -201,13 +202,15 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
     nbv_dataset, tmp_path, tiny_train_config
 ):
     out = tmp_path / "study"
-    args = [*_study_args(tmp_path, nbv_dataset, out, tiny_train_config), "--only", "ratio_5,ratio_40"]
+    # One variant of the four (the slow test below runs two, and kills one): each costs a training run and
+    # an evaluation with their envs.
+    args = [*_study_args(tmp_path, nbv_dataset, out, tiny_train_config), "--only", "ratio_40"]
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
-    assert "variant 2/2: ratio_40" in result.output
+    assert "variant 1/1: ratio_40" in result.output
 
     table = json.loads((out / "table.json").read_text())
-    assert [row["variant"] for row in table["rows"]] == ["ratio_5", "ratio_40"]
+    assert [row["variant"] for row in table["rows"]] == ["ratio_40"]
     assert table["budget"] == 64 and table["splits"] == ["test"]
     for row in table["rows"]:
         run = out / "variants" / row["variant"]
@@ -221,9 +224,9 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
         ]
         == 40.0
     )
-    assert table["rows"][0]["paper"]["auc"] == pytest.approx(0.6696)
+    assert table["rows"][0]["paper"]["auc"] == pytest.approx(0.8697)
     markdown = (out / "table.md").read_text()
-    assert "| ratio_5 |" in markdown and "| 86.97 | 94.12 |" in markdown and "2 of 4 variants finished" in markdown
+    assert "| ratio_40 |" in markdown and "| 86.97 | 94.12 |" in markdown and "1 of 4 variants finished" in markdown
     assert "Budget: 64 env steps per variant" in markdown
     assert (out / "coverage.png").read_bytes()[:4] == b"\x89PNG"
     assert json.loads((out / "experiment.json").read_text())["budget"] == 64
@@ -234,8 +237,7 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
     )
     result = runner.invoke(app, ["table", str(out / "table.json"), "--readme", str(readme), "--section", "study"])
     assert result.exit_code == 0, result.output
-    section = readme.read_text().split("-->\n", 1)[1].split("\n<!-- end", 1)[0]
-    assert section == markdown.split("\n", 2)[2].rstrip("\n")
+    assert readme_table(readme.read_text(), section="study") == markdown.split("\n", 2)[2].strip()
     result = runner.invoke(app, ["table", str(out / "table.json"), str(run / "eval_test.json")])
     assert result.exit_code != 0 and "printed alone" in result.output
 
@@ -243,7 +245,7 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
     before = _digests(out / "variants")
     result = runner.invoke(app, args)
     assert result.exit_code == 0, result.output
-    assert result.output.count("training finished before") == 2 and result.output.count("evaluated before") == 2
+    assert result.output.count("training finished before") == 1 and result.output.count("evaluated before") == 1
     assert _digests(out / "variants") == before
 
 
