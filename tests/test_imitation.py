@@ -148,7 +148,7 @@ def test_yaw_is_fitted_on_the_circle(nbv_dataset):
     assert periods.tolist() == [0.0, 0.0, 0.0, 0.0, 2.0]
     for wrap, expect_behind in ((periods, True), (np.zeros(5), False)):
         policy = build_network(PolicyConfig(embed_dim=32, head_layers=(32,)), vec.observation_space, vec.action_space)
-        fit_policy(policy, demos, epochs=150, batch_size=64, learning_rate=3e-3, value_weight=0.0, periods=wrap)
+        fit_policy(policy, demos, epochs=60, batch_size=64, learning_rate=6e-3, value_weight=0.0, periods=wrap)
         predicted, _ = policy.predict({k: v[:1] for k, v in observations.items()}, deterministic=True)
         yaw = float(np.clip(predicted[0, 4], -1.0, 1.0))
         # Behind: within 0.1 of the box's ends (18 degrees of +-180); the plain squared error lands near 0.
