@@ -76,10 +76,10 @@ class PoseSpace:
             [a.orbit_azimuth_step_deg[1], a.orbit_elevation_deg[1], 0.0, a.orbit_offset_deg, a.orbit_offset_deg]
         )
         self.orbit_low[2], self.orbit_high[2] = a.orbit_radius_scale
-        if self.kind in ("orbit", "hemisphere") and not np.all(self.orbit_high[1:3] > self.orbit_low[1:3]):
+        # The hemisphere action reads the orbit's elevation and radius ranges (1 and 2) only.
+        ranges = {"orbit": slice(None), "hemisphere": slice(1, 3)}.get(self.kind)
+        if ranges is not None and not np.all(self.orbit_high[ranges] > self.orbit_low[ranges]):
             raise ValueError(f"{self.kind} action: every range's upper end must exceed its lower end")
-        if self.kind == "orbit" and not np.all(self.orbit_high > self.orbit_low):
-            raise ValueError("orbit action: every range's upper end must exceed its lower end")
         if self.kind == "orbit" and self.orbit_high[0] - self.orbit_low[0] > 2.0 * math.pi:
             raise ValueError("orbit action: the azimuth step range must not exceed 360 degrees")
         # Yaw is periodic: its upper end is the lower end again, so the grid excludes it.
@@ -173,11 +173,14 @@ class PoseSpace:
         values = np.stack([azimuth, elevation, distance / np.asarray(radius, np.float64)], axis=-1)
         return np.clip((values - low) / (high - low) * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
 
-    def _looking_at_centre(self, position: np.ndarray) -> np.ndarray:
-        """Poses (..., 5) float32 at ``position`` (..., 3) looking at the footprint centre at ground level."""
+    def _looking_at_centre(
+        self, position: np.ndarray, pitch_offset: np.ndarray | float = 0.0, yaw_offset: np.ndarray | float = 0.0
+    ) -> np.ndarray:
+        """Poses (..., 5) float32 at ``position`` (..., 3) looking at the footprint centre at ground level, turned
+        by the offsets (radians); pitch is clipped to its bounds, yaw wrapped into them."""
         look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
-        pitch = np.clip(look[..., 3], self.low[3], self.high[3])
-        yaw = self._wrap_yaw(look[..., 4])
+        pitch = np.clip(look[..., 3] + pitch_offset, self.low[3], self.high[3])
+        yaw = self._wrap_yaw(look[..., 4] + yaw_offset)
         return np.concatenate([position, pitch[..., None], yaw[..., None]], axis=-1).astype(np.float32)
 
     def _orbit_context(self, current: np.ndarray | None, radius: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
@@ -194,10 +197,7 @@ class PoseSpace:
         )
         position = spherical_to_position(scale * radius, elevation, azimuth_now + step)
         position = np.clip(position, self.low[:3], self.high[:3])
-        look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
-        pitch = np.clip(look[..., 3] + pitch_offset, self.low[3], self.high[3])
-        yaw = self._wrap_yaw(look[..., 4] + yaw_offset)
-        return np.concatenate([position, pitch[..., None], yaw[..., None]], axis=-1).astype(np.float32)
+        return self._looking_at_centre(position, pitch_offset, yaw_offset)
 
     def _pose_to_orbit(self, poses: np.ndarray, current: np.ndarray | None, radius: np.ndarray | None) -> np.ndarray:
         azimuth_now, radius = self._orbit_context(current, radius)

@@ -266,12 +266,9 @@ class BatchedNBVEnv:
         # One pass over the depth pixels for both coverage and the occupancy grids.
         gain = self.coverage.update(frame, self.poses, self.scene_ids, env_mask=env_mask, occupancy=self.occupancy)
         clock = self._tick("coverage+occupancy", clock)
-        gray = frame["gray"]
-        self.gray_stack[env_mask] = np.roll(self.gray_stack[env_mask], -1, axis=2)
-        self.gray_stack[env_mask, :, -1] = gray[env_mask]
+        _push_view(self.gray_stack, env_mask, frame["gray"])
         if self.rgb_stack.shape[2]:
-            self.rgb_stack[env_mask] = np.roll(self.rgb_stack[env_mask], -1, axis=2)
-            self.rgb_stack[env_mask, :, -1] = np.moveaxis(frame["rgb"][env_mask], -1, -3)
+            _push_view(self.rgb_stack, env_mask, np.moveaxis(frame["rgb"], -1, -3))
         if self.config.episode.include_depth:
             self.depth_obs[env_mask] = _resize_depth(frame["depth"][env_mask], self.depth_obs.shape[-1])
         self.occupancy.observation(out=self._grid_obs, env_mask=env_mask)
@@ -626,6 +623,13 @@ class BatchedNBVEnv:
 
     def close(self) -> None:
         """Nothing to release explicitly: Taichi fields live as long as the process."""
+
+
+def _push_view(stack: np.ndarray, env_mask: np.ndarray, view: np.ndarray) -> None:
+    """Shift the ``env_mask`` envs' view history ``stack`` (N, A, M, ...) one slot older and put ``view``
+    (N, A, ...) in its newest slot."""
+    stack[env_mask] = np.roll(stack[env_mask], -1, axis=2)
+    stack[env_mask, :, -1] = view[env_mask]
 
 
 def _resize_depth(depth: np.ndarray, size: int) -> np.ndarray:

@@ -215,16 +215,7 @@ def policy_kwargs(
 def network_kwargs(network: PolicyConfig, log_std_init: float = 0.0) -> dict:
     """``policy_kwargs`` of a run config's ``policy`` section (and PPO's initial log standard deviation): the
     GenNBV extractor's (:func:`policy_kwargs`), or Scan-RL's encoder with the same heads (``network: scan-rl``)."""
-    if network.network == "scan-rl":
-        from nbvtai.policies.scan_rl import ScanRLExtractor
-
-        return {
-            "features_extractor_class": ScanRLExtractor,
-            "features_extractor_kwargs": {"embed_dim": network.embed_dim},
-            "net_arch": {"pi": list(network.head_layers), "vf": list(network.head_layers)},
-            "log_std_init": log_std_init,
-        }
-    return policy_kwargs(
+    kwargs = policy_kwargs(
         use_grid=network.use_grid,
         use_gray=network.use_gray,
         use_poses=network.use_poses,
@@ -233,3 +224,9 @@ def network_kwargs(network: PolicyConfig, log_std_init: float = 0.0) -> dict:
         log_std_init=log_std_init,
         pose_encoding=network.pose_encoding,
     )
+    if network.network == "scan-rl":
+        from nbvtai.policies.scan_rl import ScanRLExtractor
+
+        kwargs["features_extractor_class"] = ScanRLExtractor
+        kwargs["features_extractor_kwargs"] = {"embed_dim": network.embed_dim}
+    return kwargs
