@@ -31,13 +31,21 @@ def table_command(
         help="Accept reports scored against different ground truths (nbv preprocess --gt); a GT column names each "
         "row's. Without it such reports are refused: their coverage is not comparable.",
     ),
+    by_category: str = typer.Option(
+        None,
+        "--by-category",
+        help="Instead: one metric (auc or final_coverage, %) per house family or object category of the reports' "
+        "scenes (from their names: house_chalet_0003 is a chalet; any other scene a column of its own), then all "
+        "scenes; the reports must cover the same scenes.",
+    ),
 ) -> None:
     """Print a markdown table of reports: policy, AUC %, FCR %, Chamfer L1 (m), path (m); sorted by AUC.
 
-    Given an experiment's table.json instead, print that experiment's table (variants in the file's order)."""
+    Given an experiment's table.json instead, print that experiment's table (variants in the file's order).
+    With --by-category, print one metric per family or category instead (generalization to unseen ones)."""
     from nbvtai.files import write_text_atomically
     from nbvtai.reports import read_report
-    from nbvtai.tables import replace_readme_table, results_table
+    from nbvtai.tables import category_table, replace_readme_table, results_table
 
     try:
         experiment = _experiment_table(reports)
@@ -46,9 +54,11 @@ def table_command(
 
             table = readme_section(experiment)
         else:
-            table = results_table(
-                [read_report(path) for path in reports], sources=[str(path) for path in reports], mixed_gt=mixed_gt
-            )
+            loaded, sources = [read_report(path) for path in reports], [str(path) for path in reports]
+            if by_category is not None:
+                table = category_table(loaded, sources=sources, mixed_gt=mixed_gt, metric=by_category)
+            else:
+                table = results_table(loaded, sources=sources, mixed_gt=mixed_gt)
         text = (
             None
             if readme is None

@@ -80,6 +80,28 @@ def _mean(report: Mapping[str, Any], metric: str) -> float:
     return math.nan if mean is None else float(mean)
 
 
+def _check_comparable(reports: Sequence[Mapping[str, Any]], sources: Sequence[str] | None, mixed_gt: bool) -> bool:
+    """Raise ValueError unless the reports were measured the same way (see :func:`results_table`); return
+    whether they were scored against different ground truths (allowed with ``mixed_gt``)."""
+    if not reports:
+        raise ValueError("a results table needs at least one report")
+    names = list(sources) if sources is not None else [str(r["policy"]) for r in reports]
+    gt_error = mixed_gt_error(reports, names)
+    if gt_error is not None and not mixed_gt:
+        raise ValueError(gt_error)
+    for key in COMPARED_SETTINGS:
+        if key == "gt":
+            continue
+        first = report_setting(reports[0], key)
+        for name, report in zip(names[1:], reports[1:]):
+            if report_setting(report, key) != first:
+                raise ValueError(
+                    f"{name}: {key} is {report_setting(report, key)!r} but {names[0]} has {first!r}; "
+                    "a table compares reports measured the same way"
+                )
+    return gt_error is not None
+
+
 def results_table(
     reports: Sequence[Mapping[str, Any]], sources: Sequence[str] | None = None, mixed_gt: bool = False
 ) -> str:
@@ -98,28 +120,12 @@ def results_table(
         ValueError: no reports, or two reports differ in a setting of :data:`COMPARED_SETTINGS` (the ground
             truth allowed with ``mixed_gt``).
     """
-    if not reports:
-        raise ValueError("a results table needs at least one report")
-    names = list(sources) if sources is not None else [str(r["policy"]) for r in reports]
-    gt_error = mixed_gt_error(reports, names)
-    if gt_error is not None and not mixed_gt:
-        raise ValueError(gt_error)
-    for key in COMPARED_SETTINGS:
-        if key == "gt":
-            continue
-        first = report_setting(reports[0], key)
-        for name, report in zip(names[1:], reports[1:]):
-            if report_setting(report, key) != first:
-                raise ValueError(
-                    f"{name}: {key} is {report_setting(report, key)!r} but {names[0]} has {first!r}; "
-                    "a table compares reports measured the same way"
-                )
+    gt_column = _check_comparable(reports, sources, mixed_gt)
 
     def auc_key(report: Mapping[str, Any]) -> float:
         auc = _mean(report, "auc")
         return -math.inf if math.isnan(auc) else auc
 
-    gt_column = gt_error is not None
     columns = (RESULTS_COLUMNS[0], GT_COLUMN, *RESULTS_COLUMNS[1:]) if gt_column else RESULTS_COLUMNS
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
     for report in sorted(reports, key=auc_key):
@@ -157,3 +163,52 @@ def replace_readme_table(text: str, table: str, source: str = "README.md", secti
     ``table`` (blank lines around it)."""
     lines, begin, end = _marker_lines(text, source, section)
     return "\n".join(lines[: begin + 1] + ["", table, ""] + lines[end:]) + "\n"
+
+
+CATEGORY_METRICS = {"auc": "AUC", "final_coverage": "FCR"}
+"""The metrics a category table can show (report episode keys), with their names in its title line."""
+
+
+def category_table(
+    reports: Sequence[Mapping[str, Any]],
+    sources: Sequence[str] | None = None,
+    mixed_gt: bool = False,
+    metric: str = "auc",
+) -> str:
+    """A markdown table of one metric per house family or object category: one row per report (sorted by
+    its overall mean, lowest first, as :func:`results_table`), one column per category of the reports'
+    scenes (from their names, :func:`nbvtai.geometry.procedural.scene_group`; a scene whose name names none,
+    such as a user's mesh, has a column of its own), then all scenes.
+
+    Each cell is the mean in percent of ``metric`` over the episodes (every seed) of that category's
+    scenes: the paper's way of telling generalization to unseen categories apart. Reports must have been
+    measured the same way, as for :func:`results_table`, and on the same scenes.
+
+    Raises:
+        ValueError: no reports, an unknown metric, reports measured differently or on different scenes.
+    """
+    from nbvtai.geometry.procedural import scene_group
+
+    if metric not in CATEGORY_METRICS:
+        raise ValueError(f"metric must be one of {', '.join(CATEGORY_METRICS)}, got {metric!r}")
+    gt_column = _check_comparable(reports, sources, mixed_gt)
+    names = list(sources) if sources is not None else [str(r["policy"]) for r in reports]
+    scenes = [sorted({str(e["scene"]) for e in report["episodes"]}) for report in reports]
+    for name, these in zip(names[1:], scenes[1:]):
+        if these != scenes[0]:
+            raise ValueError(f"{name}: its scenes differ from {names[0]}'s; a category table compares the same scenes")
+    # A scene whose name carries no family or category (a user's mesh) is a column of its own.
+    group_of = {scene: scene_group(scene) or scene for scene in scenes[0]}
+    groups = sorted(set(group_of.values()))
+
+    def mean(report: Mapping[str, Any], group: str | None) -> float:
+        values = [float(e[metric]) for e in report["episodes"] if group is None or group_of[str(e["scene"])] == group]
+        return 100.0 * sum(values) / len(values)
+
+    header = [RESULTS_COLUMNS[0], *([GT_COLUMN] if gt_column else []), *groups, "all"]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for report in sorted(reports, key=lambda r: mean(r, None)):
+        cells = [policy_label(report), *([str(report_setting(report, "gt"))] if gt_column else [])]
+        cells += [f"{mean(report, group):.2f}" for group in [*groups, None]]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)

@@ -1,9 +1,13 @@
 #!/usr/bin/env bash
 # The main job: build the default procedural dataset (once), evaluate the baselines and the shipped
-# GenNBV policy on its unseen test split at T = 30 views into RESULTS (committed: the README's table is
-# generated from it), write the coverage plot and print the table. A rerun reuses the dataset (complete
+# GenNBV policy on its two unseen test splits into RESULTS (committed: the README's tables are generated
+# from it): `test` (house families) at T = 30 views into RESULTS, `test_objects` (object categories) at
+# the paper's T = 20 for objects into RESULTS/objects; write the coverage plots and print the tables. A rerun reuses the dataset (complete
 # scenes are skipped) and every report whose inputs (code, dataset content, config, policy) are
-# unchanged; delete OUT (its keys) to recompute everything.
+# unchanged; delete OUT (its keys) to recompute everything. The same run under another evaluation config
+# and policy writes another table, e.g. the paper's teleport rule with the box policy:
+#   NBV_EVAL_CONFIG=configs/eval_teleport_cpu.yaml NBV_RESULTS=results/teleport NBV_OUT=out/teleport \
+#   NBV_POLICY=nbvtai/policies/pretrained/gennbv_box_cpu.safetensors scripts/demo.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 NBV=".venv/bin/nbv"
@@ -11,7 +15,7 @@ DATA="${NBV_DATA:-data/default}"
 OUT="${NBV_OUT:-out/demo}"
 RESULTS="${NBV_RESULTS:-results}"
 CONFIG="${NBV_EVAL_CONFIG:-configs/eval_cpu.yaml}"
-POLICY="nbvtai/policies/pretrained/gennbv_cpu.safetensors"
+POLICY="${NBV_POLICY:-nbvtai/policies/pretrained/gennbv_cpu.safetensors}"
 WORKERS="$(nproc 2>/dev/null || echo 2)"
 
 mkdir -p "$OUT" "$RESULTS"
@@ -27,25 +31,34 @@ inputs_hash() {  # code, dataset content, eval config, arguments and any file am
         for arg in "$@"; do if [ -f "$arg" ]; then sha256sum "$arg"; fi; done
     } | sha256sum | cut -c1-16
 }
-evaluate() {  # evaluate NAME ARGS...: one report, skipped when its inputs are unchanged
-    local name="$1"; shift
-    local key; key="$(inputs_hash "$@")"
-    if [ -f "$RESULTS/$name.json" ] && [ "$(cat "$OUT/$name.key" 2>/dev/null)" = "$key" ]; then
-        echo "$name: report up to date ($RESULTS/$name.json)"
+evaluate() {  # evaluate DIR SPLIT VIEWS NAME ARGS...: one report, skipped when its inputs are unchanged
+    local dir="$1" split="$2" views="$3" name="$4"; shift 4
+    local key; key="$(inputs_hash "$split" "$views" "$@")"
+    local keyfile="$OUT/$split.$name.key"
+    mkdir -p "$dir"
+    if [ -f "$dir/$name.json" ] && [ "$(cat "$keyfile" 2>/dev/null)" = "$key" ]; then
+        echo "$name on $split: report up to date ($dir/$name.json)"
     else
-        $NBV eval "$@" --dataset "$DATA" --split test --views 30 --config "$CONFIG" --num-envs 25 --out "$RESULTS/$name.json"
-        echo "$key" > "$OUT/$name.key"
+        $NBV eval "$@" --dataset "$DATA" --split "$split" --views "$views" --config "$CONFIG" --num-envs 25 \
+            --out "$dir/$name.json"
+        echo "$key" > "$keyfile"
     fi
-    reports+=("$RESULTS/$name.json")
+    reports+=("$dir/$name.json")
+}
+evaluate_split() {  # evaluate_split DIR SPLIT VIEWS: every baseline and the shipped policy, plot, table
+    local dir="$1" split="$2" views="$3"
+    reports=()
+    for policy in random random-hemisphere uniform-hemisphere greedy-ig oracle-greedy; do
+        evaluate "$dir" "$split" "$views" "$policy" --policy "$policy"
+    done
+    if [ -f "$POLICY" ]; then
+        evaluate "$dir" "$split" "$views" "$(basename "$POLICY" .safetensors)" --checkpoint "$POLICY"
+    fi
+    $NBV plot-coverage "${reports[@]}" --out "$OUT/coverage_$split.png"
+    echo "$split reports: $dir/; coverage plot: $OUT/coverage_$split.png"
+    $NBV table "${reports[@]}"
 }
 
-reports=()
-for policy in random random-hemisphere uniform-hemisphere greedy-ig oracle-greedy; do
-    evaluate "$policy" --policy "$policy"
-done
-if [ -f "$POLICY" ]; then
-    evaluate gennbv --checkpoint "$POLICY"
-fi
-$NBV plot-coverage "${reports[@]}" --out "$OUT/coverage.png"
-echo "reports: $RESULTS/; coverage plot and dataset preview: $OUT/"
-$NBV table "$RESULTS"/*.json
+evaluate_split "$RESULTS" test 30
+evaluate_split "$RESULTS/objects" test_objects 20
+echo "dataset preview: $OUT/dataset_preview.png"

@@ -178,12 +178,17 @@ def test_readme_views_to_80_and_90_percent_coverage_follow_the_reports():
     assert claim in " ".join(ROOT.joinpath("README.md").read_text().split())
 
 
-def test_readme_teleport_table_is_what_nbv_table_prints_of_its_reports():
-    reports = sorted(ROOT.joinpath("results", "teleport").glob("*.json"))
-    assert reports, "results/teleport/ holds no reports"
+@pytest.mark.parametrize(
+    ("section", "folder", "split", "views"),
+    [("teleport", "teleport", "test", 30), ("objects", "objects", "test_objects", 20)],
+)
+def test_readme_section_table_is_what_nbv_table_prints_of_its_reports(section, folder, split, views):
+    reports = sorted(ROOT.joinpath("results", folder).glob("*.json"))
+    assert reports, f"results/{folder}/ holds no reports"
+    assert {(read_report(p)["split"], read_report(p)["views"]) for p in reports} == {(split, views)}
     result = runner.invoke(app, ["table", *map(str, reports)])
     assert result.exit_code == 0, result.output
-    assert readme_table(ROOT.joinpath("README.md").read_text(), section="teleport") == result.stdout.strip()
+    assert readme_table(ROOT.joinpath("README.md").read_text(), section=section) == result.stdout.strip()
 
 
 def test_readme_claims_about_the_box_policy_follow_the_teleport_reports():
@@ -256,3 +261,73 @@ def test_readme_radiance_table_and_its_claims_follow_the_radiance_reports():
     assert claim in text
     for name in ("uncertainty-nerf", "activermap"):
         assert at_view("random-hemisphere", 20) - at_view(name, 20) < 2.0
+
+
+def _episodes_report(policy, aucs, **settings):
+    """A report with one episode per (scene, auc) pair and a summary of their means."""
+    episodes = [{"scene": scene, "auc": auc, "final_coverage": auc + 0.1} for scene, auc in aucs]
+    mean = float(np.mean([auc for _, auc in aucs]))
+    return _report(policy, [0], mean, mean + 0.1, 0.03, 200.0, **settings) | {"episodes": episodes}
+
+
+def test_category_table_means_each_family_and_category_by_hand():
+    from nbvtai.tables import category_table
+
+    scenes = ("house_chalet_0000", "house_chalet_0001", "object_ring_0004", "drone_scan")
+    a = _episodes_report("a", list(zip(scenes, (0.5, 0.7, 0.9, 0.2))))
+    b = _episodes_report("b", list(zip(scenes, (0.8, 0.8, 0.4, 0.4))))
+    assert category_table([b, a]).splitlines() == [
+        "| policy | chalet | drone_scan | ring | all |",
+        "|---|---|---|---|---|",
+        "| a | 60.00 | 20.00 | 90.00 | 57.50 |",
+        "| b | 80.00 | 40.00 | 40.00 | 60.00 |",
+    ]
+    assert category_table([a], metric="final_coverage").splitlines()[2] == "| a | 70.00 | 30.00 | 100.00 | 67.50 |"
+    with pytest.raises(ValueError, match="its scenes differ"):
+        category_table([a, _episodes_report("c", [("house_chalet_0000", 0.5)])], sources=["a.json", "c.json"])
+    with pytest.raises(ValueError, match="metric must be one of"):
+        category_table([a], metric="chamfer")
+
+
+def test_scene_group_reads_the_generated_names():
+    from nbvtai.geometry.procedural import house_specs, object_specs, scene_group
+
+    assert {scene_group(s.name) for s in house_specs(12)} == {s.family for s in house_specs(12)}
+    assert [scene_group(s.name) for s in object_specs(3, categories=["ring"])] == ["ring"] * 3
+    assert scene_group("house_chalet_12") is None and scene_group("my_mesh") is None
+
+
+def test_nbv_table_by_category_prints_the_committed_object_reports_per_category():
+    reports = sorted(ROOT.joinpath("results", "objects").glob("*.json"))
+    result = runner.invoke(app, ["table", *map(str, reports), "--by-category", "auc"])
+    assert result.exit_code == 0, result.output
+    header = result.stdout.splitlines()[0]
+    assert header == "| policy | canopy | ring | shell | all |"
+
+
+def _category_means(report: dict, metric: str = "auc") -> dict[str, float]:
+    """Mean of ``metric`` in percent per family or category of the report's scenes."""
+    from nbvtai.geometry.procedural import scene_group
+
+    groups: dict[str, list[float]] = {}
+    for episode in report["episodes"]:
+        groups.setdefault(scene_group(episode["scene"]) or episode["scene"], []).append(episode[metric])
+    return {group: 100 * float(np.mean(values)) for group, values in groups.items()}
+
+
+def test_readme_claims_about_the_box_policy_on_objects_follow_its_reports():
+    box, uniform = (
+        read_report(ROOT / "results" / "objects_teleport" / f"{n}.json")
+        for n in ("gennbv_box_cpu", "uniform-hemisphere")
+    )
+    gap = {m: 100 * (uniform["summary"][m]["mean"] - box["summary"][m]["mean"]) for m in ("auc", "final_coverage")}
+    by_box, by_uniform = _category_means(box), _category_means(uniform)
+    gaps = {c: by_uniform[c] - by_box[c] for c in ("ring", "canopy", "shell")}
+    claims = (
+        f"falls {gap['auc']:.1f} points of AUC and {gap['final_coverage']:.1f} of FCR below `uniform-hemisphere`",
+        f"by category it is {gaps['ring']:.1f} points below `uniform-hemisphere` on the rings, "
+        f"{gaps['canopy']:.1f} on the canopies and {gaps['shell']:.1f} on the shells.",
+    )
+    text = " ".join(ROOT.joinpath("README.md").read_text().split())
+    for claim in claims:
+        assert claim in text, claim

@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -104,13 +105,29 @@ def _round_robin(count: int, names: tuple[str, ...], known, what: str):
     return [(names[i % len(names)], i // len(names)) for i in range(count)]
 
 
+SCENE_NAME_PATTERN = re.compile(r"(?P<kind>[a-z]+)_(?P<group>[a-z0-9]+)_(?P<index>[0-9]{4})")
+"""A generated scene's name: ``<kind>_<group>_<index>``, the group a house family or an object category
+(``house_chalet_0003``, ``object_ring_0012``)."""
+
+
+def scene_name(prefix: str, group: str, index: int) -> str:
+    """The name of the ``index``-th generated scene of a family or category (:data:`SCENE_NAME_PATTERN`)."""
+    return f"{prefix}_{group}_{index:04d}"
+
+
+def scene_group(name: str) -> str | None:
+    """The house family or object category in a generated scene's name; None for any other name."""
+    match = SCENE_NAME_PATTERN.fullmatch(name)
+    return match["group"] if match else None
+
+
 def house_specs(
     count: int, seed: int = 0, families: tuple[str, ...] | list[str] | None = None, prefix: str = "house"
 ) -> list[BuildingSpec]:
     """``count`` building specs spread round-robin over ``families`` (default: all), deterministic in ``seed``."""
     families = tuple(families) if families is not None else tuple(FAMILIES)
     return [
-        BuildingSpec(f"{prefix}_{family}_{index:04d}", family, _spec_seed(seed, family, index))
+        BuildingSpec(scene_name(prefix, family, index), family, _spec_seed(seed, family, index))
         for family, index in _round_robin(count, families, FAMILIES, "building families")
     ]
 
@@ -124,7 +141,7 @@ def object_specs(
     """
     categories = tuple(categories) if categories is not None else tuple(CATEGORIES)
     return [
-        ObjectSpec(f"{prefix}_{category}_{index:04d}", category, _spec_seed(seed, f"objects/{category}", index))
+        ObjectSpec(scene_name(prefix, category, index), category, _spec_seed(seed, f"objects/{category}", index))
         for category, index in _round_robin(count, categories, CATEGORIES, "object categories")
     ]
 
