@@ -90,7 +90,9 @@ def test_eval_checkpoint_needs_its_training_settings(nbv_dataset, tmp_path):
     config = tmp_path / "other.yaml"
     config.write_text("camera: {depth_width: 32, depth_height: 32}\nepisode: {max_steps: 7}\n")
     result = runner.invoke(app, [*args, "--config", str(config), "--out", str(tmp_path / "r.json")])
-    assert result.exit_code == 2 and "observation 'poses' of shape" in result.output
+    # (T = 7 instead of the policy's 30: its pose history, or the mask over it, is the first entry to differ.)
+    assert result.exit_code == 2 and "was trained on observation 'pose" in result.output
+    assert "of shape (30" in result.output and "the env gives (7" in result.output
     assert not (tmp_path / "r.json").exists()
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from gymnasium import spaces
 
-from nbvtai.config import PolicyConfig, TrainConfig, load_config
+from nbvtai.config import PolicyConfig
 from nbvtai.policies.learned import LearnedPolicy, build_network, read_policy_file, save_policy
 
 PRETRAINED = Path(__file__).parent.parent / "nbvtai" / "policies" / "pretrained"
@@ -24,13 +24,21 @@ def _space(with_mask: bool, steps: int = 4) -> spaces.Dict:
     return spaces.Dict(entries)
 
 
-def test_a_header_without_pose_encoding_reads_as_sincos():
-    shipped = read_policy_file(PRETRAINED / "gennbv_cpu.safetensors")
-    assert shipped.settings.pose_encoding == "sincos"
-    assert "pose_mask" not in shipped.observation_space.spaces
-    # The yaml beside it says the same for its readers.
-    assert load_config(PRETRAINED / "gennbv_cpu.yaml", TrainConfig).policy.pose_encoding == "sincos"
-    assert load_config(PRETRAINED / "training" / "config.yaml", TrainConfig).policy.pose_encoding == "sincos"
+def test_a_header_without_pose_encoding_reads_as_sincos(tmp_path):
+    # A policy file written before the key existed: its network header lacks pose_encoding and its
+    # observations lack pose_mask (as the first shipped orbit policy's did).
+    from safetensors.torch import load_file, save_file
+
+    settings = PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,), pose_encoding="sincos")
+    network = build_network(settings, _space(False), spaces.Box(-1.0, 1.0, (5,), np.float32))
+    path = save_policy(tmp_path / "old.safetensors", network, settings)
+    header = _header(path)
+    written = json.loads(header["network"])
+    del written["pose_encoding"]
+    save_file(load_file(str(path)), str(path), metadata={**header, "network": json.dumps(written)})
+    old = read_policy_file(path)
+    assert old.settings.pose_encoding == "sincos"
+    assert "pose_mask" not in old.observation_space.spaces
 
 
 def test_a_written_pose_encoding_is_read_back(tmp_path):

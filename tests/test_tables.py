@@ -168,7 +168,8 @@ def _views_to_reach(report: dict, level: float) -> int:
 
 def test_readme_views_to_80_and_90_percent_coverage_follow_the_reports():
     reports = {
-        name: read_report(ROOT / "results" / f"{name}.json") for name in ("gennbv", "uniform-hemisphere", "greedy-ig")
+        name: read_report(ROOT / "results" / f"{name}.json")
+        for name in ("gennbv_cpu", "uniform-hemisphere", "greedy-ig")
     }
     g, u, i = ([_views_to_reach(reports[n], level) for level in (0.8, 0.9)] for n in reports)
     claim = (
@@ -328,6 +329,81 @@ def test_readme_claims_about_the_box_policy_on_objects_follow_its_reports():
         f"by category it is {gaps['ring']:.1f} points below `uniform-hemisphere` on the rings, "
         f"{gaps['canopy']:.1f} on the canopies and {gaps['shell']:.1f} on the shells.",
     )
+    text = " ".join(ROOT.joinpath("README.md").read_text().split())
+    for claim in claims:
+        assert claim in text, claim
+
+
+def test_readme_claims_about_the_shipped_policy_follow_its_reports():
+    def load(*parts):
+        return read_report(ROOT.joinpath("results", *parts))
+
+    def mean(report, metric):
+        return 100 * report["summary"][metric]["mean"]
+
+    houses, uniform = load("gennbv_cpu.json"), load("uniform-hemisphere.json")
+    by_scene = {e["scene"]: e["auc"] for e in uniform["episodes"]}
+    wins = sum(e["auc"] > by_scene[e["scene"]] for e in houses["episodes"])
+    objects, objects_uniform, objects_greedy = (
+        load("objects", f"{n}.json") for n in ("gennbv_cpu", "uniform-hemisphere", "greedy-ig")
+    )
+    ours, theirs = _category_means(objects), _category_means(objects_uniform)
+    real, real_uniform, real_greedy = (
+        load("real", f"{n}.json") for n in ("gennbv_cpu", "uniform-hemisphere", "greedy-ig")
+    )
+    before = {
+        name: load("training", "orbit_houses_only", f"{name}.json")
+        for name in ("test_textured", "test_objects", "real")
+    }
+    assert {(before[n]["split"], before[n]["dataset"]) for n in before} == {
+        ("test", "data/default"),
+        ("test_objects", "data/default"),
+        ("test", "data/real"),
+    }
+    claims = (
+        f"It beats `uniform-hemisphere` on {wins} of the {len(houses['episodes'])} test houses, by "
+        f"{mean(houses, 'auc') - mean(uniform, 'auc'):.1f} points of AUC on average, and ends "
+        f"{mean(uniform, 'final_coverage') - mean(houses, 'final_coverage'):.1f} points below it in FCR;",
+        f"scores {mean(before['test_textured'], 'auc'):.2f} % AUC on the same test houses, above this one;",
+        f"is {mean(objects_uniform, 'auc') - mean(objects, 'auc'):.1f} points of AUC below `uniform-hemisphere` on "
+        f"these three and {mean(objects, 'final_coverage') - mean(objects_uniform, 'final_coverage'):.1f} points "
+        "above it in FCR, and beats `greedy-ig` on both.",
+        f"it is {ours['ring'] - theirs['ring']:.1f} points of AUC above `uniform-hemisphere` on the rings, "
+        f"{theirs['canopy'] - ours['canopy']:.1f} below it on the canopies and {theirs['shell'] - ours['shell']:.1f} "
+        "below it on the shells.",
+        f"scored {mean(before['test_objects'], 'auc'):.2f} % AUC on the same objects",
+        f"The shipped policy is {mean(real_uniform, 'auc') - mean(real, 'auc'):.1f} points of AUC below "
+        f"`uniform-hemisphere` and {mean(real, 'auc') - mean(real_greedy, 'auc'):.1f} above `greedy-ig`, and below "
+        "both in FCR;",
+        f"scored {mean(before['real'], 'auc'):.2f} % AUC and {mean(before['real'], 'final_coverage'):.2f} % FCR on the "
+        "same meshes",
+    )
+    assert all(mean(objects, m) > mean(objects_greedy, m) for m in ("auc", "final_coverage"))
+    assert mean(real, "final_coverage") < min(mean(r, "final_coverage") for r in (real_uniform, real_greedy))
+    text = " ".join(ROOT.joinpath("README.md").read_text().split())
+    for claim in claims:
+        assert claim in text, claim
+
+
+def test_readme_claims_about_the_shipped_policys_training_follow_its_logs():
+    import csv
+
+    training = ROOT / "nbvtai" / "policies" / "pretrained" / "training"
+    evals = list(csv.DictReader((training / "eval.csv").open()))
+    progress = list(csv.DictReader((training / "logs" / "progress.csv").open()))
+    steps, elapsed_s = int(progress[-1]["time/total_timesteps"]), float(progress[-1]["time/time_elapsed"])
+    best = max(evals, key=lambda row: float(row["auc"]))
+    last_three = [100 * float(row["auc"]) for row in evals[-3:]]
+    claims = (
+        f"{steps:,} env steps in {round(elapsed_s / 60)} minutes ({round(steps / elapsed_s)} steps/s",
+        f"Its checkpoint is the last one, {int(best['step']):,} steps, the best of the {len(evals)} periodic "
+        f"evaluations on the val split (48 scenes: 32 houses, 16 objects), at {100 * float(best['auc']):.2f} % "
+        "val AUC;",
+    )
+    assert best is evals[-1] and int(best["step"]) == steps
+    assert max(last_three) - min(last_three) < 0.2
+    config = (training / "config.yaml").read_text()
+    assert "eval_split: val" in config and "eval_scenes: 0" in config
     text = " ".join(ROOT.joinpath("README.md").read_text().split())
     for claim in claims:
         assert claim in text, claim

@@ -1,15 +1,16 @@
 dataset: data/default
 train_split: train
-eval_split: test
+train_scenes: 0
+eval_split: val
 num_envs: 16
 num_drones: 1
-total_timesteps: 1000000
+total_timesteps: 409600
 seed: 0
 device: cpu
 checkpoint_every: 50000
 eval_every: 50000
 eval_views: 30
-eval_scenes: 16
+eval_scenes: 0
 env:
   arch: cpu
   camera:
@@ -19,6 +20,7 @@ env:
     gray_size: 64
     near_m: 0.001
     far_m: 50.0
+    rgb: false
   occupancy:
     shape:
     - 20
@@ -28,12 +30,14 @@ env:
     margin_m: 0.5
     l_free: -0.01
     l_occ: 0.2
+    occupancy_ratio: null
     l_min: -2.0
     l_max: 3.5
     occupied_threshold: 0.5
     free_threshold: 0.0
     integrate_ground: false
     carve_misses: false
+    observation: state
   coverage:
     voxel_size_m: 0.3
     completion_ratio: 0.99
@@ -84,9 +88,11 @@ env:
     - 0.0
     random_start: false
     gray_history: 5
+    rgb_history: 0
     include_depth: false
     depth_obs_size: 64
   collision:
+    check: path
     drone_radius_m: 0.3
     on_collision: terminate
     sdf_cell_m: 0.25
@@ -104,6 +110,7 @@ ppo:
   target_kl: 0.05
   log_std_init: -1.6
 policy:
+  network: gennbv
   use_grid: true
   use_gray: true
   use_poses: true
@@ -112,4 +119,14 @@ policy:
   - 256
   - 256
   - 256
-  pose_encoding: sincos  # the code it was trained on; its file's header predates the key and reads as sincos
+  pose_encoding: distinct
+imitation:
+  teacher: null
+  episodes: 8
+  epochs: 10
+  batch_size: 256
+  learning_rate: 0.0003
+  value_weight: 0.5
+  dagger_rounds: 0
+  dagger_episodes: 4
+  freeze_batch_norm: true
