@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
-# The main job: build the default procedural dataset (once), evaluate the baselines and the shipped
-# GenNBV policy on its two unseen test splits into RESULTS (committed: the README's tables are generated
+# The main job: build the default procedural dataset (once), evaluate the baselines (Scan-RL's shipped
+# policy among them) and the shipped GenNBV policy on its two unseen test splits into RESULTS (committed: the README's tables are generated
 # from it): `test` (house families) at T = 30 views into RESULTS, `test_objects` (object categories) at
 # the paper's T = 20 for objects into RESULTS/objects; write the coverage plots and print the tables. A rerun reuses the dataset (complete
 # scenes are skipped) and every report whose inputs (code, dataset content, config, policy) are
 # unchanged; delete OUT (its keys) to recompute everything. The same run under another evaluation config
 # and policy writes another table, e.g. the paper's teleport rule with the box policy:
 #   NBV_EVAL_CONFIG=configs/eval_teleport_cpu.yaml NBV_RESULTS=results/teleport NBV_OUT=out/teleport \
-#   NBV_POLICY=nbvtai/policies/pretrained/gennbv_box_cpu.safetensors scripts/demo.sh
+#   NBV_POLICY=nbvtai/policies/pretrained/gennbv_box_cpu.safetensors NBV_LEARNED_BASELINES= scripts/demo.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
 NBV=".venv/bin/nbv"
@@ -16,6 +16,8 @@ OUT="${NBV_OUT:-out/demo}"
 RESULTS="${NBV_RESULTS:-results}"
 CONFIG="${NBV_EVAL_CONFIG:-configs/eval_cpu.yaml}"
 POLICY="${NBV_POLICY:-nbvtai/policies/pretrained/gennbv_cpu.safetensors}"
+# Learned baselines evaluated beside the policy (Scan-RL flies the path rule: empty for the teleport table).
+LEARNED_BASELINES="${NBV_LEARNED_BASELINES-nbvtai/policies/pretrained/scan_rl_cpu.safetensors}"
 WORKERS="$(nproc 2>/dev/null || echo 2)"
 
 mkdir -p "$OUT" "$RESULTS"
@@ -51,9 +53,11 @@ evaluate_split() {  # evaluate_split DIR SPLIT VIEWS: every baseline and the shi
     for policy in random random-hemisphere uniform-hemisphere greedy-ig oracle-greedy; do
         evaluate "$dir" "$split" "$views" "$policy" --policy "$policy"
     done
-    if [ -f "$POLICY" ]; then
-        evaluate "$dir" "$split" "$views" "$(basename "$POLICY" .safetensors)" --checkpoint "$POLICY"
-    fi
+    for learned in "$POLICY" $LEARNED_BASELINES; do
+        if [ -f "$learned" ]; then
+            evaluate "$dir" "$split" "$views" "$(basename "$learned" .safetensors)" --checkpoint "$learned"
+        fi
+    done
     $NBV plot-coverage "${reports[@]}" --out "$OUT/coverage_$split.png"
     echo "$split reports: $dir/; coverage plot: $OUT/coverage_$split.png"
     $NBV table "${reports[@]}"

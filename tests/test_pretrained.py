@@ -11,9 +11,9 @@ from nbvtai.evaluate import evaluate
 PRETRAINED = Path(__file__).parent.parent / "nbvtai" / "policies" / "pretrained"
 
 
-# The orbit policy (configs/train_cpu.yaml) and the box policy (configs/train_box_cpu.yaml, the paper's
-# teleport rule, which its evaluation config names).
-@pytest.mark.parametrize("name, rule", [("gennbv_cpu", "path"), ("gennbv_box_cpu", "pose")])
+# The orbit policy (configs/train_cpu.yaml), the box policy (configs/train_box_cpu.yaml, the paper's
+# teleport rule, which its evaluation config names) and Scan-RL (configs/train_scan_rl_cpu.yaml).
+@pytest.mark.parametrize("name, rule", [("gennbv_cpu", "path"), ("gennbv_box_cpu", "pose"), ("scan_rl_cpu", "path")])
 def test_shipped_policy_evaluates_with_its_training_config(nbv_dataset, tmp_path, name, rule):
     shipped = PRETRAINED / f"{name}.safetensors"
     assert shipped.is_file() and shipped.with_suffix(".yaml").is_file()

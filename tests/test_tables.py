@@ -407,3 +407,47 @@ def test_readme_claims_about_the_shipped_policys_training_follow_its_logs():
     text = " ".join(ROOT.joinpath("README.md").read_text().split())
     for claim in claims:
         assert claim in text, claim
+
+
+def test_readme_claims_about_the_scan_rl_policy_follow_its_reports_and_logs():
+    import csv
+
+    training = ROOT / "nbvtai" / "policies" / "pretrained" / "training_scan_rl"
+    evals = list(csv.DictReader((training / "eval.csv").open()))
+    progress = list(csv.DictReader((training / "logs" / "progress.csv").open()))
+    steps, elapsed_s = int(progress[-1]["time/total_timesteps"]), float(progress[-1]["time/time_elapsed"])
+    aucs = [100 * float(row["auc"]) for row in evals]
+    assert max(aucs) == aucs[-1] and int(evals[-1]["step"]) == steps
+    houses = read_report(ROOT / "results" / "scan_rl_cpu.json")
+    objects, gennbv_objects = (
+        read_report(ROOT / "results" / "objects" / f"{n}.json") for n in ("scan_rl_cpu", "gennbv_cpu")
+    )
+    gap = {
+        m: 100 * (objects["summary"][m]["mean"] - gennbv_objects["summary"][m]["mean"])
+        for m in ("auc", "final_coverage")
+    }
+    assert gap["auc"] > 0 > gap["final_coverage"]
+    # Above uniform-hemisphere and below greedy-ig and GenNBV in AUC on the test houses, below all three in FCR.
+    others = {
+        n: read_report(ROOT / "results" / f"{n}.json")["summary"]
+        for n in ("uniform-hemisphere", "greedy-ig", "gennbv_cpu")
+    }
+    auc, fcr = houses["summary"]["auc"]["mean"], houses["summary"]["final_coverage"]["mean"]
+    assert (
+        others["uniform-hemisphere"]["auc"]["mean"]
+        < auc
+        < min(others[n]["auc"]["mean"] for n in ("greedy-ig", "gennbv_cpu"))
+    )
+    assert fcr < min(summary["final_coverage"]["mean"] for summary in others.values())
+    claims = (
+        f"{steps:,} env steps in {round(elapsed_s / 60)} minutes ({round(steps / elapsed_s)} steps/s)",
+        f"the best of the {len(evals)} periodic val evaluations at {aucs[-1]:.2f} % val AUC; the val curve still "
+        f"rose by {aucs[-1] - aucs[-3]:.2f} points over the last {int(evals[-1]['step']) - int(evals[-3]['step']):,}",
+        f"it scores {100 * houses['summary']['auc']['mean']:.2f} % AUC and "
+        f"{100 * houses['summary']['final_coverage']['mean']:.2f} % FCR",
+        f"it is {gap['auc']:.1f} points of AUC above the GenNBV policy and {-gap['final_coverage']:.1f} points "
+        "below it",
+    )
+    text = " ".join(ROOT.joinpath("README.md").read_text().split())
+    for claim in claims:
+        assert claim in text, claim
