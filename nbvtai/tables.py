@@ -80,9 +80,12 @@ def _mean(report: Mapping[str, Any], metric: str) -> float:
     return math.nan if mean is None else float(mean)
 
 
-def _check_comparable(reports: Sequence[Mapping[str, Any]], sources: Sequence[str] | None, mixed_gt: bool) -> bool:
+def _check_comparable(
+    reports: Sequence[Mapping[str, Any]], sources: Sequence[str] | None, mixed_gt: bool
+) -> tuple[list[str], bool]:
     """Raise ValueError unless the reports were measured the same way (see :func:`results_table`); return
-    whether they were scored against different ground truths (allowed with ``mixed_gt``)."""
+    the reports' names in messages (``sources``, or their policies) and whether they were scored against
+    different ground truths (allowed with ``mixed_gt``)."""
     if not reports:
         raise ValueError("a results table needs at least one report")
     names = list(sources) if sources is not None else [str(r["policy"]) for r in reports]
@@ -99,7 +102,7 @@ def _check_comparable(reports: Sequence[Mapping[str, Any]], sources: Sequence[st
                     f"{name}: {key} is {report_setting(report, key)!r} but {names[0]} has {first!r}; "
                     "a table compares reports measured the same way"
                 )
-    return gt_error is not None
+    return names, gt_error is not None
 
 
 def results_table(
@@ -120,7 +123,7 @@ def results_table(
         ValueError: no reports, or two reports differ in a setting of :data:`COMPARED_SETTINGS` (the ground
             truth allowed with ``mixed_gt``).
     """
-    gt_column = _check_comparable(reports, sources, mixed_gt)
+    _, gt_column = _check_comparable(reports, sources, mixed_gt)
 
     def auc_key(report: Mapping[str, Any]) -> float:
         auc = _mean(report, "auc")
@@ -165,8 +168,8 @@ def replace_readme_table(text: str, table: str, source: str = "README.md", secti
     return "\n".join(lines[: begin + 1] + ["", table, ""] + lines[end:]) + "\n"
 
 
-CATEGORY_METRICS = {"auc": "AUC", "final_coverage": "FCR"}
-"""The metrics a category table can show (report episode keys), with their names in its title line."""
+CATEGORY_METRICS = ("auc", "final_coverage")
+"""The metrics a category table can show: keys of a report's episodes."""
 
 
 def category_table(
@@ -191,8 +194,7 @@ def category_table(
 
     if metric not in CATEGORY_METRICS:
         raise ValueError(f"metric must be one of {', '.join(CATEGORY_METRICS)}, got {metric!r}")
-    gt_column = _check_comparable(reports, sources, mixed_gt)
-    names = list(sources) if sources is not None else [str(r["policy"]) for r in reports]
+    names, gt_column = _check_comparable(reports, sources, mixed_gt)
     scenes = [sorted({str(e["scene"]) for e in report["episodes"]}) for report in reports]
     for name, these in zip(names[1:], scenes[1:]):
         if these != scenes[0]:

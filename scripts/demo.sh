@@ -1,11 +1,12 @@
 #!/usr/bin/env bash
 # The main job: build the default procedural dataset (once), evaluate the baselines (Scan-RL's shipped
-# policy among them) and the shipped GenNBV policy on its two unseen test splits into RESULTS (committed: the README's tables are generated
-# from it): `test` (house families) at T = 30 views into RESULTS, `test_objects` (object categories) at
-# the paper's T = 20 for objects into RESULTS/objects; write the coverage plots and print the tables. A rerun reuses the dataset (complete
-# scenes are skipped) and every report whose inputs (code, dataset content, config, policy) are
-# unchanged; delete OUT (its keys) to recompute everything. The same run under another evaluation config
-# and policy writes another table, e.g. the paper's teleport rule with the box policy:
+# policy among them) and the shipped GenNBV policy on its two unseen test splits (committed: the README's
+# tables are generated from them): `test` (house families) at T = 30 views into RESULTS, `test_objects`
+# (object categories) at the paper's T = 20 for objects into RESULTS/objects; write the coverage plots and
+# print the tables. A rerun reuses the dataset (complete scenes are skipped) and every report whose inputs
+# (code, dataset content, config, policy) are unchanged; delete OUT (its keys) to recompute everything.
+# The same run under another evaluation config and policy writes another table, e.g. the paper's teleport
+# rule with the box policy:
 #   NBV_EVAL_CONFIG=configs/eval_teleport_cpu.yaml NBV_RESULTS=results/teleport NBV_OUT=out/teleport \
 #   NBV_POLICY=nbvtai/policies/pretrained/gennbv_box_cpu.safetensors NBV_LEARNED_BASELINES= scripts/demo.sh
 set -euo pipefail

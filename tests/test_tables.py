@@ -23,6 +23,27 @@ HEADER = ["| policy | AUC % | FCR % | Chamfer L1 (m) | path (m) |", "|---|---|--
 runner = CliRunner()
 
 
+def _readme_words() -> str:
+    """The README with every run of whitespace one space, so that a claim matches across line breaks."""
+    return " ".join(ROOT.joinpath("README.md").read_text().split())
+
+
+def _assert_readme_says(claims) -> None:
+    text = _readme_words()
+    for claim in claims:
+        assert claim in text, claim
+
+
+def _training_record(folder: Path) -> tuple[list[dict], int, float]:
+    """A shipped run's periodic evaluations (eval.csv rows), its env steps and its wall time in seconds
+    (the last row of SB3's logs/progress.csv)."""
+    import csv
+
+    evals = list(csv.DictReader((folder / "eval.csv").open()))
+    progress = list(csv.DictReader((folder / "logs" / "progress.csv").open()))
+    return evals, int(progress[-1]["time/total_timesteps"]), float(progress[-1]["time/time_elapsed"])
+
+
 def _report(policy, seeds, auc, fcr, chamfer, path, **settings):
     """A report as nbv eval writes it, reduced to what a table reads (a summary of means)."""
     means = {"auc": auc, "final_coverage": fcr, "chamfer_l1_m": chamfer, "path_length_m": path}
@@ -176,7 +197,7 @@ def test_readme_views_to_80_and_90_percent_coverage_follow_the_reports():
         f"Its mean coverage passes 80 % at view {g[0]} and 90 % at view {g[1]}, where uniform-hemisphere "
         f"needs {u[0]} and {u[1]} views and greedy-ig {i[0]} and {i[1]}."
     )
-    assert claim in " ".join(ROOT.joinpath("README.md").read_text().split())
+    assert claim in _readme_words()
 
 
 @pytest.mark.parametrize(
@@ -206,9 +227,7 @@ def test_readme_claims_about_the_box_policy_follow_the_teleport_reports():
         f"{u[0]} and {u[1]}.",
         f"It ends {fcr_gap:.1f} points lower in FCR,",
     )
-    text = " ".join(ROOT.joinpath("README.md").read_text().split())
-    for claim in claims:
-        assert claim in text, claim
+    _assert_readme_says(claims)
 
 
 def test_readme_ablation_table_is_the_experiments_table_of_its_committed_reports():
@@ -227,7 +246,7 @@ def test_readme_ablation_table_is_the_experiments_table_of_its_committed_reports
                 assert row[metric][split] == pytest.approx(report["summary"][metric]["mean"], abs=1e-12)
     # The summary's range and ranking claims follow the table.
     test_auc = {row["variant"]: 100 * row["auc"]["test"] for row in table["rows"]}
-    text = " ".join(ROOT.joinpath("README.md").read_text().split())
+    text = _readme_words()
     assert f"within one point of test AUC ({min(test_auc.values()):.2f} to {max(test_auc.values()):.2f} %)" in text
     assert max(test_auc.values()) - min(test_auc.values()) < 1.0
     ranked = sorted(test_auc, key=test_auc.get, reverse=True)
@@ -242,7 +261,7 @@ def test_readme_radiance_table_and_its_claims_follow_the_radiance_reports():
     loaded = {read_report(path)["policy"]: read_report(path) for path in reports}
     assert {"uncertainty-nerf", "activermap"} <= set(loaded)
     assert {report["num_scenes"] for report in loaded.values()} == {10}
-    text = " ".join(ROOT.joinpath("README.md").read_text().split())
+    text = _readme_words()
 
     def per_view(name: str) -> float:
         return loaded[name]["wall_time_s"] / (loaded[name]["views"] - 1)
@@ -329,9 +348,7 @@ def test_readme_claims_about_the_box_policy_on_objects_follow_its_reports():
         f"by category it is {gaps['ring']:.1f} points below `uniform-hemisphere` on the rings, "
         f"{gaps['canopy']:.1f} on the canopies and {gaps['shell']:.1f} on the shells.",
     )
-    text = " ".join(ROOT.joinpath("README.md").read_text().split())
-    for claim in claims:
-        assert claim in text, claim
+    _assert_readme_says(claims)
 
 
 def test_readme_claims_about_the_shipped_policy_follow_its_reports():
@@ -380,18 +397,12 @@ def test_readme_claims_about_the_shipped_policy_follow_its_reports():
     )
     assert all(mean(objects, m) > mean(objects_greedy, m) for m in ("auc", "final_coverage"))
     assert mean(real, "final_coverage") < min(mean(r, "final_coverage") for r in (real_uniform, real_greedy))
-    text = " ".join(ROOT.joinpath("README.md").read_text().split())
-    for claim in claims:
-        assert claim in text, claim
+    _assert_readme_says(claims)
 
 
 def test_readme_claims_about_the_shipped_policys_training_follow_its_logs():
-    import csv
-
     training = ROOT / "nbvtai" / "policies" / "pretrained" / "training"
-    evals = list(csv.DictReader((training / "eval.csv").open()))
-    progress = list(csv.DictReader((training / "logs" / "progress.csv").open()))
-    steps, elapsed_s = int(progress[-1]["time/total_timesteps"]), float(progress[-1]["time/time_elapsed"])
+    evals, steps, elapsed_s = _training_record(training)
     best = max(evals, key=lambda row: float(row["auc"]))
     last_three = [100 * float(row["auc"]) for row in evals[-3:]]
     claims = (
@@ -404,18 +415,11 @@ def test_readme_claims_about_the_shipped_policys_training_follow_its_logs():
     assert max(last_three) - min(last_three) < 0.2
     config = (training / "config.yaml").read_text()
     assert "eval_split: val" in config and "eval_scenes: 0" in config
-    text = " ".join(ROOT.joinpath("README.md").read_text().split())
-    for claim in claims:
-        assert claim in text, claim
+    _assert_readme_says(claims)
 
 
 def test_readme_claims_about_the_scan_rl_policy_follow_its_reports_and_logs():
-    import csv
-
-    training = ROOT / "nbvtai" / "policies" / "pretrained" / "training_scan_rl"
-    evals = list(csv.DictReader((training / "eval.csv").open()))
-    progress = list(csv.DictReader((training / "logs" / "progress.csv").open()))
-    steps, elapsed_s = int(progress[-1]["time/total_timesteps"]), float(progress[-1]["time/time_elapsed"])
+    evals, steps, elapsed_s = _training_record(ROOT / "nbvtai" / "policies" / "pretrained" / "training_scan_rl")
     aucs = [100 * float(row["auc"]) for row in evals]
     assert max(aucs) == aucs[-1] and int(evals[-1]["step"]) == steps
     houses = read_report(ROOT / "results" / "scan_rl_cpu.json")
@@ -448,6 +452,4 @@ def test_readme_claims_about_the_scan_rl_policy_follow_its_reports_and_logs():
         f"it is {gap['auc']:.1f} points of AUC above the GenNBV policy and {-gap['final_coverage']:.1f} points "
         "below it",
     )
-    text = " ".join(ROOT.joinpath("README.md").read_text().split())
-    for claim in claims:
-        assert claim in text, claim
+    _assert_readme_says(claims)
