@@ -230,13 +230,15 @@ def test_readme_claims_about_the_box_policy_follow_the_teleport_reports():
     _assert_readme_says(claims)
 
 
-def test_readme_ablation_table_is_the_experiments_table_of_its_committed_reports():
-    folder = ROOT / "results" / "ablation"
+@pytest.mark.parametrize(("folder", "variants"), [("ablation", 6), ("scan_rl_representation", 4)])
+def test_readme_experiment_table_is_the_experiments_table_of_its_committed_reports(folder, variants):
+    folder = ROOT / "results" / folder
     table = json.loads((folder / "table.json").read_text())
     result = runner.invoke(app, ["table", str(folder / "table.json")])
     assert result.exit_code == 0, result.output
-    assert readme_table(ROOT.joinpath("README.md").read_text(), section="ablation") == result.stdout.strip()
-    assert len(table["rows"]) == table["variants_planned"] == 6
+    readme = ROOT.joinpath("README.md").read_text()
+    assert readme_table(readme, section=folder.name) == result.stdout.strip()
+    assert len(table["rows"]) == table["variants_planned"] == variants
     # Every number of the table is the mean of the variant's committed report on that split.
     for row in table["rows"]:
         for split in table["splits"]:
@@ -244,6 +246,10 @@ def test_readme_ablation_table_is_the_experiments_table_of_its_committed_reports
             assert report["split"] == split and report["views"] == table["views"]
             for metric in ("auc", "final_coverage"):
                 assert row[metric][split] == pytest.approx(report["summary"][metric]["mean"], abs=1e-12)
+
+
+def test_readme_ablation_claims_follow_its_table():
+    table = json.loads(ROOT.joinpath("results", "ablation", "table.json").read_text())
     # The summary's range and ranking claims follow the table.
     test_auc = {row["variant"]: 100 * row["auc"]["test"] for row in table["rows"]}
     text = _readme_words()
@@ -251,6 +257,29 @@ def test_readme_ablation_table_is_the_experiments_table_of_its_committed_reports
     assert max(test_auc.values()) - min(test_auc.values()) < 1.0
     ranked = sorted(test_auc, key=test_auc.get, reverse=True)
     assert ranked[:2] == ["all_three", "pose_only"]
+
+
+def test_readme_scan_rl_representation_claims_follow_its_table():
+    table = json.loads(ROOT.joinpath("results", "scan_rl_representation", "table.json").read_text())
+    auc = {row["variant"]: {split: 100 * row["auc"][split] for split in table["splits"]} for row in table["rows"]}
+    teleport = {name: 100 * read_report(ROOT / "results" / "teleport" / f"{name}.json")["summary"]["auc"]["mean"]
+                for name in ("uniform-hemisphere", "gennbv_box_cpu")}  # fmt: skip
+    scan, gray = ("scan_rl_repr", "rgb_only")
+    # In AUC the grayscale branch leads on val with two views only.
+    leads = {(views, split): auc[f"{gray}_{views}"][split] > auc[f"{scan}_{views}"][split]
+             for views in (2, 6) for split in ("val", "test")}  # fmt: skip
+    assert [key for key, lead in leads.items() if lead] == [(2, "val")]
+    six = auc[f"{scan}_6"]["test"]
+    assert all(auc[name]["test"] < teleport["uniform-hemisphere"] for name in auc)
+    _assert_readme_says(
+        (
+            f"by {six - auc[f'{scan}_2']['test']:.1f} and {auc[f'{gray}_6']['test'] - auc[f'{gray}_2']['test']:.1f} "
+            "points of test AUC",
+            f"by {six - auc[f'{gray}_6']['test']:.1f} points on test with six.",
+            f"reaches {six:.2f} % test AUC, below `uniform-hemisphere` ({teleport['uniform-hemisphere']:.2f} %), its "
+            f"teacher, and the box policy with all three sources ({teleport['gennbv_box_cpu']:.2f} %,",
+        )
+    )
 
 
 def test_readme_radiance_table_and_its_claims_follow_the_radiance_reports():
