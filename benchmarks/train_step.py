@@ -7,6 +7,12 @@ the periodic evaluations and checkpoints switched off (the final evaluation that
 ``learn`` is outside the timed rollouts). The first rollout and update are a warm-up and are not counted.
 The ratio of the two is the figure of merit (the target is at least 75 %).
 
+Compute bound: the convolution and matrix-product FLOPs of one minibatch's forward and backward pass
+(``torch.utils.flop_counter``, on observations drawn from the env's space), times the minibatches the
+timed updates ran (PPO's ``target_kl`` may end an update's epochs early), against this machine's dense
+float32 matrix-product rate (``torch.mm`` of 2048 x 2048, the same torch threads): no implementation of
+the same network and PPO settings updates faster than that, so it bounds the ratio from above.
+
 Breakdown per rollout + update (wrappers around the training loop's own objects, timed with
 ``perf_counter``): the simulator's step (``BatchedNBVEnv.step``), the SB3 adapter around it
 (observation flattening, infos, resets in ``NBVVecEnv.step_wait``), policy inference during the rollout
@@ -39,6 +45,7 @@ class Timers:
 
     def __init__(self):
         self.seconds: dict[str, float] = defaultdict(float)
+        self.calls: dict[str, int] = defaultdict(int)
         self.enabled = True
 
     def wrap(self, owner, attr: str, name: str) -> None:
@@ -53,11 +60,13 @@ class Timers:
             finally:
                 if self.enabled:
                     self.seconds[name] += time.perf_counter() - start
+                    self.calls[name] += 1
 
         setattr(owner, attr, timed)
 
     def reset(self) -> None:
         self.seconds.clear()
+        self.calls.clear()
 
 
 def env_only_rate(config, steps: int, warmup: int = 5) -> float:
@@ -118,9 +127,43 @@ def instrument(model, timers: Timers) -> None:
     model.train = train_then_restart_after_warmup
 
 
-def training_rate(config, rollouts: int) -> tuple[float, dict[str, float]]:
+def minibatch_flops(policy, batch_size: int) -> float:
+    """Convolution and matrix-product FLOPs of one PPO minibatch: ``evaluate_actions`` and the backward pass
+    of its outputs, on ``batch_size`` observations and actions drawn from the policy's spaces."""
+    import torch
+    from torch.utils.flop_counter import FlopCounterMode
+
+    spaces = policy.observation_space.spaces
+    observations = {
+        key: torch.as_tensor(np.stack([space.sample() for _ in range(batch_size)])).float()
+        for key, space in spaces.items()
+    }
+    actions = torch.as_tensor(np.stack([policy.action_space.sample() for _ in range(batch_size)])).float()
+    with FlopCounterMode(display=False) as counter:
+        values, log_prob, entropy = policy.evaluate_actions(observations, actions)
+        loss = values.sum() + log_prob.sum() + (0.0 if entropy is None else entropy.sum())
+        loss.backward()
+    policy.optimizer.zero_grad()
+    return float(counter.get_total_flops())
+
+
+def matmul_rate(size: int = 2048, seconds: float = 2.0) -> float:
+    """This machine's dense float32 matrix-product rate in FLOP/s (``torch.mm``, the current torch threads)."""
+    import torch
+
+    a, b = torch.randn(size, size), torch.randn(size, size)
+    torch.mm(a, b)  # warm-up
+    products, start = 0, time.perf_counter()
+    while time.perf_counter() - start < seconds:
+        torch.mm(a, b)
+        products += 1
+    return products * 2.0 * size**3 / (time.perf_counter() - start)
+
+
+def training_rate(config, rollouts: int) -> tuple[float, dict[str, float], dict]:
     """Env-steps/s of ``nbvtai.train.train`` over ``rollouts`` timed rollouts + updates after one warm-up,
-    and the breakdown in seconds per rollout + update."""
+    the breakdown in seconds per rollout + update, and the compute bound's inputs (``minibatches`` per
+    update, ``minibatch_flops``)."""
     import nbvtai.train as training
 
     steps_per_rollout = config.ppo.n_steps * config.num_envs * config.num_drones
@@ -128,9 +171,12 @@ def training_rate(config, rollouts: int) -> tuple[float, dict[str, float]]:
     timers = Timers()
     make_model = training.make_model
 
+    models = []
+
     def make_instrumented_model(config, vec_env):
         model = make_model(config, vec_env)
         instrument(model, timers)
+        models.append(model)
         return model
 
     training.make_model = make_instrumented_model
@@ -139,6 +185,11 @@ def training_rate(config, rollouts: int) -> tuple[float, dict[str, float]]:
             training.train(config, Path(run) / "run", progress=False)
     finally:
         training.make_model = make_model
+    timers.enabled = False  # the FLOP count's own forward and backward pass is not the training loop's
+    compute = {
+        "minibatches": timers.calls["update: forward"] / rollouts,
+        "minibatch_flops": minibatch_flops(models[0].policy, config.ppo.batch_size),
+    }
     seconds = {name: value / rollouts for name, value in timers.seconds.items()}
     cycle = seconds["rollout"] + seconds["update"]
     # The adapter is step_wait less the simulator's step inside it.
@@ -151,7 +202,7 @@ def training_rate(config, rollouts: int) -> tuple[float, dict[str, float]]:
     ):
         named = sum(value for name, value in seconds.items() if name.startswith(f"{stage}:"))
         seconds[f"{stage}: rest ({rest})"] = seconds.pop(stage) - named
-    return steps_per_rollout / cycle, seconds
+    return steps_per_rollout / cycle, seconds, compute
 
 
 def main() -> None:
@@ -182,7 +233,8 @@ def main() -> None:
           f"batch {ppo.batch_size}, {ppo.n_epochs} epochs")  # fmt: skip
 
     env_rate = env_only_rate(config, args.env_steps)
-    train_rate, seconds = training_rate(config, args.rollouts)
+    train_rate, seconds, compute = training_rate(config, args.rollouts)
+    peak = matmul_rate()
     steps = ppo.n_steps * config.num_envs * config.num_drones
     cycle = steps / train_rate
     print(f"\nenv only (random actions, same VecEnv): {env_rate:8.1f} env-steps/s")
@@ -191,6 +243,17 @@ def main() -> None:
         f"of {steps} steps (torch threads {torch.get_num_threads()}, interop {torch.get_num_interop_threads()})"
     )
     print(f"ratio training / env only:              {100 * train_rate / env_rate:8.1f} %  (target >= 75 %)")
+    # The best case: the env-only rollout (inference free) followed by an update at the matmul rate.
+    update_flops = compute["minibatches"] * compute["minibatch_flops"]
+    bound_s, env_rollout_s = update_flops / peak, steps / env_rate
+    measured_s = seconds["update: forward"] + seconds["update: backward"]
+    print(
+        f"compute bound:                          {100 * env_rollout_s / (env_rollout_s + bound_s):8.1f} %  at most: "
+        f"{update_flops / 1e9:.0f} GFLOP per update ({compute['minibatches']:.0f} minibatches of {ppo.batch_size}, "
+        f"{compute['minibatch_flops'] / 1e9:.2f} GFLOP each forward + backward) take at least {bound_s:.2f} s at "
+        f"this machine's {peak / 1e9:.0f} GFLOP/s of dense matrix products (measured: {measured_s:.2f} s forward + "
+        f"backward), after an env-only rollout of {env_rollout_s:.2f} s"
+    )
     print(f"\nper rollout + update ({cycle:.2f} s):")
     for name in sorted(seconds, key=lambda n: (not n.startswith("rollout"), n)):
         print(f"  {name:55s} {seconds[name]:7.2f} s  {100 * seconds[name] / cycle:5.1f} %")
