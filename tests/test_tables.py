@@ -310,6 +310,14 @@ def test_readme_radiance_table_and_its_claims_follow_the_radiance_reports():
     assert claim in text
     for name in ("uncertainty-nerf", "activermap"):
         assert at_view("random-hemisphere", 20) - at_view(name, 20) < 2.0
+    # Scan-RL's place among them, on these houses and on all test houses.
+    auc = {name: 100 * report["summary"]["auc"]["mean"] for name, report in loaded.items()}
+    below = ("uncertainty-nerf", "activermap", "random-hemisphere")
+    assert all(auc["scan_rl_cpu"] > auc[name] for name in below) and auc["scan_rl_cpu"] < auc["uniform-hemisphere"]
+    full = {name: read_report(ROOT / "results" / f"{name}.json")["summary"]["auc"]["mean"]
+            for name in ("scan_rl_cpu", "uniform-hemisphere")}  # fmt: skip
+    assert full["scan_rl_cpu"] > full["uniform-hemisphere"]
+    assert f"the shipped Scan-RL policy (`scan_rl_cpu`, {auc['scan_rl_cpu']:.2f} %)" in text
 
 
 def _episodes_report(policy, aucs, **settings):
