@@ -257,10 +257,13 @@ class CoverageTracker:
         if occupancy is not None:
             grid_args = (True, occupancy, int(occupancy.integrate_ground), int(occupancy.carve_misses))
             grid_args += (occupancy.miss_range_m,)
-        self._update_kernel(mask, checked.depth, checked.hit_kind, checked.cameras, checked.focal_px, *grid_args)
+        counts = np.empty(num_envs, dtype=np.int32)
+        self._update_kernel(
+            mask, checked.depth, checked.hit_kind, checked.cameras, checked.focal_px, counts, *grid_args
+        )
         if occupancy is not None:
             occupancy.apply_counts()
-        self._counts = self._observed_count.to_numpy().astype(np.int64)
+        self._counts = counts.astype(np.int64)
         if self.keep_points:
             self._keep_points(checked, mask)
         return (self._counts - before) / self._gt_voxels[self._scene_of_env]
@@ -454,6 +457,7 @@ class CoverageTracker:
         hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
         cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
         fx: ti.f32,
+        counts: ti.types.ndarray(dtype=ti.i32, ndim=1),
         with_occupancy: ti.template(),
         occupancy: ti.template(),
         integrate_ground: ti.i32,
@@ -461,6 +465,9 @@ class CoverageTracker:
         miss_range_m: ti.f32,
     ):
         """Coverage of the frame; ``with_occupancy`` also counts its rays into ``occupancy`` (None otherwise).
+
+        ``counts`` receives every env's observed GT voxels after the frame, in the same launch (a read of the
+        field from the host would be a launch of its own).
 
         One launch; each thread takes an image row, whose pixels are read from memory once and walked
         by two serial loops, the grid's and then the coverage's. One loop sharing a single hit point
@@ -487,6 +494,9 @@ class CoverageTracker:
                             forward, right, up, ti.f32(i), ti.f32(j), ti.f32(width), ti.f32(height), fx
                         )
                         self._mark_point(e, scene, origin + t * direction)
+        # A second top-level loop: Taichi runs it after the first one has finished.
+        for e in range(num_envs):
+            counts[e] = self._observed_count[e]
 
     @ti.kernel
     def _candidate_gain_kernel(

@@ -319,14 +319,13 @@ class OccupancyGrid:
         return bounds
 
     def _set_bounds(self, env_idx: np.ndarray, bounds: np.ndarray) -> None:
+        # Every env's device constants are derived from the host copy of all bounds, so nothing is read back
+        # from the device (each read is a kernel launch, and an episode reset would pay three).
         self._bounds[env_idx] = bounds
-        lower = self._lower.to_numpy()
-        per_m = self._voxels_per_m.to_numpy()
-        size = self._voxel_size.to_numpy()
-        extent = bounds[:, 1] - bounds[:, 0]
-        lower[env_idx] = bounds[:, 0]
-        per_m[env_idx] = np.asarray(self.shape, dtype=np.float64) / extent
-        size[env_idx] = extent / np.asarray(self.shape, dtype=np.float64)
+        extent = self._bounds[:, 1] - self._bounds[:, 0]
+        lower = self._bounds[:, 0]
+        per_m = np.asarray(self.shape, dtype=np.float64) / extent
+        size = extent / np.asarray(self.shape, dtype=np.float64)
         self._lower.from_numpy(lower.astype(np.float32))
         self._voxels_per_m.from_numpy(per_m.astype(np.float32))
         self._voxel_size.from_numpy(size.astype(np.float32))
