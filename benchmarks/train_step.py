@@ -10,8 +10,9 @@ The ratio of the two is the figure of merit (the target is at least 75 %).
 Compute bound: the convolution and matrix-product FLOPs of one minibatch's forward and backward pass
 (``torch.utils.flop_counter``, on observations drawn from the env's space), times the minibatches the
 timed updates ran (PPO's ``target_kl`` may end an update's epochs early), against this machine's dense
-float32 matrix-product rate (``torch.mm`` of 2048 x 2048, the same torch threads): no implementation of
-the same network and PPO settings updates faster than that, so it bounds the ratio from above.
+matrix-product rate in the extractor's precision (``torch.mm`` of 2048 x 2048, the same torch threads;
+``policy.extractor_precision``): no implementation of the same network and PPO settings updates faster than
+that, so it bounds the ratio from above.
 
 Breakdown per rollout + update (wrappers around the training loop's own objects, timed with
 ``perf_counter``): the simulator's step (``BatchedNBVEnv.step``), the SB3 adapter around it
@@ -147,11 +148,11 @@ def minibatch_flops(policy, batch_size: int) -> float:
     return float(counter.get_total_flops())
 
 
-def matmul_rate(size: int = 2048, seconds: float = 2.0) -> float:
-    """This machine's dense float32 matrix-product rate in FLOP/s (``torch.mm``, the current torch threads)."""
+def matmul_rate(dtype: str = "float32", size: int = 2048, seconds: float = 2.0) -> float:
+    """This machine's dense matrix-product rate in FLOP/s in ``dtype`` (``torch.mm``, the current torch threads)."""
     import torch
 
-    a, b = torch.randn(size, size), torch.randn(size, size)
+    a, b = torch.randn(size, size).to(getattr(torch, dtype)), torch.randn(size, size).to(getattr(torch, dtype))
     torch.mm(a, b)  # warm-up
     products, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:
@@ -230,11 +231,14 @@ def main() -> None:
     cam, ppo = config.env.camera, config.ppo
     print(f"preset {Path(args.config).name}: {config.num_envs} envs x {config.num_drones} drones, "
           f"{cam.depth_width} x {cam.depth_height} depth, {config.env.action.kind} action, n_steps {ppo.n_steps}, "
-          f"batch {ppo.batch_size}, {ppo.n_epochs} epochs")  # fmt: skip
+          f"batch {ppo.batch_size}, {ppo.n_epochs} epochs, extractor in {config.policy.extractor_precision}"
+          )  # fmt: skip
 
     env_rate = env_only_rate(config, args.env_steps)
     train_rate, seconds, compute = training_rate(config, args.rollouts)
-    peak = matmul_rate()
+    # The extractor holds nearly all of the FLOPs: at its precision's rate the bound stays an upper bound.
+    precision = config.policy.extractor_precision
+    peak = matmul_rate(precision)
     steps = ppo.n_steps * config.num_envs * config.num_drones
     cycle = steps / train_rate
     print(f"\nenv only (random actions, same VecEnv): {env_rate:8.1f} env-steps/s")
@@ -251,8 +255,8 @@ def main() -> None:
         f"compute bound:                          {100 * env_rollout_s / (env_rollout_s + bound_s):8.1f} %  at most: "
         f"{update_flops / 1e9:.0f} GFLOP per update ({compute['minibatches']:.0f} minibatches of {ppo.batch_size}, "
         f"{compute['minibatch_flops'] / 1e9:.2f} GFLOP each forward + backward) take at least {bound_s:.2f} s at "
-        f"this machine's {peak / 1e9:.0f} GFLOP/s of dense matrix products (measured: {measured_s:.2f} s forward + "
-        f"backward), after an env-only rollout of {env_rollout_s:.2f} s"
+        f"this machine's {peak / 1e9:.0f} GFLOP/s of dense {precision} matrix products (measured: {measured_s:.2f} s "
+        f"forward + backward), after an env-only rollout of {env_rollout_s:.2f} s"
     )
     print(f"\nper rollout + update ({cycle:.2f} s):")
     for name in sorted(seconds, key=lambda n: (not n.startswith("rollout"), n)):

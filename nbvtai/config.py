@@ -557,6 +557,10 @@ class PolicyConfig:
     """Code of the pose history: 'distinct' gives distinct poses distinct codes and masks empty slots
     (``nbvtai.policies.gennbv.encode_poses``); 'sincos' is sin/cos of pi x each normalised value, where
     -1 and +1 share a code and an empty slot reads as the box centre, kept for policies trained with it."""
+    extractor_precision: Literal["float32", "bfloat16"] = "float32"
+    """Arithmetic of the features extractor (``nbvtai.policies.precision``): 'bfloat16' runs its convolutions
+    and linear layers under torch's autocast (weights, optimiser, heads and losses stay float32), about 1.7 x
+    faster updates on a CPU with AVX-512 BF16; the policy is evaluated with the precision it was trained in."""
 
 
 @dataclass

@@ -187,3 +187,41 @@ def test_frozen_batch_norm_gives_the_same_features_in_training_mode():
     torch.testing.assert_close(extractor(batch), reference)
     after = [m.running_mean for m in extractor.modules() if isinstance(m, torch.nn.BatchNorm3d)]
     assert all(torch.equal(a, b) for a, b in zip(running, after))  # and they no longer move
+
+
+def _copy_weights(source: torch.nn.Module, target: torch.nn.Module) -> None:
+    target.load_state_dict(source.state_dict())
+
+
+def test_bfloat16_extractor_matches_float32_within_bfloat16_rounding_and_keeps_float32_weights():
+    space = _space(steps=30)
+    torch.manual_seed(0)
+    exact = GenNBVExtractor(space)
+    fast = GenNBVExtractor(space, precision="bfloat16")
+    _copy_weights(exact, fast)
+    batch = {
+        key: torch.as_tensor(np.stack([sub.sample() for _ in range(8)])).float() for key, sub in space.spaces.items()
+    }
+    batch["gray"] /= 255.0  # as SB3 scales image spaces
+    reference, features = exact(batch), fast(batch)
+    assert features.dtype == torch.float32
+    # bfloat16 keeps 8 significant bits: each product is within 2^-8 relative, and the errors of a few
+    # layers' sums stay within a few percent of the features' scale.
+    scale = reference.abs().max()
+    assert torch.allclose(features, reference, atol=0.05 * float(scale), rtol=0.0)
+    assert not torch.equal(features, reference)  # the bfloat16 path did run
+    features.sum().backward()
+    grads = [p.grad for p in fast.parameters() if p.requires_grad]
+    assert all(g is not None and g.dtype == torch.float32 and torch.isfinite(g).all() for g in grads)
+    assert all(p.dtype == torch.float32 for p in fast.parameters())
+
+
+def test_extractor_precision_reaches_both_networks_and_unknown_ones_are_refused():
+    from nbvtai.config import PolicyConfig
+    from nbvtai.policies.gennbv import network_kwargs
+
+    for network in ("gennbv", "scan-rl"):
+        kwargs = network_kwargs(PolicyConfig(network=network, extractor_precision="bfloat16"))
+        assert kwargs["features_extractor_kwargs"]["precision"] == "bfloat16"
+    with pytest.raises(ValueError, match="extractor precision must be one of float32, bfloat16"):
+        GenNBVExtractor(_space(), precision="float16")

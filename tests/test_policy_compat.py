@@ -27,15 +27,10 @@ def _space(with_mask: bool, steps: int = 4) -> spaces.Dict:
 def test_a_header_without_pose_encoding_reads_as_sincos(tmp_path):
     # A policy file written before the key existed: its network header lacks pose_encoding and its
     # observations lack pose_mask (as the first shipped orbit policy's did).
-    from safetensors.torch import load_file, save_file
-
     settings = PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,), pose_encoding="sincos")
     network = build_network(settings, _space(False), spaces.Box(-1.0, 1.0, (5,), np.float32))
     path = save_policy(tmp_path / "old.safetensors", network, settings)
-    header = _header(path)
-    written = json.loads(header["network"])
-    del written["pose_encoding"]
-    save_file(load_file(str(path)), str(path), metadata={**header, "network": json.dumps(written)})
+    _drop_network_setting(path, "pose_encoding")
     old = read_policy_file(path)
     assert old.settings.pose_encoding == "sincos"
     assert "pose_mask" not in old.observation_space.spaces
@@ -47,6 +42,26 @@ def test_a_written_pose_encoding_is_read_back(tmp_path):
     path = save_policy(tmp_path / "p.safetensors", network, settings)
     assert json.loads(_header(path)["network"])["pose_encoding"] == "distinct"
     assert read_policy_file(path).settings.pose_encoding == "distinct"
+
+
+def test_the_extractor_precision_travels_with_the_policy_file(tmp_path):
+    settings = PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,), extractor_precision="bfloat16")
+    network = build_network(settings, _space(True), spaces.Box(-1.0, 1.0, (5,), np.float32))
+    path = save_policy(tmp_path / "p.safetensors", network, settings)
+    assert read_policy_file(path).build().features_extractor.precision == "bfloat16"
+    # A file written before the setting existed holds a float32-trained network.
+    _drop_network_setting(path, "extractor_precision")
+    assert read_policy_file(path).build().features_extractor.precision == "float32"
+
+
+def _drop_network_setting(path, key: str) -> None:
+    """Rewrite a policy file as one written before the network setting ``key`` existed."""
+    from safetensors.torch import load_file, save_file
+
+    header = _header(path)
+    written = json.loads(header["network"])
+    del written[key]
+    save_file(load_file(str(path)), str(path), metadata={**header, "network": json.dumps(written)})
 
 
 def _header(path):

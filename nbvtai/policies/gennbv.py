@@ -20,6 +20,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
 from nbvtai.config import PolicyConfig
+from nbvtai.policies.precision import check_precision, extractor_autocast
 
 POSE_ENCODINGS: tuple[str, ...] = typing.get_args(typing.get_type_hints(PolicyConfig)["pose_encoding"])
 """The codes of the pose history, the choices of ``PolicyConfig.pose_encoding`` (see :func:`encode_poses`)."""
@@ -75,6 +76,7 @@ class GenNBVExtractor(BaseFeaturesExtractor):
         pose_encoding: the code of the pose history, 'distinct' or 'sincos' (see :func:`encode_poses`).
         grid_channels: channels of the two Conv3d layers.
         gray_channels: channels of the two Conv2d layers.
+        precision: 'float32' or 'bfloat16', the arithmetic of the branches (``nbvtai.policies.precision``).
     """
 
     def __init__(
@@ -87,6 +89,7 @@ class GenNBVExtractor(BaseFeaturesExtractor):
         pose_encoding: str = "distinct",
         grid_channels: tuple[int, int] = (16, 32),
         gray_channels: tuple[int, int] = (16, 32),
+        precision: str = "float32",
     ):
         if not (use_grid or use_gray or use_poses):
             raise ValueError("GenNBVExtractor: switch on at least one of use_grid, use_gray, use_poses")
@@ -95,6 +98,7 @@ class GenNBVExtractor(BaseFeaturesExtractor):
             raise ValueError(f"pose_encoding must be one of {', '.join(POSE_ENCODINGS)}, got {pose_encoding!r}")
         self.use_grid, self.use_gray, self.use_poses = use_grid, use_gray, use_poses
         self.pose_encoding = pose_encoding
+        self.precision = check_precision(precision)
         spaces = observation_space.spaces
         branches = 0
         if use_grid:
@@ -164,6 +168,10 @@ class GenNBVExtractor(BaseFeaturesExtractor):
         return self
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        with extractor_autocast(self.precision, next(iter(observations.values())).device):
+            return self._embed(observations).float()
+
+    def _embed(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         parts = []
         if self.use_grid:
             # One multiply scales the coordinates and keeps the state (x 1.0 is exact), with no slice or
@@ -192,6 +200,7 @@ def policy_kwargs(
     head_layers: tuple[int, ...] = (256, 256, 256),
     log_std_init: float = 0.0,
     pose_encoding: str = "distinct",
+    precision: str = "float32",
 ) -> dict:
     """``policy_kwargs`` for SB3's ``PPO("MultiInputPolicy", ...)`` with the GenNBV extractor and heads.
 
@@ -206,6 +215,7 @@ def policy_kwargs(
             "use_poses": use_poses,
             "embed_dim": embed_dim,
             "pose_encoding": pose_encoding,
+            "precision": precision,
         },
         "net_arch": {"pi": list(head_layers), "vf": list(head_layers)},
         "log_std_init": log_std_init,
@@ -223,10 +233,11 @@ def network_kwargs(network: PolicyConfig, log_std_init: float = 0.0) -> dict:
         head_layers=tuple(network.head_layers),
         log_std_init=log_std_init,
         pose_encoding=network.pose_encoding,
+        precision=network.extractor_precision,
     )
     if network.network == "scan-rl":
         from nbvtai.policies.scan_rl import ScanRLExtractor
 
         kwargs["features_extractor_class"] = ScanRLExtractor
-        kwargs["features_extractor_kwargs"] = {"embed_dim": network.embed_dim}
+        kwargs["features_extractor_kwargs"] = {"embed_dim": network.embed_dim, "precision": network.extractor_precision}
     return kwargs

@@ -24,6 +24,8 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from nbvtai.policies.precision import check_precision, extractor_autocast
+
 SCAN_RL_BLOCKS: tuple[tuple[int, int], ...] = ((32, 8), (64, 4), (64, 3))
 """(filters, kernel side) of Scan-RL's three convolution blocks, each followed by ReLU and 2 x 2 max pooling."""
 
@@ -35,10 +37,12 @@ class ScanRLExtractor(BaseFeaturesExtractor):
     Args:
         observation_space: the env's Dict space (one drone); it must hold ``rgb``.
         embed_dim: units of the dense layer after the convolutions (256 in Scan-RL).
+        precision: 'float32' or 'bfloat16', the arithmetic of the encoder (``nbvtai.policies.precision``).
     """
 
-    def __init__(self, observation_space: gymnasium.spaces.Dict, embed_dim: int = 256):
+    def __init__(self, observation_space: gymnasium.spaces.Dict, embed_dim: int = 256, precision: str = "float32"):
         super().__init__(observation_space, features_dim=embed_dim)
+        self.precision = check_precision(precision)
         if "rgb" not in observation_space.spaces:
             raise ValueError(
                 "the scan-rl network reads the RGB history: set env.episode.rgb_history (and camera.rgb: true)"
@@ -67,4 +71,5 @@ class ScanRLExtractor(BaseFeaturesExtractor):
         # takes oneDNN's faster path for the full-resolution first convolution: 1.6 to 1.9 x for a minibatch's
         # forward and backward pass at 32 x 32 x 18 on 2 cores.
         rgb = observations["rgb"].float().contiguous(memory_format=torch.channels_last)
-        return self.rgb_head(self.rgb_net(rgb))
+        with extractor_autocast(self.precision, rgb.device):
+            return self.rgb_head(self.rgb_net(rgb)).float()
