@@ -143,7 +143,7 @@ def main() -> None:
     args = parser.parse_args()
     from nbvtai import backend
 
-    print(f"Taichi arch: {backend.init(args.arch)}")
+    print(f"Taichi arch: {backend.init(args.arch)}; host: {backend.host_description()}")
     dataset = ensure_dataset(args.dataset)
     if "a" in args.cases:
         run_case(dataset, 16, 128, args.steps, args.action_kind)

@@ -119,6 +119,7 @@ def main() -> None:
     from nbvtai.sim import SceneBank
 
     print(f"nbvtai on {arch}; Open3D {o3d.__version__} RaycastingScene (Embree) on the CPU")
+    print(f"host: {backend.host_description()}")
     for mesh in (building_mesh(), sphere_mesh(158)):
         _compare(mesh, SceneBank([mesh]), args.repeats)
 

@@ -12,7 +12,8 @@ Compute bound: the convolution and matrix-product FLOPs of one minibatch's forwa
 timed updates ran (PPO's ``target_kl`` may end an update's epochs early), against this machine's dense
 matrix-product rate in the extractor's precision (``torch.mm`` of 2048 x 2048, the same torch threads;
 ``policy.extractor_precision``): no implementation of the same network and PPO settings updates faster than
-that, so it bounds the ratio from above.
+that, so it bounds the ratio from above. Both precisions' rates are printed, and whether the CPU has native
+bfloat16 (without it, AVX2 only, bfloat16 is emulated and slower than float32).
 
 Breakdown per rollout + update (wrappers around the training loop's own objects, timed with
 ``perf_counter``): the simulator's step (``BatchedNBVEnv.step``), the SB3 adapter around it
@@ -221,13 +222,14 @@ def main() -> None:
     import torch
 
     from nbvtai.config import TrainConfig, load_config
+    from nbvtai.policies.precision import EXTRACTOR_PRECISIONS, native_bfloat16
 
     config = load_config(args.config, TrainConfig)
     config.dataset = args.dataset
     config.eval_every = 0
     config.eval_scenes = min(2, config.num_envs)  # train()'s final evaluation, outside the timing
     config.checkpoint_every = 10**12
-    print(f"Taichi arch: {backend.init(config.env.arch)}")
+    print(f"Taichi arch: {backend.init(config.env.arch)}; host: {backend.host_description()}")
     cam, ppo = config.env.camera, config.ppo
     print(f"preset {Path(args.config).name}: {config.num_envs} envs x {config.num_drones} drones, "
           f"{cam.depth_width} x {cam.depth_height} depth, {config.env.action.kind} action, n_steps {ppo.n_steps}, "
@@ -238,7 +240,8 @@ def main() -> None:
     train_rate, seconds, compute = training_rate(config, args.rollouts)
     # The extractor holds nearly all of the FLOPs: at its precision's rate the bound stays an upper bound.
     precision = config.policy.extractor_precision
-    peak = matmul_rate(precision)
+    rates = {dtype: matmul_rate(dtype) for dtype in EXTRACTOR_PRECISIONS}
+    peak = rates[precision]
     steps = ppo.n_steps * config.num_envs * config.num_drones
     cycle = steps / train_rate
     print(f"\nenv only (random actions, same VecEnv): {env_rate:8.1f} env-steps/s")
@@ -257,6 +260,11 @@ def main() -> None:
         f"{compute['minibatch_flops'] / 1e9:.2f} GFLOP each forward + backward) take at least {bound_s:.2f} s at "
         f"this machine's {peak / 1e9:.0f} GFLOP/s of dense {precision} matrix products (measured: {measured_s:.2f} s "
         f"forward + backward), after an env-only rollout of {env_rollout_s:.2f} s"
+    )
+    print(
+        "dense matrix products:                  "
+        + ", ".join(f"{dtype} {rate / 1e9:.0f} GFLOP/s" for dtype, rate in rates.items())
+        + f" (native bfloat16: {'yes' if native_bfloat16('cpu') else 'no, emulated'})"
     )
     print(f"\nper rollout + update ({cycle:.2f} s):")
     for name in sorted(seconds, key=lambda n: (not n.startswith("rollout"), n)):

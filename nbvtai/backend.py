@@ -139,3 +139,22 @@ def ensure_initialized() -> str:
 def current_arch() -> str | None:
     """The arch Taichi was initialised with by :func:`init`, or None before that."""
     return None if _state["arch"] is None else str(_state["arch"])
+
+
+def host_description() -> str:
+    """The machine in one line, for benchmark headers: CPU model (``/proc/cpuinfo`` where there is one), the
+    cores this process may use, and the widest vector instruction set torch's CPU kernels dispatch to
+    (AVX2, AVX512, ...), which sets their float32 and, with AVX-512 BF16 or AMX, their bfloat16 speed."""
+    import platform
+
+    import torch
+
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as cpuinfo:
+            names = [line.split(":", 1)[1].strip() for line in cpuinfo if line.startswith("model name")]
+        model = names[0] if names else model
+    except OSError:
+        pass
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return f"{model}, {cores} cores, torch CPU kernels {torch.backends.cpu.get_cpu_capability()}"

@@ -225,3 +225,23 @@ def test_extractor_precision_reaches_both_networks_and_unknown_ones_are_refused(
         assert kwargs["features_extractor_kwargs"]["precision"] == "bfloat16"
     with pytest.raises(ValueError, match="extractor precision must be one of float32, bfloat16"):
         GenNBVExtractor(_space(), precision="float16")
+
+
+def test_bfloat16_warns_where_the_device_only_emulates_it_and_float32_never_does(monkeypatch):
+    import warnings
+
+    from nbvtai.policies import precision
+
+    cpu = torch.device("cpu")
+    monkeypatch.setattr(precision, "native_bfloat16", lambda device_type: False)
+    with pytest.warns(UserWarning, match="no native bfloat16 arithmetic.*extractor_precision: float32"):
+        precision.extractor_autocast("bfloat16", cpu)
+    monkeypatch.setattr(precision, "native_bfloat16", lambda device_type: True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        precision.extractor_autocast("bfloat16", cpu)
+        precision.extractor_autocast("float32", cpu)
+    # The real test agrees with torch's own list of the CPU's capabilities.
+    monkeypatch.undo()
+    if torch.backends.cpu.get_cpu_capability() in ("DEFAULT", "AVX2"):
+        assert not precision.native_bfloat16("cpu")
