@@ -263,7 +263,7 @@ def main() -> None:
     )
     print(
         "dense matrix products:                  "
-        + ", ".join(f"{dtype} {rate / 1e9:.0f} GFLOP/s" for dtype, rate in rates.items())
+        + ", ".join(f"{dtype} {rate / 1e9:.3g} GFLOP/s" for dtype, rate in rates.items())
         + f" (native bfloat16: {'yes' if native_bfloat16('cpu') else 'no, emulated'})"
     )
     print(f"\nper rollout + update ({cycle:.2f} s):")

@@ -266,6 +266,24 @@ def _extractors(policy: Any) -> list[Any]:
     return [getattr(policy, name) for name in names if getattr(policy, name, None) is not None]
 
 
+def _rollout_buffer_class() -> type:
+    """SB3's ``DictRolloutBuffer`` less one copy of every minibatch.
+
+    Its ``_get_samples`` gathers each minibatch by fancy indexing, which copies, and hands the copies to
+    ``to_torch``, which copies them again (``torch.tensor``): about 38 MB per minibatch of 256 at the CPU
+    preset. Here ``to_torch`` wraps them instead (``torch.as_tensor``, the same values; on another device it
+    copies to it, as before). ``_get_samples`` is its only caller in a rollout buffer.
+    """
+    import torch
+    from stable_baselines3.common.buffers import DictRolloutBuffer
+
+    class GatheredDictRolloutBuffer(DictRolloutBuffer):
+        def to_torch(self, array: np.ndarray, copy: bool = True) -> torch.Tensor:
+            return torch.as_tensor(array, device=self.device)
+
+    return GatheredDictRolloutBuffer
+
+
 def make_model(config: TrainConfig, vec_env: Any) -> Any:
     """A fresh SB3 PPO with the GenNBV extractor and the config's hyper-parameters."""
     from stable_baselines3 import PPO
@@ -290,6 +308,7 @@ def make_model(config: TrainConfig, vec_env: Any) -> Any:
         seed=config.seed,
         device=config.device,
         policy_kwargs=network_kwargs(config.policy, log_std_init=p.log_std_init),
+        rollout_buffer_class=_rollout_buffer_class(),
         verbose=0,
     )
 

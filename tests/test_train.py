@@ -123,3 +123,46 @@ def test_resume_gives_the_weights_of_an_uninterrupted_run(nbv_dataset, tmp_path,
     with pytest.warns(UserWarning, match="fresh episodes"):
         summary = train(config, tmp_path / "split", resume=True, progress=False, total_timesteps=256)
     assert summary["steps"] == 256
+
+
+def test_the_training_rollout_buffer_samples_what_sb3s_does_without_aliasing_its_storage():
+    import gymnasium
+    import numpy as np
+    import torch
+    from stable_baselines3.common.buffers import DictRolloutBuffer
+
+    from nbvtai.train import _rollout_buffer_class
+
+    space = gymnasium.spaces.Dict(
+        {
+            "gray": gymnasium.spaces.Box(0, 255, shape=(2, 4, 4), dtype=np.uint8),
+            "grid": gymnasium.spaces.Box(-1.0, 1.0, shape=(3, 3, 3, 2), dtype=np.float32),
+        }
+    )
+    action_space = gymnasium.spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
+    buffers = [cls(8, space, action_space, n_envs=2) for cls in (DictRolloutBuffer, _rollout_buffer_class())]
+    rng = np.random.default_rng(0)
+    for _ in range(8):
+        step = {key: np.stack([sub.sample() for _ in range(2)]) for key, sub in space.spaces.items()}
+        action, reward, start = rng.uniform(-1, 1, (2, 3)), rng.normal(size=2), rng.random(2) < 0.2
+        value, log_prob = torch.as_tensor(rng.normal(size=2)), torch.as_tensor(rng.normal(size=2))
+        for buffer in buffers:
+            buffer.add(step, action, reward, start, value, log_prob)
+    for buffer in buffers:
+        buffer.compute_returns_and_advantage(torch.zeros(2), np.zeros(2, bool))
+    torch.manual_seed(0)
+    np.random.seed(0)
+    reference = list(buffers[0].get(batch_size=5))
+    np.random.seed(0)
+    gathered = list(buffers[1].get(batch_size=5))
+    assert len(reference) == len(gathered) == 4
+    for ours, theirs in zip(gathered, reference):
+        for key in space.spaces:
+            assert ours.observations[key].dtype == theirs.observations[key].dtype
+            assert torch.equal(ours.observations[key], theirs.observations[key]), key
+        for field in ("actions", "old_values", "old_log_prob", "advantages", "returns"):
+            assert torch.equal(getattr(ours, field), getattr(theirs, field)), field
+    # The minibatch is the gather's own memory: writing to it leaves the rollout untouched.
+    stored = buffers[1].observations["grid"].copy()
+    gathered[0].observations["grid"].fill_(7.0)
+    assert np.array_equal(buffers[1].observations["grid"], stored)
