@@ -10,7 +10,7 @@ The ratio of the two is the figure of merit (the target is at least 75 %).
 Compute bound: the convolution and matrix-product FLOPs of one minibatch's forward and backward pass
 (``torch.utils.flop_counter``, on observations drawn from the env's space), times the minibatches the
 timed updates ran (PPO's ``target_kl`` may end an update's epochs early), against this machine's dense
-matrix-product rate in the extractor's precision (``torch.mm`` of 2048 x 2048, the same torch threads;
+matrix-product rate in the extractor's precision (``torch.mm`` of up to 2048 x 2048, the same torch threads;
 ``policy.extractor_precision``): no implementation of the same network and PPO settings updates faster than
 that, so it bounds the ratio from above. Both precisions' rates are printed, and whether the CPU has native
 bfloat16 (without it, AVX2 only, bfloat16 is emulated and slower than float32).
@@ -150,10 +150,23 @@ def minibatch_flops(policy, batch_size: int) -> float:
 
 
 def matmul_rate(dtype: str = "float32", size: int = 2048, seconds: float = 2.0) -> float:
-    """This machine's dense matrix-product rate in FLOP/s in ``dtype`` (``torch.mm``, the current torch threads)."""
+    """This machine's dense matrix-product rate in FLOP/s in ``dtype`` (``torch.mm``, the current torch threads).
+
+    Squares of ``size``, or smaller where one such product would take over half of ``seconds``: an
+    AVX2-only CPU emulates bfloat16 and needs about a minute for one product of 2048 x 2048."""
     import torch
 
-    a, b = torch.randn(size, size).to(getattr(torch, dtype)), torch.randn(size, size).to(getattr(torch, dtype))
+    def square(n: int) -> torch.Tensor:
+        return torch.randn(n, n).to(getattr(torch, dtype))
+
+    probe = square(256)
+    torch.mm(probe, probe)  # warm-up
+    start = time.perf_counter()
+    torch.mm(probe, probe)
+    # A product's time grows as the cube of its side.
+    fitting = int(256 * (seconds / 2 / max(time.perf_counter() - start, 1e-9)) ** (1 / 3))
+    size = max(256, min(size, fitting))
+    a, b = square(size), square(size)
     torch.mm(a, b)  # warm-up
     products, start = 0, time.perf_counter()
     while time.perf_counter() - start < seconds:

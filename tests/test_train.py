@@ -150,8 +150,7 @@ def test_the_training_rollout_buffer_samples_what_sb3s_does_without_aliasing_its
             buffer.add(step, action, reward, start, value, log_prob)
     for buffer in buffers:
         buffer.compute_returns_and_advantage(torch.zeros(2), np.zeros(2, bool))
-    torch.manual_seed(0)
-    np.random.seed(0)
+    np.random.seed(0)  # the minibatch order: np.random.permutation in get()
     reference = list(buffers[0].get(batch_size=5))
     np.random.seed(0)
     gathered = list(buffers[1].get(batch_size=5))
