@@ -490,3 +490,45 @@ def test_readme_claims_about_the_scan_rl_policy_follow_its_reports_and_logs():
         "below it",
     )
     _assert_readme_says(claims)
+
+
+def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
+    folder = ROOT / "results" / "orbit_teacher"
+    references = sorted((folder / "val_reference").glob("*.json"))
+    variant = folder / "variants" / "oracle_greedy_teacher"
+    reports = [*references, variant / "eval_val.json"]
+    assert {(read_report(p)["split"], read_report(p)["views"]) for p in reports} == {("val", 30)}
+    result = runner.invoke(app, ["table", *map(str, reports)])
+    assert result.exit_code == 0, result.output
+    assert readme_table(ROOT.joinpath("README.md").read_text(), section="orbit_teacher_val") == result.stdout.strip()
+
+    teacher_run, teacher_steps, teacher_s = _training_record(variant)
+    scratch_run, _, _ = _training_record(ROOT / "nbvtai" / "policies" / "pretrained" / "training")
+    scratch = {int(row["step"]): 100 * float(row["auc"]) for row in scratch_run}
+    teacher = {int(row["step"]): 100 * float(row["auc"]) for row in teacher_run}
+    imitation = json.loads((variant / "imitation.json").read_text())
+    assert imitation["teacher"] == "oracle-greedy" and [r["flown_by"] for r in imitation["rounds"]] == [
+        "teacher", "clone", "clone"
+    ]  # fmt: skip
+    ours, shipped = read_report(variant / "eval_val.json"), read_report(folder / "val_reference" / "gennbv_cpu.json")
+
+    def gap(metric):
+        return 100 * (ours["summary"][metric]["mean"] - shipped["summary"][metric]["mean"])
+
+    ours_by, shipped_by = _category_means(ours), _category_means(shipped)
+    houses = [g for g in ours_by if any(e["scene"].startswith("house_") and g in e["scene"] for e in ours["episodes"])]
+    objects = [g for g in ours_by if g not in houses]
+    leads = sum(ours_by[g] > shipped_by[g] for g in houses)
+    claims = (
+        f"{imitation['samples']:,} samples) and trains PPO for {teacher_steps:,} env steps after it "
+        f"({round(teacher_s / 60)} minutes in all,",
+        f"the clone starts at {teacher[0]:.2f} % AUC and PPO takes it to {teacher[102400]:.2f} % at 102,400 steps, "
+        f"where the shipped run, trained from scratch, stood at {scratch[102400]:.2f} %; it ends at "
+        f"{teacher[teacher_steps]:.2f} %, the shipped run at {max(scratch.values()):.2f} % after "
+        f"{max(scratch):,} steps.",
+        f"The teacher's run is {gap('auc'):.2f} points of AUC above the shipped policy on val and "
+        f"{-gap('final_coverage'):.2f} points below it in FCR:",
+        f"it leads on {leads} of the {len(houses)} house families and trails on all {len(objects)} object categories",
+    )
+    assert all(ours_by[g] < shipped_by[g] for g in objects)
+    _assert_readme_says(claims)

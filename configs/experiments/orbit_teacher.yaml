@@ -1,0 +1,16 @@
+# The orbit policy (configs/train_cpu.yaml) warm-started by imitation of a teacher before PPO, against the
+# shipped policy trained from scratch with the same settings (nbvtai/policies/pretrained/training/).
+# oracle-greedy sees the ground truth: a teacher for training only, the policy it leaves sees what every
+# policy sees. Its views are hemisphere candidates looking at the centre, which the orbit action reaches
+# but for azimuth steps beyond its range (clipped to the range's nearer end) and the top ring at 85 degrees
+# (clipped to 75). DAgger rounds label the states the clone itself reaches.
+# CPU study: `nbv experiment configs/experiments/orbit_teacher.yaml --out runs/orbit_teacher --budget 307200`
+# (about 35 minutes on 2 idle cores: the teacher's episodes, the fit and PPO). Selection is on val; the
+# test splits are evaluated with `nbv eval` after the choice.
+base: ../train_cpu.yaml
+eval: {config: ../eval_cpu.yaml, views: 30, splits: [val], seeds: [0], scenes: 0}
+variants:
+  oracle_greedy_teacher:
+    overrides:
+      imitation: {teacher: oracle-greedy, episodes: 8, epochs: 10, batch_size: 256, learning_rate: 0.001,
+                  dagger_rounds: 2, dagger_episodes: 4}
