@@ -54,15 +54,23 @@ def _digests(folder: Path) -> dict[str, tuple[str, int]]:
 
 @pytest.mark.parametrize("path", sorted(EXPERIMENTS.glob("*.yaml")), ids=lambda p: p.stem)
 def test_shipped_experiments_load_with_the_published_figures(path):
+    # The paper's studies carry its figures; nbvtai's own studies (here orbit_teacher, selected on val
+    # alone) carry none and claim none.
     experiment = load_experiment(path)
+    paper_studies = {
+        "ablation", "occupancy_threshold", "occupancy_ratio", "training_objects", "gray_history",
+        "scan_rl_representation"}  # fmt: skip
+    assert {path.stem for path in EXPERIMENTS.glob("*.yaml")} == {*paper_studies, "orbit_teacher"}
+    for variant in experiment.variants:
+        assert variant.eval_config is not None and variant.eval_config.camera.depth_width == 200
+    if path.stem not in paper_studies:
+        assert not experiment.source and all(variant.paper is None for variant in experiment.variants)
+        assert experiment.eval.splits == ("val",)
+        return
     assert experiment.source and len(experiment.variants) >= 2
     assert experiment.eval.splits == ("val", "test")
     for variant in experiment.variants:
         assert variant.paper is not None and 0 < variant.paper.auc <= variant.paper.fcr <= 100, variant.name
-        assert variant.eval_config is not None and variant.eval_config.camera.depth_width == 200
-    assert {path.stem for path in EXPERIMENTS.glob("*.yaml")} == {
-        "ablation", "occupancy_threshold", "occupancy_ratio", "training_objects", "gray_history",
-        "scan_rl_representation"}  # fmt: skip
 
 
 def test_the_representation_study_sets_scan_rls_encoder_against_gennbvs_grayscale_branch():
