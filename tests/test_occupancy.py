@@ -320,6 +320,20 @@ def test_observation_layout():
     assert grid.observation(out=out) is out
 
 
+def test_observation_with_an_env_mask_refreshes_only_those_envs():
+    rng = np.random.default_rng(5)
+    frame, poses = random_frame(rng, n=3, a=1, h=8, w=8)
+    grid = OccupancyGrid(3, (5, 4, 3), bounds=np.array([[-6.0, -6.0, 0.0], [6.0, 6.0, 7.0]]))
+    grid.integrate(frame, poses)
+    full = grid.observation()
+    out = np.full_like(full, 7.0)
+    assert grid.observation(out=out, env_mask=np.array([True, False, True])) is out
+    np.testing.assert_array_equal(out[[0, 2]], full[[0, 2]])
+    assert (out[1] == 7.0).all()
+    with pytest.raises(ValueError, match="env_mask needs the out array"):
+        grid.observation(env_mask=np.array([True, False, True]))
+
+
 def test_ground_hits_and_misses_are_optional():
     frame, poses = one_pixel_frame((0.5, 0.5, 0.5), 2.0, kind=1)
     grid = unit_grid()
