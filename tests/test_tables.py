@@ -515,16 +515,18 @@ def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
     def gap(metric):
         return 100 * (ours["summary"][metric]["mean"] - shipped["summary"][metric]["mean"])
 
+    from nbvtai.geometry.procedural import scene_group
+
     ours_by, shipped_by = _category_means(ours), _category_means(shipped)
-    houses = [g for g in ours_by if any(e["scene"].startswith("house_") and g in e["scene"] for e in ours["episodes"])]
-    objects = [g for g in ours_by if g not in houses]
+    houses = {scene_group(e["scene"]) for e in ours["episodes"] if e["scene"].startswith("house_")}
+    objects = set(ours_by) - houses
     leads = sum(ours_by[g] > shipped_by[g] for g in houses)
     claims = (
         f"{imitation['samples']:,} samples) and trains PPO for {teacher_steps:,} env steps after it "
         f"({round(teacher_s / 60)} minutes in all,",
         f"the clone starts at {teacher[0]:.2f} % AUC and PPO takes it to {teacher[102400]:.2f} % at 102,400 steps, "
         f"where the shipped run, trained from scratch, stood at {scratch[102400]:.2f} %; it ends at "
-        f"{teacher[teacher_steps]:.2f} %, the shipped run at {max(scratch.values()):.2f} % after "
+        f"{teacher[teacher_steps]:.2f} %, the shipped run at {scratch[max(scratch)]:.2f} % after "
         f"{max(scratch):,} steps.",
         f"The teacher's run is {gap('auc'):.2f} points of AUC above the shipped policy on val and "
         f"{-gap('final_coverage'):.2f} points below it in FCR:",

@@ -1,7 +1,7 @@
 # The orbit policy (configs/train_cpu.yaml) warm-started by imitation of a teacher before PPO, against the
 # shipped policy trained from scratch with the same settings (nbvtai/policies/pretrained/training/).
-# oracle-greedy sees the ground truth: a teacher for training only, the policy it leaves sees what every
-# policy sees. Its views are hemisphere candidates looking at the centre, which the orbit action reaches
+# oracle-greedy sees the ground truth: a teacher for training only; the student sees what every policy
+# sees. Its views are hemisphere candidates looking at the centre, which the orbit action reaches
 # but for azimuth steps beyond its range (clipped to the range's nearer end) and the top ring at 85 degrees
 # (clipped to 75). DAgger rounds label the states the clone itself reaches.
 # CPU study: `nbv experiment configs/experiments/orbit_teacher.yaml --out runs/orbit_teacher --budget 307200`
