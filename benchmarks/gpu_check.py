@@ -187,7 +187,7 @@ def raycast_speed(arch: str, cameras: int, side: int, repeats: int) -> None:
     from nbvtai.sim import Renderer, SceneBank
 
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from raycast import _best_of, ring_poses  # benchmarks/raycast.py: views 10-14 m from the centre
+    from raycast import _best_of_in_turn, ring_poses  # benchmarks/raycast.py: views 10-14 m from the centre
 
     mesh, _ = _scene()
     renderer = Renderer(SceneBank([mesh]), width=side, height=side, fov_deg=90.0, gray_size=0)
@@ -196,7 +196,7 @@ def raycast_speed(arch: str, cameras: int, side: int, repeats: int) -> None:
     renderer.render(poses[None], ids)  # compile and allocate
 
     def best(function) -> float:
-        return _best_of(function, repeats)
+        return _best_of_in_turn({"f": function}, repeats)["f"]
 
     rays = cameras * side * side
     ours = rays / best(lambda: renderer.render(poses[None], ids))

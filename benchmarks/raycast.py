@@ -6,18 +6,25 @@ thousand triangles), a ~100k-triangle sphere and a ~1M-triangle sphere, all at b
 BVH build time of the ~1M-triangle sphere (whose BVH the last table then renders); and the scene
 bank's bytes.
 
-    python benchmarks/raycast.py [--arch cpu] [--repeats 5]
+    python benchmarks/raycast.py [--arch cpu] [--repeats 5] [--against ../other-checkout]
 
 nbvtai's figure is the whole ``Renderer.render`` call (rays made on the device, depth + hit kind +
 triangle id as numpy arrays, no grayscale; it also intersects the ground plane z = 0); Embree's
 is ``cast_rays`` on the same rays, precomputed on the host (mesh only, t, ids, normals and barycentrics
-out). Each figure is the best of ``--repeats`` runs after a warm-up that compiles and allocates.
+out). Each figure is the best of ``--repeats`` runs after a warm-up that compiles and allocates; the runs
+of the two (or three) take turns, so that a busy spell of a shared machine slows them alike.
+
+``--against DIR`` also times the renderer of another checkout (its ``nbvtai/sim/raycast.py``, on this
+checkout's scene bank) on the same rays, in turn with the others, and prints the ratio of this checkout's
+rate to it: an A/B of a change to the traversal that the machine's noise between two runs would hide.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import time
+from pathlib import Path
 
 import numpy as np
 import open3d as o3d
@@ -76,37 +83,57 @@ def ring_poses(cameras: int, seed: int = 0) -> np.ndarray:
     return look_at_pose(positions, np.array([0.0, 0.0, 3.0]))
 
 
-def _best_of(function, repeats: int) -> float:
-    times = []
+def _best_of_in_turn(functions: dict[str, object], repeats: int) -> dict[str, float]:
+    """Best wall seconds of each function over ``repeats`` rounds, the functions taking turns in each round."""
+    best = {name: float("inf") for name in functions}
     for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        times.append(time.perf_counter() - start)
-    return min(times)
+        for name, function in functions.items():
+            start = time.perf_counter()
+            function()
+            best[name] = min(best[name], time.perf_counter() - start)
+    return best
 
 
-def _compare(mesh: Mesh, bank, repeats: int) -> None:
+def _renderer_class_of(checkout: Path):
+    """The ``Renderer`` class of another checkout's ``nbvtai/sim/raycast.py`` (imported under its own name)."""
+    path = checkout / "nbvtai" / "sim" / "raycast.py"
+    if not path.is_file():
+        raise SystemExit(f"--against {checkout}: no {path} there")
+    spec = importlib.util.spec_from_file_location("nbvtai_against_raycast", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.Renderer
+
+
+def _compare(mesh: Mesh, bank, repeats: int, against=None) -> None:
     """Print the table of one mesh: nbvtai's and Embree's rate on the same rays of every camera batch."""
     from nbvtai.sim import Renderer  # after backend.init
 
     embree = o3d.t.geometry.RaycastingScene()
     embree.add_triangles(o3d.core.Tensor(mesh.vertices), o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
     print(f"\n{mesh.name}: {mesh.num_triangles} triangles, {bank.total_nodes} BVH nodes")
-    print(f"{'case':<24}{'nbvtai Mrays/s':>16}{'Embree Mrays/s':>16}{'ratio':>8}")
+    extra = f"{'--against':>12}{'ratio':>8}" if against is not None else ""
+    print(f"{'case':<24}{'nbvtai Mrays/s':>16}{'Embree Mrays/s':>16}{'ratio':>8}{extra}")
     for name, cameras, side in CASES:
-        renderer = Renderer(bank, width=side, height=side, fov_deg=90.0, gray_size=0)
+        classes = {"ours": Renderer} if against is None else {"ours": Renderer, "against": against}
+        renderers = {key: cls(bank, width=side, height=side, fov_deg=90.0, gray_size=0) for key, cls in classes.items()}
         poses = ring_poses(cameras)
         directions = pixel_directions(poses, side, side, 90.0).reshape(-1, 3)
         origins = np.broadcast_to(poses[:, None, None, :3], (cameras, side, side, 3)).reshape(-1, 3)
         rays = o3d.core.Tensor(np.concatenate([origins, directions], axis=1).astype(np.float32))
         ids = np.zeros(1, dtype=np.int64)
-        renderer.render(poses[None], ids)  # compile and allocate before timing
+        for renderer in renderers.values():
+            renderer.render(poses[None], ids)  # compile and allocate before timing
         embree.cast_rays(rays)
+        calls = {key: (lambda r=renderer, p=poses, i=ids: r.render(p[None], i)) for key, renderer in renderers.items()}
+        calls["embree"] = lambda s=embree, r=rays: s.cast_rays(r)
         count = cameras * side * side
-        ours = count / _best_of(lambda r=renderer, p=poses, i=ids: r.render(p[None], i), repeats) / 1e6
-        theirs = count / _best_of(lambda s=embree, r=rays: s.cast_rays(r), repeats) / 1e6
+        rate = {key: count / seconds / 1e6 for key, seconds in _best_of_in_turn(calls, repeats).items()}
         label = f"({name}) {cameras} x {side}x{side}"
-        print(f"{label:<24}{ours:>16.1f}{theirs:>16.1f}{ours / theirs:>7.2f}x")
+        row = f"{label:<24}{rate['ours']:>16.1f}{rate['embree']:>16.1f}{rate['ours'] / rate['embree']:>7.2f}x"
+        if against is not None:
+            row += f"{rate['against']:>12.1f}{rate['ours'] / rate['against']:>7.2f}x"
+        print(row, flush=True)
 
 
 def main() -> None:
@@ -114,14 +141,21 @@ def main() -> None:
     parser.add_argument("--arch", default="auto", help="Taichi arch (auto, cpu, cuda, vulkan)")
     parser.add_argument("--repeats", type=int, default=5, help="timed runs per case; the best is printed")
     parser.add_argument("--build-triangles", type=int, default=1_000_000, help="triangles of the BVH build test")
+    parser.add_argument(
+        "--against", type=Path, default=None, help="another checkout whose renderer is timed in turn (an A/B)"
+    )
     args = parser.parse_args()
     arch = backend.init(args.arch)
     from nbvtai.sim import SceneBank
 
+    against = None if args.against is None else _renderer_class_of(args.against)
+
     print(f"nbvtai on {arch}; Open3D {o3d.__version__} RaycastingScene (Embree) on the CPU")
+    if args.against is not None:
+        print(f"--against: the renderer of {args.against}")
     print(f"host: {backend.host_description()}")
     for mesh in (building_mesh(), sphere_mesh(158)):
-        _compare(mesh, SceneBank([mesh]), args.repeats)
+        _compare(mesh, SceneBank([mesh]), args.repeats, against)
 
     # BVH build: a UV sphere of about the requested number of triangles, then its ray-cast table.
     resolution = int(np.sqrt(args.build_triangles / 4)) + 1  # a UV sphere has about 4 r^2 triangles
@@ -131,7 +165,7 @@ def main() -> None:
     bvh = build_bvh(corners)
     elapsed = time.perf_counter() - start
     print(f"\nBVH build: {len(corners)} triangles in {elapsed:.2f} s ({bvh.num_nodes} nodes, depth {bvh.depth})")
-    _compare(big, SceneBank([big], bvhs=[bvh]), args.repeats)
+    _compare(big, SceneBank([big], bvhs=[bvh]), args.repeats, against)
 
     # Scene bank memory: 256 scenes of ~5k triangles (the building, repeated).
     house = building_mesh()

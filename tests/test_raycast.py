@@ -201,6 +201,23 @@ def test_render_matches_open3d(bank, renderer, scene):
     assert np.all(depth[kind == 0] == 0.0) and np.all(triangle[kind != 2] == -1)
 
 
+def test_depth_first_and_breadth_first_cuts_find_the_same_hits(bank, renderer, monkeypatch):
+    """Each scene's cut walk is picked by its size; forcing the other walk on every scene changes no pixel."""
+    from nbvtai.sim import raycast
+
+    sizes = {name: make().num_triangles for name, make in MESHES.items()}
+    assert sizes["fine_sphere"] > raycast._BREADTH_FIRST_TRIANGLES > sizes["building"]  # both walks are tested
+    poses = np.broadcast_to(_poses()[None], (len(MESHES),) + _poses().shape)
+    scenes = np.arange(len(MESHES))
+    default = renderer.render(poses, scenes)
+    for threshold in (0, 2**31 - 1):  # every scene breadth first, then every scene depth first
+        monkeypatch.setattr(raycast, "_BREADTH_FIRST_TRIANGLES", threshold)
+        forced = Renderer(bank, width=SIZE, height=SIZE, fov_deg=90.0, gray_size=32, near=0.001, far=FAR_M)
+        frame = forced.render(poses, scenes)  # a new renderer compiles its kernel with the patched threshold
+        for key in ("depth", "hit_kind", "triangle_id", "gray"):
+            assert np.array_equal(frame[key], default[key]), (threshold, key)
+
+
 def test_render_rays_matches_open3d_on_identical_rays(bank, renderer):
     mesh = _subdivided_sphere()
     rng = np.random.default_rng(0)

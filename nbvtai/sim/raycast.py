@@ -9,7 +9,8 @@ parameter of a hit *is* its z-depth; ``near`` and ``far`` bound
 that z-depth.
 
 Traversal: one thread renders an 8 x 8 tile of pixels. It first walks the BVH once with the tile's
-frustum (the cone of its rays, from the shared camera origin) and keeps a *cut*: at most
+frustum (the cone of its rays, from the shared camera origin; depth first on small scenes, breadth first
+on large ones) and keeps a *cut*: at most
 ``_CUT_SIZE`` subtrees that hold every hit of the tile's rays, sorted by a lower bound on their
 z-depth. Each subtree's image-plane rectangle is tested once per column and once per row of the tile
 (a ray's offset a depends on its column only, b on its row only), which gives every column and row a
@@ -64,6 +65,10 @@ _TILE = 8
 """Side in pixels of the square tiles of both images; one thread renders a tile, after one frustum walk."""
 _CUT_SIZE = 32
 """Most subtrees in a tile's frustum cut (the BVH nodes the tile's rays start from); at most 32, the bits of a mask."""
+assert _CUT_SIZE <= _STACK_SIZE, "the cut's breadth-first queue lives in the traversal stack"
+_BREADTH_FIRST_TRIANGLES = 8192
+"""Scenes with more triangles fill each tile's cut breadth first, smaller ones depth first (faster on each:
+results/benchmarks/cpu-2core.txt, 2026-12-21, from about 10k triangles up the breadth-first cut wins)."""
 _RECT_SLACK = 1e-5
 """Relative slack on a subtree's image-plane rectangle (its sides are ratios of rounded dot products)."""
 _RECT_MIN_DEPTH = 1e-3
@@ -420,7 +425,7 @@ class Renderer:
         return inside, lower
 
     @ti.func
-    def _frustum_cut(
+    def _depth_first_cut(
         self,
         root,
         origin,
@@ -436,12 +441,11 @@ class Renderer:
         stack_node: ti.template(),
         stack_entry: ti.template(),
     ):
-        """The tile's cut: subtrees that together hold every hit of the tile's rays, by z-depth bound.
+        """The cut of a small scene, unsorted: a depth-first walk of the BVH with the tile's frustum.
 
-        A depth-first walk of the BVH with the tile's frustum, nearer child first: leaves inside the
-        frustum join the cut; once the cut (with the pending stack) would overflow, the current and
-        pending subtrees join it unexpanded. Returns the number of entries, sorted by their z-depth
-        lower bound, so that a ray may stop at the first entry that lies behind its best hit.
+        Nearer child first: leaves inside the frustum join the cut; once the cut (with the pending
+        stack) would overflow, the current and pending subtrees join it unexpanded. Returns the number
+        of entries.
         """
         count = 0
         top = 0
@@ -478,7 +482,100 @@ class Renderer:
             if node < 0 and top > 0:
                 top -= 1
                 node, bound = stack_node[top], stack_entry[top]
-        # Insertion sort by bound; the nearer-first walk leaves the list almost sorted.
+        return count
+
+    @ti.func
+    def _breadth_first_cut(
+        self,
+        root,
+        origin,
+        forward,
+        n0,
+        n1,
+        n2,
+        n3,
+        near,
+        t_far,
+        cut_node: ti.template(),
+        cut_bound: ti.template(),
+        stack_node: ti.template(),
+        stack_entry: ti.template(),
+    ):
+        """The cut of a large scene, unsorted: a breadth-first walk of the BVH with the tile's frustum.
+
+        A first-in first-out queue of subtrees (in ``stack_node`` / ``stack_entry``, used as a ring of
+        ``_CUT_SIZE`` entries) starts at the root; a popped inner node queues those of its children inside
+        the frustum, a popped leaf joins the cut, and once the cut with the queue would overflow every
+        popped subtree joins it unexpanded. Returns the number of entries.
+        """
+        count = 0
+        head = 0
+        queued = 0
+        inside, bound = self._frustum_box(root, origin, forward, n0, n1, n2, n3, near, t_far)
+        if inside:
+            stack_node[0], stack_entry[0] = root, bound
+            queued = 1
+        while queued > 0:
+            node, bound = stack_node[head], stack_entry[head]
+            head = (head + 1) % _CUT_SIZE
+            queued -= 1
+            # Expanding adds at most one entry net (two children for the node); the cut stays <= _CUT_SIZE.
+            if ti.bit_cast(self.bank.nodes[node][7], ti.i32) > 0 or count + queued + 2 > _CUT_SIZE:
+                cut_node[count], cut_bound[count] = node, bound
+                count += 1
+            else:
+                left = node + 1
+                right = ti.bit_cast(self.bank.nodes[node][6], ti.i32)
+                in_left, left_bound = self._frustum_box(left, origin, forward, n0, n1, n2, n3, near, t_far)
+                in_right, right_bound = self._frustum_box(right, origin, forward, n0, n1, n2, n3, near, t_far)
+                if in_left:
+                    tail = (head + queued) % _CUT_SIZE
+                    stack_node[tail], stack_entry[tail] = left, left_bound
+                    queued += 1
+                if in_right:
+                    tail = (head + queued) % _CUT_SIZE
+                    stack_node[tail], stack_entry[tail] = right, right_bound
+                    queued += 1
+        return count
+
+    @ti.func
+    def _frustum_cut(
+        self,
+        scene,
+        origin,
+        forward,
+        n0,
+        n1,
+        n2,
+        n3,
+        near,
+        t_far,
+        cut_node: ti.template(),
+        cut_bound: ti.template(),
+        stack_node: ti.template(),
+        stack_entry: ti.template(),
+    ):
+        """The tile's cut: subtrees that together hold every hit of the tile's rays, by z-depth bound.
+
+        Returns the number of entries, sorted by their z-depth lower bound, so that a ray may stop at the
+        first entry that lies behind its best hit. The walk that fills the cut depends on the scene's size
+        (``_BREADTH_FIRST_TRIANGLES``). Depth first, a cut that fills holds the leaves of one path and
+        the large siblings pending along it, which most rays then walk from near the root; breadth first,
+        it is one level of the tree (or near it) wherever it fills: subtrees of similar size, each seen
+        by a few of the tile's rays. On a scene of a few thousand triangles most tiles' cuts hold every
+        leaf they see either way, and the depth-first walk, which needs no queue, is a few per cent faster.
+        """
+        root = self.bank.scene_root[scene]
+        count = 0
+        if self.bank.scene_triangles[scene] > _BREADTH_FIRST_TRIANGLES:
+            count = self._breadth_first_cut(
+                root, origin, forward, n0, n1, n2, n3, near, t_far, cut_node, cut_bound, stack_node, stack_entry
+            )
+        else:
+            count = self._depth_first_cut(
+                root, origin, forward, n0, n1, n2, n3, near, t_far, cut_node, cut_bound, stack_node, stack_entry
+            )
+        # Insertion sort by bound (at most _CUT_SIZE entries).
         for k in range(1, count):
             held_node, held_bound = cut_node[k], cut_bound[k]
             m = k
@@ -605,7 +702,7 @@ class Renderer:
             cut_node = ti.Vector([0] * _CUT_SIZE, dt=ti.i32)
             cut_bound = ti.Vector([0.0] * _CUT_SIZE, dt=ti.f32)
             cut_count = self._frustum_cut(
-                self.bank.scene_root[scene_ids[env]],
+                scene_ids[env],
                 origin,
                 forward,
                 n0,

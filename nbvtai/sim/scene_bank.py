@@ -12,7 +12,8 @@ Device layout, chosen for the traversal in :mod:`nbvtai.sim.raycast`:
 - ``triangles`` (T, 9) float32 in leaf order, pre-gathered for Moller-Trumbore: v0, e1 = v1 - v0,
   e2 = v2 - v0; plus ``tri_albedo`` (float32) and ``tri_id`` (int32, the index into the *original*
   mesh's triangle array).
-- per scene: ``scene_root`` (int32, global index of the root node).
+- per scene: ``scene_root`` (int32, global index of the root node) and ``scene_triangles`` (int32, its
+  triangle count, which picks the renderer's frustum-cut order).
 - colour, in leaf order: ``tri_color`` (RGB float32 in [0, 1], the base colour), ``tri_texture``
   (int32 global texture index, -1 for none) and ``tri_uv`` (6 float32: u, v of the three corners).
   A bank without colours (``has_color`` False) or without textures (``has_textures`` False) holds one
@@ -147,6 +148,7 @@ class SceneBank:
         self.tri_albedo = fields.scalar(ti.f32, self.total_triangles)
         self.tri_id = fields.scalar(ti.i32, self.total_triangles)
         self.scene_root = fields.scalar(ti.i32, self.num_scenes)
+        self.scene_triangles = fields.scalar(ti.i32, self.num_scenes)
         self.tri_color = fields.vector(3, ti.f32, len(colors))
         self.tri_texture = fields.scalar(ti.i32, len(textures))
         self.tri_uv = fields.vector(6, ti.f32, len(uv))
@@ -159,6 +161,7 @@ class SceneBank:
         self.tri_albedo.from_numpy(np.clip(np.concatenate(albedo_all), 0.0, 1.0))
         self.tri_id.from_numpy(np.concatenate(ids_all))
         self.scene_root.from_numpy(node_offsets.astype(np.int32))
+        self.scene_triangles.from_numpy(self.num_triangles.astype(np.int32))
         self.tri_color.from_numpy(np.clip(colors, 0.0, 1.0).astype(np.float32))
         self.tri_texture.from_numpy(textures)
         self.tri_uv.from_numpy(uv)
