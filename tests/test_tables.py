@@ -492,15 +492,21 @@ def test_readme_claims_about_the_scan_rl_policy_follow_its_reports_and_logs():
     _assert_readme_says(claims)
 
 
-def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
-    folder = ROOT / "results" / "orbit_teacher"
-    references = sorted((folder / "val_reference").glob("*.json"))
-    variant = folder / "variants" / "oracle_greedy_teacher"
-    reports = [*references, variant / "eval_val.json"]
+def _assert_val_study_table(report: Path, section: str) -> None:
+    """The README's table ``section`` is nbv table of a val study's report beside the val references
+    (results/orbit_teacher/val_reference/: the shipped policy and two baselines, the evaluation camera, T = 30)."""
+    references = sorted((ROOT / "results" / "orbit_teacher" / "val_reference").glob("*.json"))
+    reports = [*references, report]
     assert {(read_report(p)["split"], read_report(p)["views"]) for p in reports} == {("val", 30)}
     result = runner.invoke(app, ["table", *map(str, reports)])
     assert result.exit_code == 0, result.output
-    assert readme_table(ROOT.joinpath("README.md").read_text(), section="orbit_teacher_val") == result.stdout.strip()
+    assert readme_table(ROOT.joinpath("README.md").read_text(), section=section) == result.stdout.strip()
+
+
+def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
+    folder = ROOT / "results" / "orbit_teacher"
+    variant = folder / "variants" / "oracle_greedy_teacher"
+    _assert_val_study_table(variant / "eval_val.json", "orbit_teacher_val")
 
     teacher_run, teacher_steps, teacher_s = _training_record(variant)
     scratch_run, _, _ = _training_record(ROOT / "nbvtai" / "policies" / "pretrained" / "training")
@@ -533,4 +539,46 @@ def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
         f"it leads on {leads} of the {len(houses)} house families and trails on all {len(objects)} object categories",
     )
     assert all(ours_by[g] < shipped_by[g] for g in objects)
+    _assert_readme_says(claims)
+
+
+def test_readme_training_set_table_and_claims_follow_its_reports_and_logs():
+    folder = ROOT / "results" / "training_set" / "variants" / "houses_only"
+    _assert_val_study_table(folder / "eval_val.json", "training_set_val")
+
+    houses_run, steps, seconds = _training_record(folder)
+    shipped_run, shipped_steps, _ = _training_record(ROOT / "nbvtai" / "policies" / "pretrained" / "training")
+    assert steps == shipped_steps
+    ours_curve = {int(row["step"]): 100 * float(row["auc"]) for row in houses_run}
+    shipped_curve = {int(row["step"]): 100 * float(row["auc"]) for row in shipped_run}
+    assert ours_curve.keys() == shipped_curve.keys()
+    trail = [shipped_curve[s] - ours_curve[s] for s in ours_curve]
+    assert min(trail) > 0  # the houses-only run trails at every periodic evaluation
+
+    def split_means(report: dict, metric: str) -> tuple[float, float]:
+        """Mean of ``metric`` in percent over the report's houses, then over its objects."""
+        houses = [e[metric] for e in report["episodes"] if e["scene"].startswith("house_")]
+        others = [e[metric] for e in report["episodes"] if not e["scene"].startswith("house_")]
+        assert len(houses) == 32 and len(others) == 16
+        return 100 * float(np.mean(houses)), 100 * float(np.mean(others))
+
+    ours = read_report(folder / "eval_val.json")
+    shipped = read_report(ROOT / "results" / "orbit_teacher" / "val_reference" / "gennbv_cpu.json")
+    (house_auc, object_auc), (shipped_house_auc, shipped_object_auc) = (split_means(r, "auc") for r in (ours, shipped))
+    house_fcr, shipped_house_fcr = split_means(ours, "final_coverage")[0], split_means(shipped, "final_coverage")[0]
+    before = read_report(ROOT / "results" / "training" / "orbit_houses_only" / "test_textured.json")
+    shipped_test = read_report(ROOT / "results" / "gennbv_cpu.json")
+    claims = (
+        f"budget ({steps:,} env steps) on the 256 training houses alone ({round(seconds / 60)} minutes on",
+        f"by {min(trail):.2f} to {max(trail):.2f} points of AUC, and end at {ours_curve[steps]:.2f} % against "
+        f"{shipped_curve[steps]:.2f} %.",
+        f"On the 32 val houses the houses-only run is {house_auc - shipped_house_auc:.2f} points of AUC above the "
+        f"shipped policy ({house_auc:.2f} against {shipped_house_auc:.2f} %) and {house_fcr - shipped_house_fcr:.2f} "
+        f"points above it in FCR; on the 16 val objects, of the seven training categories, it is "
+        f"{shipped_object_auc - object_auc:.2f} points below ({object_auc:.2f} against {shipped_object_auc:.2f} %).",
+        "The policy shipped before is "
+        f"{100 * (before['summary']['auc']['mean'] - shipped_test['summary']['auc']['mean']):.2f} points above the "
+        "shipped one on the test houses;",
+    )
+    assert ours["summary"]["auc"]["mean"] < shipped["summary"]["auc"]["mean"]  # so the shipped policy stays
     _assert_readme_says(claims)

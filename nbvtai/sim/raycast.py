@@ -67,8 +67,8 @@ _CUT_SIZE = 32
 """Most subtrees in a tile's frustum cut (the BVH nodes the tile's rays start from); at most 32, the bits of a mask."""
 assert _CUT_SIZE <= _STACK_SIZE, "the cut's breadth-first queue lives in the traversal stack"
 _BREADTH_FIRST_TRIANGLES = 8192
-"""Scenes with more triangles fill each tile's cut breadth first, smaller ones depth first (faster on each:
-results/benchmarks/cpu-2core.txt, 2026-12-21, from about 10k triangles up the breadth-first cut wins)."""
+"""Scenes with more triangles fill each tile's cut breadth first, smaller ones depth first: the faster walk on
+each side (results/benchmarks/cpu-2core.txt, 2026-12-21: breadth first wins from about 10k triangles up)."""
 _RECT_SLACK = 1e-5
 """Relative slack on a subtree's image-plane rectangle (its sides are ratios of rounded dot products)."""
 _RECT_MIN_DEPTH = 1e-3
@@ -562,8 +562,8 @@ class Renderer:
         (``_BREADTH_FIRST_TRIANGLES``). Depth first, a cut that fills holds the leaves of one path and
         the large siblings pending along it, which most rays then walk from near the root; breadth first,
         it is one level of the tree (or near it) wherever it fills: subtrees of similar size, each seen
-        by a few of the tile's rays. On a scene of a few thousand triangles most tiles' cuts hold every
-        leaf they see either way, and the depth-first walk, which needs no queue, is a few per cent faster.
+        by a few of the tile's rays. On scenes of a few thousand triangles the depth-first walk is the
+        faster by a few per cent (results/benchmarks/cpu-2core.txt).
         """
         root = self.bank.scene_root[scene]
         count = 0
