@@ -425,6 +425,15 @@ class Renderer:
         return inside, lower
 
     @ti.func
+    def _frustum_children(self, node, origin, forward, n0, n1, n2, n3, near, t_far):
+        """Both children of inner ``node``, each with :meth:`_frustum_box`'s verdict and z-depth bound."""
+        left = node + 1
+        right = ti.bit_cast(self.bank.nodes[node][6], ti.i32)
+        in_left, left_bound = self._frustum_box(left, origin, forward, n0, n1, n2, n3, near, t_far)
+        in_right, right_bound = self._frustum_box(right, origin, forward, n0, n1, n2, n3, near, t_far)
+        return left, in_left, left_bound, right, in_right, right_bound
+
+    @ti.func
     def _depth_first_cut(
         self,
         root,
@@ -461,10 +470,9 @@ class Renderer:
                 count += 1
                 node = -1
             else:
-                left = node + 1
-                right = ti.bit_cast(self.bank.nodes[node][6], ti.i32)
-                in_left, left_bound = self._frustum_box(left, origin, forward, n0, n1, n2, n3, near, t_far)
-                in_right, right_bound = self._frustum_box(right, origin, forward, n0, n1, n2, n3, near, t_far)
+                left, in_left, left_bound, right, in_right, right_bound = self._frustum_children(
+                    node, origin, forward, n0, n1, n2, n3, near, t_far
+                )
                 if in_left and in_right:
                     if left_bound <= right_bound:
                         node, bound = left, left_bound
@@ -524,10 +532,9 @@ class Renderer:
                 cut_node[count], cut_bound[count] = node, bound
                 count += 1
             else:
-                left = node + 1
-                right = ti.bit_cast(self.bank.nodes[node][6], ti.i32)
-                in_left, left_bound = self._frustum_box(left, origin, forward, n0, n1, n2, n3, near, t_far)
-                in_right, right_bound = self._frustum_box(right, origin, forward, n0, n1, n2, n3, near, t_far)
+                left, in_left, left_bound, right, in_right, right_bound = self._frustum_children(
+                    node, origin, forward, n0, n1, n2, n3, near, t_far
+                )
                 if in_left:
                     tail = (head + queued) % _CUT_SIZE
                     stack_node[tail], stack_entry[tail] = left, left_bound
