@@ -84,12 +84,18 @@ def ring_poses(cameras: int, seed: int = 0) -> np.ndarray:
 
 
 def _best_of_in_turn(functions: dict[str, object], repeats: int) -> dict[str, float]:
-    """Best wall seconds of each function over ``repeats`` rounds, the functions taking turns in each round."""
+    """Best wall seconds of each function over ``repeats`` rounds, the functions taking turns in each round.
+
+    Each round starts one function further on, so that every function runs in every slot equally often:
+    timed against itself in a fixed order, the renderer in the second slot read 0-5 % faster.
+    """
     best = {name: float("inf") for name in functions}
-    for _ in range(repeats):
-        for name, function in functions.items():
+    names = list(functions)
+    for round_index in range(repeats):
+        shift = round_index % len(names)
+        for name in names[shift:] + names[:shift]:
             start = time.perf_counter()
-            function()
+            functions[name]()
             best[name] = min(best[name], time.perf_counter() - start)
     return best
 

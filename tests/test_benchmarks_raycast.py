@@ -41,8 +41,9 @@ def test_against_a_folder_without_a_renderer_names_the_missing_file(tmp_path):
         bench._renderer_class_of(tmp_path)
 
 
-def test_functions_take_turns_and_each_gets_its_best_time():
+def test_functions_take_turns_in_rotating_order_and_each_gets_its_best_time():
     calls = []
-    best = bench._best_of_in_turn({"a": lambda: calls.append("a"), "b": lambda: calls.append("b")}, repeats=3)
-    assert calls == ["a", "b"] * 3
-    assert set(best) == {"a", "b"} and all(np.isfinite(seconds) and seconds >= 0.0 for seconds in best.values())
+    functions = {name: (lambda n=name: calls.append(n)) for name in "abc"}
+    best = bench._best_of_in_turn(functions, repeats=4)
+    assert "".join(calls) == "abc" + "bca" + "cab" + "abc"  # each round starts one further on: every slot in turn
+    assert set(best) == set("abc") and all(np.isfinite(seconds) and seconds >= 0.0 for seconds in best.values())
