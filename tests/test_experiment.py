@@ -1,5 +1,6 @@
 """nbv experiment: strict experiment files, the plan guard, and an end-to-end run that resumes a killed variant."""
 
+import dataclasses
 import hashlib
 import json
 from pathlib import Path
@@ -9,7 +10,7 @@ import yaml
 from typer.testing import CliRunner
 
 from cli.main import app
-from nbvtai.config import ConfigError, TrainConfig
+from nbvtai.config import ConfigError, TrainConfig, load_config
 from nbvtai.experiment import ExperimentError, apply_budget, load_experiment, prepare_folder
 from nbvtai.tables import readme_table
 
@@ -54,13 +55,14 @@ def _digests(folder: Path) -> dict[str, tuple[str, int]]:
 
 @pytest.mark.parametrize("path", sorted(EXPERIMENTS.glob("*.yaml")), ids=lambda p: p.stem)
 def test_shipped_experiments_load_with_the_published_figures(path):
-    # The paper's studies carry its figures; nbvtai's own studies (orbit_teacher and training_set, selected
-    # on val alone) carry none and claim none.
+    # The paper's studies carry its figures; nbvtai's own studies (orbit_teacher, training_set and
+    # training_camera, selected on val alone) carry none and claim none.
     experiment = load_experiment(path)
     paper_studies = {
         "ablation", "occupancy_threshold", "occupancy_ratio", "training_objects", "gray_history",
         "scan_rl_representation"}  # fmt: skip
-    assert {path.stem for path in EXPERIMENTS.glob("*.yaml")} == {*paper_studies, "orbit_teacher", "training_set"}
+    assert {path.stem for path in EXPERIMENTS.glob("*.yaml")} == {
+        *paper_studies, "orbit_teacher", "training_set", "training_camera"}  # fmt: skip
     for variant in experiment.variants:
         assert variant.eval_config is not None and variant.eval_config.camera.depth_width == 200
     if path.stem not in paper_studies:
@@ -117,6 +119,17 @@ def test_the_occupancy_and_training_set_studies_set_what_the_supplement_varies()
     gray = load_experiment(EXPERIMENTS / "gray_history.yaml")
     assert [v.config.env.episode.gray_history for v in gray.variants] == [2, 6]
     assert all(not v.config.policy.use_grid and not v.config.policy.use_poses for v in gray.variants)
+
+
+def test_the_training_camera_study_trains_with_the_evaluation_camera_and_changes_nothing_else():
+    study = load_experiment(EXPERIMENTS / "training_camera.yaml")
+    (variant,) = study.variants
+    base = load_config(EXPERIMENTS.parent / "train_cpu.yaml", TrainConfig)
+    trained, evaluated = variant.config.env, variant.eval_config
+    assert (trained.camera, trained.coverage) == (evaluated.camera, evaluated.coverage)
+    assert (trained.camera, trained.coverage) != (base.env.camera, base.env.coverage)
+    same_env = dataclasses.replace(trained, camera=base.env.camera, coverage=base.env.coverage)
+    assert dataclasses.replace(variant.config, env=same_env) == base
 
 
 def test_budget_scales_the_length_and_keeps_a_checkpoint_and_an_evaluation_within_it():
