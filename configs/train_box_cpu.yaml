@@ -7,8 +7,9 @@
 #   drone stays within 0.5 m of the widest walls, and the hemisphere baselines' views are clipped to the
 #   square (uniform-hemisphere on the first 24 training houses, configs/eval_cpu.yaml: AUC 88.2 % with
 #   these bounds, 64.8 % with the released ones).
-# - Camera, coverage voxel, episode length and PPO settings: those of configs/train_cpu.yaml (a 96 x 96
-#   depth camera scored on 0.3 m voxels, T = 30, gamma 0.95), sized for a CPU budget of about 1 M steps
+# - Camera, coverage voxel, episode length and PPO settings: those configs/train_cpu.yaml had when this
+#   policy was trained (a 96 x 96 depth camera scored on 0.3 m voxels, T = 30, gamma 0.95; the orbit
+#   preset has trained with the evaluation camera since), sized for a CPU budget of about 1 M steps
 #   against the paper's 32.8 M.
 # - Warm start: the teacher's views are the policy's starting point; the spread (log std -2.0: 0.135 of
 #   the box, 1.6 m in x and y, 24 degrees of yaw) lets PPO explore around them. Two DAgger rounds let the

@@ -1,16 +1,17 @@
 # Training sized for a 2-core CPU (about 1 M steps in 2 hours against the paper's 32.8 M on a V100).
-# - Camera: the policy's observation (20^3 grid, 64 x 64 grayscale, poses) does not depend on the depth
-#   camera, so training renders depth at 96 x 96. By docs/design.md's rule a depth pixel at 12 m then covers
-#   2 x 12 x tan(45 deg) / 96 = 0.25 m, so coverage (the reward) is scored on 0.3 m voxels; evaluation
-#   uses its own camera and voxel (configs/eval_cpu.yaml or the paper's) and states both.
+# - Camera: the evaluation camera and voxel (configs/eval_cpu.yaml: 200 x 200 depth, 0.2 m coverage voxels),
+#   so the reward (20 x the coverage gain) is the score evaluation reports. On a CPU the PPO update, not the
+#   env, bounds training, so this camera trains about as fast as a 96 x 96 one on 0.3 m voxels; the
+#   policy trained on that coarser camera scored 0.38 points lower in val AUC
+#   (configs/experiments/training_camera.yaml, README "The training camera of the orbit policy").
 # - Action: the orbit box (see nbvtai.envs.core.PoseSpace): every action looks at the building and the
 #   zero action circles it, where the paper's box starts a policy inside the building.
 # - Exploration: a small initial standard deviation (0.2 of the box: 6.5 degrees of elevation, 18 of azimuth
 #   step) and no entropy bonus. Evaluation uses the deterministic mean; with a wide Gaussian (0.37) the
 #   noise itself spread the views over elevations while the mean learnt a single ring at 25 degrees, so
 #   the spread has to come from the mean.
-# - Episodes of T = 30 views, the evaluation protocol for houses. At 0.3 m voxels nearly every policy ends
-#   near 96 % coverage, so the return (20 x the gain) hardly tells a good order of views from a poor one;
+# - Episodes of T = 30 views, the evaluation protocol for houses. Nearly every policy ends near 96 %
+#   coverage, so the return (20 x the gain) tells a good order of views from a poor one only weakly;
 #   gamma 0.95 weighs early gains as AUC does (AUC weighs the gain of view t by (T - t + 1) / T), and the
 #   released learning rate (1e-4) keeps the policy from drifting on the weak signal (at 3e-4 the
 #   evaluation AUC peaked early and fell from there).
@@ -33,8 +34,8 @@ eval_scenes: 0
 eval_split: val
 env:
   arch: cpu
-  camera: {depth_width: 96, depth_height: 96, fov_deg: 90.0, gray_size: 64}
-  coverage: {voxel_size_m: 0.3}
+  camera: {depth_width: 200, depth_height: 200, fov_deg: 90.0, gray_size: 64}
+  coverage: {voxel_size_m: 0.2}
   action: {kind: orbit}
   episode: {max_steps: 30, gray_history: 5}
 ppo:

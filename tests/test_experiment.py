@@ -121,15 +121,24 @@ def test_the_occupancy_and_training_set_studies_set_what_the_supplement_varies()
     assert all(not v.config.policy.use_grid and not v.config.policy.use_poses for v in gray.variants)
 
 
-def test_the_training_camera_study_trains_with_the_evaluation_camera_and_changes_nothing_else():
-    study = load_experiment(EXPERIMENTS / "training_camera.yaml")
-    (variant,) = study.variants
+def test_the_camera_studies_train_with_the_camera_they_say_and_change_nothing_else():
     base = load_config(EXPERIMENTS.parent / "train_cpu.yaml", TrainConfig)
-    trained, evaluated = variant.config.env, variant.eval_config
-    assert (trained.camera, trained.coverage) == (evaluated.camera, evaluated.coverage)
-    assert (trained.camera, trained.coverage) != (base.env.camera, base.env.coverage)
-    same_env = dataclasses.replace(trained, camera=base.env.camera, coverage=base.env.coverage)
-    assert dataclasses.replace(variant.config, env=same_env) == base
+    study = load_experiment(EXPERIMENTS / "training_camera.yaml")
+    coarse, fine = study.variants
+    # The shipped recipe trains with the evaluation camera and voxel: the study's evaluation_camera variant.
+    assert (fine.name, fine.config) == ("evaluation_camera", base)
+    assert (base.env.camera, base.env.coverage) == (fine.eval_config.camera, fine.eval_config.coverage)
+    # The camera of before (96 x 96 depth, 0.3 m voxels) is the one change of the other variant, and the
+    # studies of that time pin it, so that a rerun reproduces their records.
+    assert (coarse.config.env.camera.depth_width, coarse.config.env.coverage.voxel_size_m) == (96, 0.3)
+    same_env = dataclasses.replace(coarse.config.env, camera=base.env.camera, coverage=base.env.coverage)
+    assert dataclasses.replace(coarse.config, env=same_env) == base
+    for name in ("training_set", "orbit_teacher"):
+        (variant,) = load_experiment(EXPERIMENTS / f"{name}.yaml").variants
+        assert (variant.config.env.camera, variant.config.env.coverage) == (
+            coarse.config.env.camera,
+            coarse.config.env.coverage,
+        )
 
 
 def test_budget_scales_the_length_and_keeps_a_checkpoint_and_an_evaluation_within_it():

@@ -1,13 +1,16 @@
 """nbv table: reports of nbv eval as the README's markdown results table."""
 
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 from typer.testing import CliRunner
 
 from cli.main import app
+from nbvtai.config import TrainConfig, load_config
 from nbvtai.reports import read_report
 from nbvtai.tables import (
     README_BEGIN,
@@ -405,33 +408,46 @@ def test_readme_claims_about_the_shipped_policy_follow_its_reports():
     real, real_uniform, real_greedy = (
         load("real", f"{n}.json") for n in ("gennbv_cpu", "uniform-hemisphere", "greedy-ig")
     )
+    # The two policies shipped before: the coarse camera's (the same recipe with a 96 x 96 camera on 0.3 m
+    # voxels) and, before it, the houses-only one.
+    coarse = {
+        name: load("training", "orbit_coarse_camera", f"{name}.json") for name in ("test", "test_objects", "real")
+    }
     before = {
         name: load("training", "orbit_houses_only", f"{name}.json")
         for name in ("test_textured", "test_objects", "real")
     }
-    assert {(before[n]["split"], before[n]["dataset"]) for n in before} == {
-        ("test", "data/default"),
-        ("test_objects", "data/default"),
-        ("test", "data/real"),
-    }
+    for earlier in (coarse, before):
+        assert {(earlier[n]["split"], earlier[n]["dataset"]) for n in earlier} == {
+            ("test", "data/default"),
+            ("test_objects", "data/default"),
+            ("test", "data/real"),
+        }
     claims = (
         f"It beats `uniform-hemisphere` on {wins} of the {len(houses['episodes'])} test houses, by "
         f"{mean(houses, 'auc') - mean(uniform, 'auc'):.1f} points of AUC on average, and ends "
         f"{mean(uniform, 'final_coverage') - mean(houses, 'final_coverage'):.1f} points below it in FCR;",
+        f"scored {mean(coarse['test'], 'auc'):.2f} % AUC on the same test houses; its record and reports are in "
+        "`results/training/orbit_coarse_camera/`.",
         f"scores {mean(before['test_textured'], 'auc'):.2f} % AUC on the same test houses, above this one;",
         f"is {mean(objects_uniform, 'auc') - mean(objects, 'auc'):.1f} points of AUC below `uniform-hemisphere` on "
         f"these three and {mean(objects, 'final_coverage') - mean(objects_uniform, 'final_coverage'):.1f} points "
         "above it in FCR, and beats `greedy-ig` on both.",
         f"it is {ours['ring'] - theirs['ring']:.1f} points of AUC above `uniform-hemisphere` on the rings, "
-        f"{theirs['canopy'] - ours['canopy']:.1f} below it on the canopies and {theirs['shell'] - ours['shell']:.1f} "
-        "below it on the shells.",
-        f"scored {mean(before['test_objects'], 'auc'):.2f} % AUC on the same objects",
+        f"{theirs['canopy'] - ours['canopy']:.1f} below it on the canopies and {ours['shell'] - theirs['shell']:.1f} "
+        "above it on the shells.",
+        "The policy shipped before it, trained with the coarser camera, scored "
+        f"{mean(coarse['test_objects'], 'auc'):.2f} % AUC on the same objects",
+        f"the houses-only policy before that one {mean(before['test_objects'], 'auc'):.2f} %",
         f"The shipped policy is {mean(real_uniform, 'auc') - mean(real, 'auc'):.1f} points of AUC below "
         f"`uniform-hemisphere` and {mean(real, 'auc') - mean(real_greedy, 'auc'):.1f} above `greedy-ig`, and below "
         "both in FCR;",
-        f"scored {mean(before['real'], 'auc'):.2f} % AUC and {mean(before['real'], 'final_coverage'):.2f} % FCR on the "
-        "same meshes",
+        f"the policy shipped before it scored {mean(coarse['real'], 'auc'):.2f} % AUC and "
+        f"{mean(coarse['real'], 'final_coverage'):.2f} % FCR on the same meshes",
+        f"the houses-only policy before that one {mean(before['real'], 'auc'):.2f} % AUC and "
+        f"{mean(before['real'], 'final_coverage'):.2f} % FCR",
     )
+    assert ours["shell"] > theirs["shell"] and ours["canopy"] < theirs["canopy"]
     assert all(mean(objects, m) > mean(objects_greedy, m) for m in ("auc", "final_coverage"))
     assert mean(real, "final_coverage") < min(mean(r, "final_coverage") for r in (real_uniform, real_greedy))
     _assert_readme_says(claims)
@@ -441,17 +457,22 @@ def test_readme_claims_about_the_shipped_policys_training_follow_its_logs():
     training = ROOT / "nbvtai" / "policies" / "pretrained" / "training"
     evals, steps, elapsed_s = _training_record(training)
     best = max(evals, key=lambda row: float(row["auc"]))
-    last_three = [100 * float(row["auc"]) for row in evals[-3:]]
+    last = evals[-1]
     claims = (
         f"{steps:,} env steps in {round(elapsed_s / 60)} minutes ({round(steps / elapsed_s)} steps/s",
-        f"Its checkpoint is the last one, {int(best['step']):,} steps, the best of the {len(evals)} periodic "
+        f"Its checkpoint is the one of {int(best['step']):,} steps, the best of the {len(evals)} periodic "
         f"evaluations on the val split (48 scenes: 32 houses, 16 objects), at {100 * float(best['auc']):.2f} % "
-        "val AUC;",
+        f"val AUC; the last evaluation, at {int(last['step']):,} steps, was "
+        f"{100 * (float(best['auc']) - float(last['auc'])):.2f} points below it.",
     )
-    assert best is evals[-1] and int(best["step"]) == steps
-    assert max(last_three) - min(last_three) < 0.2
-    config = (training / "config.yaml").read_text()
-    assert "eval_split: val" in config and "eval_scenes: 0" in config
+    assert int(last["step"]) == steps
+    config = load_config(training / "config.yaml", TrainConfig)
+    assert config.eval_split == "val" and config.eval_scenes == 0
+    # It trained with the evaluation camera and voxel, and configs/train_cpu.yaml is its recipe.
+    evaluation = load_config(ROOT / "configs" / "eval_cpu.yaml")
+    assert (config.env.camera, config.env.coverage) == (evaluation.camera, evaluation.coverage)
+    recipe = load_config(ROOT / "configs" / "train_cpu.yaml", TrainConfig)
+    assert dataclasses.replace(config, total_timesteps=recipe.total_timesteps) == recipe
     _assert_readme_says(claims)
 
 
@@ -467,7 +488,7 @@ def test_readme_claims_about_the_scan_rl_policy_follow_its_reports_and_logs():
         m: 100 * (objects["summary"][m]["mean"] - gennbv_objects["summary"][m]["mean"])
         for m in ("auc", "final_coverage")
     }
-    assert gap["auc"] > 0 > gap["final_coverage"]
+    assert gap["auc"] < 0 and gap["final_coverage"] < 0
     # Above uniform-hemisphere and below greedy-ig and GenNBV in AUC on the test houses, below all three in FCR.
     others = {
         n: read_report(ROOT / "results" / f"{n}.json")["summary"]
@@ -486,8 +507,7 @@ def test_readme_claims_about_the_scan_rl_policy_follow_its_reports_and_logs():
         f"rose by {aucs[-1] - aucs[-3]:.2f} points over the last {int(evals[-1]['step']) - int(evals[-3]['step']):,}",
         f"it scores {100 * houses['summary']['auc']['mean']:.2f} % AUC and "
         f"{100 * houses['summary']['final_coverage']['mean']:.2f} % FCR",
-        f"it is {gap['auc']:.1f} points of AUC above the GenNBV policy and {-gap['final_coverage']:.1f} points "
-        "below it",
+        f"it is {-gap['auc']:.1f} points of AUC and {-gap['final_coverage']:.1f} points of FCR below the GenNBV policy",
     )
     _assert_readme_says(claims)
 
@@ -509,7 +529,7 @@ def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
     _assert_val_study_table(variant / "eval_val.json", "orbit_teacher_val")
 
     teacher_run, teacher_steps, teacher_s = _training_record(variant)
-    scratch_run, _, _ = _training_record(ROOT / "nbvtai" / "policies" / "pretrained" / "training")
+    scratch_run, _, _ = _training_record(ROOT / "results" / "training" / "orbit_coarse_camera")
     scratch = {int(row["step"]): 100 * float(row["auc"]) for row in scratch_run}
     teacher = {int(row["step"]): 100 * float(row["auc"]) for row in teacher_run}
     imitation = json.loads((variant / "imitation.json").read_text())
@@ -531,10 +551,10 @@ def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
         f"{imitation['samples']:,} samples) and trains PPO for {teacher_steps:,} env steps after it "
         f"({round(teacher_s / 60)} minutes in all,",
         f"the clone starts at {teacher[0]:.2f} % AUC and PPO takes it to {teacher[102400]:.2f} % at 102,400 steps, "
-        f"where the shipped run, trained from scratch, stood at {scratch[102400]:.2f} %; it ends at "
-        f"{teacher[teacher_steps]:.2f} %, the shipped run at {scratch[max(scratch)]:.2f} % after "
+        f"where the run then shipped, trained from scratch, stood at {scratch[102400]:.2f} %; it ends at "
+        f"{teacher[teacher_steps]:.2f} %, that run at {scratch[max(scratch)]:.2f} % after "
         f"{max(scratch):,} steps.",
-        f"The teacher's run is {gap('auc'):.2f} points of AUC above the shipped policy on val and "
+        f"The teacher's run is {gap('auc'):.2f} points of AUC above the policy then shipped on val and "
         f"{-gap('final_coverage'):.2f} points below it in FCR:",
         f"it leads on {leads} of the {len(houses)} house families and trails on all {len(objects)} object categories",
     )
@@ -542,12 +562,20 @@ def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
     _assert_readme_says(claims)
 
 
+def _house_and_object_means(report: dict, metric: str) -> tuple[float, float]:
+    """Mean of ``metric`` in percent over a val report's 32 houses, then over its 16 objects."""
+    houses = [e[metric] for e in report["episodes"] if e["scene"].startswith("house_")]
+    others = [e[metric] for e in report["episodes"] if not e["scene"].startswith("house_")]
+    assert len(houses) == 32 and len(others) == 16
+    return 100 * float(np.mean(houses)), 100 * float(np.mean(others))
+
+
 def test_readme_training_set_table_and_claims_follow_its_reports_and_logs():
     folder = ROOT / "results" / "training_set" / "variants" / "houses_only"
     _assert_val_study_table(folder / "eval_val.json", "training_set_val")
 
     houses_run, steps, seconds = _training_record(folder)
-    shipped_run, shipped_steps, _ = _training_record(ROOT / "nbvtai" / "policies" / "pretrained" / "training")
+    shipped_run, shipped_steps, _ = _training_record(ROOT / "results" / "training" / "orbit_coarse_camera")
     assert steps == shipped_steps
     ours_curve = {int(row["step"]): 100 * float(row["auc"]) for row in houses_run}
     shipped_curve = {int(row["step"]): 100 * float(row["auc"]) for row in shipped_run}
@@ -555,30 +583,73 @@ def test_readme_training_set_table_and_claims_follow_its_reports_and_logs():
     trail = [shipped_curve[s] - ours_curve[s] for s in ours_curve]
     assert min(trail) > 0  # the houses-only run trails at every periodic evaluation
 
-    def split_means(report: dict, metric: str) -> tuple[float, float]:
-        """Mean of ``metric`` in percent over the report's houses, then over its objects."""
-        houses = [e[metric] for e in report["episodes"] if e["scene"].startswith("house_")]
-        others = [e[metric] for e in report["episodes"] if not e["scene"].startswith("house_")]
-        assert len(houses) == 32 and len(others) == 16
-        return 100 * float(np.mean(houses)), 100 * float(np.mean(others))
-
     ours = read_report(folder / "eval_val.json")
     shipped = read_report(ROOT / "results" / "orbit_teacher" / "val_reference" / "gennbv_cpu.json")
-    (house_auc, object_auc), (shipped_house_auc, shipped_object_auc) = (split_means(r, "auc") for r in (ours, shipped))
-    house_fcr, shipped_house_fcr = split_means(ours, "final_coverage")[0], split_means(shipped, "final_coverage")[0]
+    means = {name: _house_and_object_means(r, "auc") for name, r in (("ours", ours), ("shipped", shipped))}
+    (house_auc, object_auc), (shipped_house_auc, shipped_object_auc) = means["ours"], means["shipped"]
+    house_fcr = _house_and_object_means(ours, "final_coverage")[0]
+    shipped_house_fcr = _house_and_object_means(shipped, "final_coverage")[0]
     before = read_report(ROOT / "results" / "training" / "orbit_houses_only" / "test_textured.json")
-    shipped_test = read_report(ROOT / "results" / "gennbv_cpu.json")
+    shipped_test = read_report(ROOT / "results" / "training" / "orbit_coarse_camera" / "test.json")
     claims = (
         f"budget ({steps:,} env steps) on the 256 training houses alone ({round(seconds / 60)} minutes on",
         f"by {min(trail):.2f} to {max(trail):.2f} points of AUC, and end at {ours_curve[steps]:.2f} % against "
         f"{shipped_curve[steps]:.2f} %.",
         f"On the 32 val houses the houses-only run is {house_auc - shipped_house_auc:.2f} points of AUC above the "
-        f"shipped policy ({house_auc:.2f} against {shipped_house_auc:.2f} %) and {house_fcr - shipped_house_fcr:.2f} "
+        f"mixed-set policy ({house_auc:.2f} against {shipped_house_auc:.2f} %) and {house_fcr - shipped_house_fcr:.2f} "
         f"points above it in FCR; on the 16 val objects, of the seven training categories, it is "
         f"{shipped_object_auc - object_auc:.2f} points below ({object_auc:.2f} against {shipped_object_auc:.2f} %).",
-        "The policy shipped before is "
+        "The houses-only policy is "
         f"{100 * (before['summary']['auc']['mean'] - shipped_test['summary']['auc']['mean']):.2f} points above the "
-        "shipped one on the test houses;",
+        "mixed-set one on the test houses;",
     )
     assert ours["summary"]["auc"]["mean"] < shipped["summary"]["auc"]["mean"]  # so the shipped policy stays
+    _assert_readme_says(claims)
+
+
+def test_readme_training_camera_table_and_claims_follow_its_reports_and_logs():
+    study = ROOT / "results" / "training_camera" / "variants" / "evaluation_camera"
+    _assert_val_study_table(study / "eval_val.json", "training_camera_val")
+    # The study's run is the shipped policy: its record is the shipped run's.
+    shipped = ROOT / "nbvtai" / "policies" / "pretrained" / "training"
+    evals, steps, seconds = _training_record(shipped)
+    curve = {int(row["step"]): 100 * float(row["auc"]) for row in evals}
+    summary = yaml.safe_load((study / "summary.yaml").read_text())
+    assert summary["steps"] == steps and 100 * summary["best_auc"] == max(curve.values())
+    best = max(curve, key=curve.get)
+
+    ours = read_report(study / "eval_val.json")
+    coarse = read_report(ROOT / "results" / "orbit_teacher" / "val_reference" / "gennbv_cpu.json")
+
+    def gap(metric):
+        return 100 * (ours["summary"][metric]["mean"] - coarse["summary"][metric]["mean"])
+
+    (house, obj), (coarse_house, coarse_obj) = (_house_and_object_means(r, "auc") for r in (ours, coarse))
+    others = [
+        read_report(path)
+        for path in (
+            ROOT / "results" / "orbit_teacher" / "variants" / "oracle_greedy_teacher" / "eval_val.json",
+            ROOT / "results" / "training_set" / "variants" / "houses_only" / "eval_val.json",
+        )
+    ]
+    assert all(ours["summary"]["auc"]["mean"] > r["summary"]["auc"]["mean"] for r in [coarse, *others])
+
+    def test_auc(*parts, metric="auc"):
+        return f"{100 * read_report(ROOT.joinpath(*parts))['summary'][metric]['mean']:.2f} %"
+
+    before = ("results", "training", "orbit_coarse_camera")
+    claims = (
+        f"budget ({steps:,} env steps) with the evaluation camera ({round(seconds / 60)} minutes on the same",
+        f"rise from {curve[min(curve)]:.2f} % AUC at {min(curve):,} steps to {curve[best]:.2f} % at {best:,} (the "
+        f"chosen checkpoint) and end at {curve[steps]:.2f} %.",
+        f"The evaluation camera's run is {gap('auc'):.2f} points of AUC above the coarse camera's on val and "
+        f"{-gap('final_coverage'):.2f} points below it in FCR; by split it is {house - coarse_house:.2f} points above "
+        f"it on the 32 val houses ({house:.2f} against {coarse_house:.2f} %) and {coarse_obj - obj:.2f} below on the "
+        f"16 val objects ({obj:.2f} against {coarse_obj:.2f} %).",
+        f"on the test houses {test_auc('results', 'gennbv_cpu.json')} AUC against the coarse camera's "
+        f"{test_auc(*before, 'test.json')} and {test_auc('results', 'gennbv_cpu.json', metric='final_coverage')} FCR "
+        f"against {test_auc(*before, 'test.json', metric='final_coverage')}, on the unseen object categories "
+        f"{test_auc('results', 'objects', 'gennbv_cpu.json')} against {test_auc(*before, 'test_objects.json')}, and "
+        f"on the real meshes {test_auc('results', 'real', 'gennbv_cpu.json')} against {test_auc(*before, 'real.json')}",
+    )
     _assert_readme_says(claims)

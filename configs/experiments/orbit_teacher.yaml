@@ -1,5 +1,7 @@
 # The orbit policy (configs/train_cpu.yaml) warm-started by imitation of a teacher before PPO, against the
-# shipped policy trained from scratch with the same settings (nbvtai/policies/pretrained/training/).
+# policy trained from scratch with the same settings (results/training/orbit_coarse_camera/, shipped at the
+# time). Both train with the camera of that time (96 x 96 depth, 0.3 m voxels; configs/train_cpu.yaml has
+# trained with the evaluation camera since configs/experiments/training_camera.yaml).
 # oracle-greedy sees the ground truth: a teacher for training only; the student sees what every policy
 # sees. Its views are hemisphere candidates looking at the centre, which the orbit action reaches
 # but for azimuth steps beyond its range (clipped to the range's nearer end) and the top ring at 85 degrees
@@ -14,3 +16,4 @@ variants:
     overrides:
       imitation: {teacher: oracle-greedy, episodes: 8, epochs: 10, batch_size: 256, learning_rate: 0.001,
                   dagger_rounds: 2, dagger_episodes: 4}
+      env: {camera: {depth_width: 96, depth_height: 96}, coverage: {voxel_size_m: 0.3}}

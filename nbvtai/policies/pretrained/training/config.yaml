@@ -14,8 +14,8 @@ eval_scenes: 0
 env:
   arch: cpu
   camera:
-    depth_width: 96
-    depth_height: 96
+    depth_width: 200
+    depth_height: 200
     fov_deg: 90.0
     gray_size: 64
     near_m: 0.001
@@ -39,7 +39,7 @@ env:
     carve_misses: false
     observation: state
   coverage:
-    voxel_size_m: 0.3
+    voxel_size_m: 0.2
     completion_ratio: 0.99
   action:
     kind: orbit
@@ -120,6 +120,7 @@ policy:
   - 256
   - 256
   pose_encoding: distinct
+  extractor_precision: float32
 imitation:
   teacher: null
   episodes: 8
