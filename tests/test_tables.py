@@ -653,3 +653,20 @@ def test_readme_training_camera_table_and_claims_follow_its_reports_and_logs():
         f"on the real meshes {test_auc('results', 'real', 'gennbv_cpu.json')} against {test_auc(*before, 'real.json')}",
     )
     _assert_readme_says(claims)
+
+
+def test_readme_claims_about_the_nbv_show_pictures_follow_the_shipped_policys_reports():
+    def curve(parts, scene):
+        (episode,) = [e for e in read_report(ROOT.joinpath("results", *parts))["episodes"] if e["scene"] == scene]
+        return [100 * c for c in episode["coverage_curve"]]
+
+    house = curve(["gennbv_cpu.json"], "house_chalet_0000")
+    shell = curve(["objects", "gennbv_cpu.json"], "object_shell_0003")
+    assert len(shell) == 20
+    claims = (
+        f"On the house the policy flies arcs around it and passes 80 % coverage at view "
+        f"{next(view for view, c in enumerate(house, 1) if c >= 80.0)};",
+        f"coverage is at {shell[7]:.1f} % after 8 views and gains {shell[-1] - shell[7]:.1f} points in the 12 after "
+        "them;",
+    )
+    _assert_readme_says(claims)
