@@ -39,12 +39,14 @@ def _assert_readme_says(claims) -> None:
 
 def _training_record(folder: Path) -> tuple[list[dict], int, float]:
     """A shipped run's periodic evaluations (eval.csv rows), its env steps and its wall time in seconds
-    (the last row of SB3's logs/progress.csv)."""
+    (the last row of SB3's logs/progress.csv; a resumed run adds the segments before, progress_STEP.csv)."""
     import csv
 
     evals = list(csv.DictReader((folder / "eval.csv").open()))
-    progress = list(csv.DictReader((folder / "logs" / "progress.csv").open()))
-    return evals, int(progress[-1]["time/total_timesteps"]), float(progress[-1]["time/time_elapsed"])
+    last = list(csv.DictReader((folder / "logs" / "progress.csv").open()))[-1]
+    earlier = [list(csv.DictReader(path.open()))[-1] for path in (folder / "logs").glob("progress_*.csv")]
+    elapsed = sum(float(row["time/time_elapsed"]) for row in [*earlier, last])
+    return evals, int(last["time/total_timesteps"]), elapsed
 
 
 def _report(policy, seeds, auc, fcr, chamfer, path, **settings):
@@ -426,30 +428,34 @@ def test_readme_claims_about_the_shipped_policy_follow_its_reports():
     claims = (
         f"It beats `uniform-hemisphere` on {wins} of the {len(houses['episodes'])} test houses, by "
         f"{mean(houses, 'auc') - mean(uniform, 'auc'):.1f} points of AUC on average, and ends "
-        f"{mean(uniform, 'final_coverage') - mean(houses, 'final_coverage'):.1f} points below it in FCR;",
+        f"{mean(houses, 'final_coverage') - mean(uniform, 'final_coverage'):.1f} points above it in FCR;",
         f"scored {mean(coarse['test'], 'auc'):.2f} % AUC on the same test houses; its record and reports are in "
         "`results/training/orbit_coarse_camera/`.",
-        f"scores {mean(before['test_textured'], 'auc'):.2f} % AUC on the same test houses, above this one;",
+        f"scores {mean(before['test_textured'], 'auc'):.2f} % AUC on the same test houses, below this one;",
         f"is {mean(objects_uniform, 'auc') - mean(objects, 'auc'):.1f} points of AUC below `uniform-hemisphere` on "
-        f"these three and {mean(objects, 'final_coverage') - mean(objects_uniform, 'final_coverage'):.1f} points "
-        "above it in FCR, and beats `greedy-ig` on both.",
+        f"these three and {mean(objects_uniform, 'final_coverage') - mean(objects, 'final_coverage'):.1f} points "
+        "below it in FCR, and beats `greedy-ig` on both.",
         f"it is {ours['ring'] - theirs['ring']:.1f} points of AUC above `uniform-hemisphere` on the rings, "
-        f"{theirs['canopy'] - ours['canopy']:.1f} below it on the canopies and {ours['shell'] - theirs['shell']:.1f} "
-        "above it on the shells.",
+        f"{theirs['canopy'] - ours['canopy']:.1f} below it on the canopies and {theirs['shell'] - ours['shell']:.1f} "
+        "below it on the shells.",
         "The policy shipped before it, trained with the coarser camera, scored "
         f"{mean(coarse['test_objects'], 'auc'):.2f} % AUC on the same objects",
         f"the houses-only policy before that one {mean(before['test_objects'], 'auc'):.2f} %",
-        f"The shipped policy is {mean(real_uniform, 'auc') - mean(real, 'auc'):.1f} points of AUC below "
-        f"`uniform-hemisphere` and {mean(real, 'auc') - mean(real_greedy, 'auc'):.1f} above `greedy-ig`, and below "
+        f"The shipped policy is {mean(real, 'auc') - mean(real_uniform, 'auc'):.1f} points of AUC above "
+        f"`uniform-hemisphere` and {mean(real, 'auc') - mean(real_greedy, 'auc'):.1f} above `greedy-ig`, and above "
         "both in FCR;",
         f"the policy shipped before it scored {mean(coarse['real'], 'auc'):.2f} % AUC and "
         f"{mean(coarse['real'], 'final_coverage'):.2f} % FCR on the same meshes",
         f"the houses-only policy before that one {mean(before['real'], 'auc'):.2f} % AUC and "
         f"{mean(before['real'], 'final_coverage'):.2f} % FCR",
     )
-    assert ours["shell"] > theirs["shell"] and ours["canopy"] < theirs["canopy"]
+    assert ours["shell"] < theirs["shell"] and ours["canopy"] < theirs["canopy"] and ours["ring"] > theirs["ring"]
+    assert mean(houses, "final_coverage") > mean(uniform, "final_coverage")
+    assert mean(before["test_textured"], "auc") < mean(houses, "auc")
+    assert mean(objects, "final_coverage") < mean(objects_uniform, "final_coverage")
     assert all(mean(objects, m) > mean(objects_greedy, m) for m in ("auc", "final_coverage"))
-    assert mean(real, "final_coverage") < min(mean(r, "final_coverage") for r in (real_uniform, real_greedy))
+    assert mean(real, "final_coverage") > max(mean(r, "final_coverage") for r in (real_uniform, real_greedy))
+    assert mean(real, "auc") > mean(real_uniform, "auc")
     _assert_readme_says(claims)
 
 
@@ -488,7 +494,7 @@ def test_readme_claims_about_the_scan_rl_policy_follow_its_reports_and_logs():
         m: 100 * (objects["summary"][m]["mean"] - gennbv_objects["summary"][m]["mean"])
         for m in ("auc", "final_coverage")
     }
-    assert gap["auc"] < 0 and gap["final_coverage"] < 0
+    assert gap["auc"] > 0 > gap["final_coverage"]
     # Above uniform-hemisphere and below greedy-ig and GenNBV in AUC on the test houses, below all three in FCR.
     others = {
         n: read_report(ROOT / "results" / f"{n}.json")["summary"]
@@ -507,7 +513,8 @@ def test_readme_claims_about_the_scan_rl_policy_follow_its_reports_and_logs():
         f"rose by {aucs[-1] - aucs[-3]:.2f} points over the last {int(evals[-1]['step']) - int(evals[-3]['step']):,}",
         f"it scores {100 * houses['summary']['auc']['mean']:.2f} % AUC and "
         f"{100 * houses['summary']['final_coverage']['mean']:.2f} % FCR",
-        f"it is {-gap['auc']:.1f} points of AUC and {-gap['final_coverage']:.1f} points of FCR below the GenNBV policy",
+        f"it is {gap['auc']:.1f} points of AUC above the GenNBV policy and {-gap['final_coverage']:.1f} points "
+        "below it in FCR",
     )
     _assert_readme_says(claims)
 
@@ -608,23 +615,36 @@ def test_readme_training_set_table_and_claims_follow_its_reports_and_logs():
 
 
 def test_readme_training_camera_table_and_claims_follow_its_reports_and_logs():
+    import csv
+
     study = ROOT / "results" / "training_camera" / "variants" / "evaluation_camera"
     _assert_val_study_table(study / "eval_val.json", "training_camera_val")
-    # The study's run is the shipped policy: its record is the shipped run's.
+    # The study's run is the first segment of the shipped run, which was resumed after it.
     shipped = ROOT / "nbvtai" / "policies" / "pretrained" / "training"
-    evals, steps, seconds = _training_record(shipped)
+    evals, steps, _ = _training_record(shipped)
     curve = {int(row["step"]): 100 * float(row["auc"]) for row in evals}
+    fcr_curve = {int(row["step"]): 100 * float(row["final_coverage"]) for row in evals}
     summary = yaml.safe_load((study / "summary.yaml").read_text())
-    assert summary["steps"] == steps and 100 * summary["best_auc"] == max(curve.values())
+    (segment,) = (shipped / "logs").glob("progress_*.csv")
+    first = list(csv.DictReader(segment.open()))[-1]
+    study_steps, study_seconds = int(first["time/total_timesteps"]), float(first["time/time_elapsed"])
+    resumed_seconds = float(list(csv.DictReader((shipped / "logs" / "progress.csv").open()))[-1]["time/time_elapsed"])
+    study_curve = {step: auc for step, auc in curve.items() if step <= study_steps}
+    assert summary["steps"] == study_steps and 100 * summary["best_auc"] == max(study_curve.values())
+    study_best = max(study_curve, key=study_curve.get)
     best = max(curve, key=curve.get)
+    later = [curve[step] for step in curve if step > study_steps]
 
     ours = read_report(study / "eval_val.json")
+    resumed = read_report(ROOT / "results" / "training_camera" / "resumed" / "eval_val.json")
     coarse = read_report(ROOT / "results" / "orbit_teacher" / "val_reference" / "gennbv_cpu.json")
+    assert round(100 * resumed["summary"]["auc"]["mean"], 2) == round(curve[best], 2)  # the periodic evaluation
 
-    def gap(metric):
-        return 100 * (ours["summary"][metric]["mean"] - coarse["summary"][metric]["mean"])
+    def gap(metric, a=ours, b=coarse):
+        return 100 * (a["summary"][metric]["mean"] - b["summary"][metric]["mean"])
 
     (house, obj), (coarse_house, coarse_obj) = (_house_and_object_means(r, "auc") for r in (ours, coarse))
+    resumed_house, resumed_obj = _house_and_object_means(resumed, "auc")
     others = [
         read_report(path)
         for path in (
@@ -634,24 +654,49 @@ def test_readme_training_camera_table_and_claims_follow_its_reports_and_logs():
     ]
     assert all(ours["summary"]["auc"]["mean"] > r["summary"]["auc"]["mean"] for r in [coarse, *others])
 
-    def test_auc(*parts, metric="auc"):
+    def percent(*parts, metric="auc"):
         return f"{100 * read_report(ROOT.joinpath(*parts))['summary'][metric]['mean']:.2f} %"
+
+    def points(metric, *parts, reference="uniform-hemisphere.json"):
+        """The shipped policy's lead over a reference's report in the same folder, in points."""
+        folder = ROOT.joinpath("results", *parts)
+        ours, theirs = (
+            read_report(folder / name)["summary"][metric]["mean"] for name in ("gennbv_cpu.json", reference)
+        )
+        return 100 * (ours - theirs)
 
     before = ("results", "training", "orbit_coarse_camera")
     claims = (
-        f"budget ({steps:,} env steps) with the evaluation camera ({round(seconds / 60)} minutes on the same",
-        f"rise from {curve[min(curve)]:.2f} % AUC at {min(curve):,} steps to {curve[best]:.2f} % at {best:,} (the "
-        f"chosen checkpoint) and end at {curve[steps]:.2f} %.",
+        f"budget ({study_steps:,} env steps) with the evaluation camera ({round(study_seconds / 60)} minutes on the "
+        "same",
+        f"rise from {curve[min(curve)]:.2f} % AUC at {min(curve):,} steps to {curve[study_best]:.2f} % at "
+        f"{study_best:,} (the chosen checkpoint) and end at {curve[study_steps]:.2f} %.",
         f"The evaluation camera's run is {gap('auc'):.2f} points of AUC above the coarse camera's on val and "
         f"{-gap('final_coverage'):.2f} points below it in FCR; by split it is {house - coarse_house:.2f} points above "
         f"it on the 32 val houses ({house:.2f} against {coarse_house:.2f} %) and {coarse_obj - obj:.2f} below on the "
         f"16 val objects ({obj:.2f} against {coarse_obj:.2f} %).",
-        f"on the test houses {test_auc('results', 'gennbv_cpu.json')} AUC against the coarse camera's "
-        f"{test_auc(*before, 'test.json')} and {test_auc('results', 'gennbv_cpu.json', metric='final_coverage')} FCR "
-        f"against {test_auc(*before, 'test.json', metric='final_coverage')}, on the unseen object categories "
-        f"{test_auc('results', 'objects', 'gennbv_cpu.json')} against {test_auc(*before, 'test_objects.json')}, and "
-        f"on the real meshes {test_auc('results', 'real', 'gennbv_cpu.json')} against {test_auc(*before, 'real.json')}",
+        f"on the test houses {percent(*study.parts[-4:], 'test.json')} AUC against the coarse camera's "
+        f"{percent(*before, 'test.json')} and {percent(*study.parts[-4:], 'test.json', metric='final_coverage')} FCR "
+        f"against {percent(*before, 'test.json', metric='final_coverage')}, on the unseen object categories "
+        f"{percent(*study.parts[-4:], 'test_objects.json')} against {percent(*before, 'test_objects.json')}, and on "
+        f"the real meshes {percent(*study.parts[-4:], 'real.json')} against {percent(*before, 'real.json')}",
+        f"to {steps:,} steps, the houses-only policy's budget, another {round(resumed_seconds / 60)} minutes.",
+        f"to {curve[best]:.2f} % at {best:,} steps ({curve[steps]:.2f} % at {steps:,}).",
+        f"That checkpoint, {gap('auc', resumed, ours):.2f} points of val AUC above the one of {study_best:,} steps and "
+        f"{gap('final_coverage', resumed, ours):.2f} above it in FCR ({resumed_house:.2f} % on the val houses, "
+        f"{resumed_obj:.2f} % on the val objects;",
+        f"on the test houses it is {points('auc'):.1f} points of AUC above `uniform-hemisphere` and "
+        f"{points('final_coverage'):.1f} above it in FCR, on the unseen object categories "
+        f"{-points('auc', 'objects'):.1f} points of AUC and {-points('final_coverage', 'objects'):.1f} of FCR below "
+        f"it, on the real meshes {points('auc', 'real'):.1f} points of AUC above it.",
     )
+    # The resumed run's val AUC rose at each evaluation but the last, and its best is the shipped checkpoint.
+    assert (
+        all(b > a for a, b in zip([curve[study_steps], *later[:-2]], later[:-1], strict=True)) and later[-1] < later[-2]
+    )
+    assert best > study_steps and fcr_curve[best] > fcr_curve[study_best]
+    assert points("auc") > 0 and points("final_coverage") > 0 and points("auc", "real") > 0
+    assert points("auc", "objects") < 0 and points("final_coverage", "objects") < 0
     _assert_readme_says(claims)
 
 

@@ -4,7 +4,7 @@ train_scenes: 0
 eval_split: val
 num_envs: 16
 num_drones: 1
-total_timesteps: 409600
+total_timesteps: 614400
 seed: 0
 device: cpu
 checkpoint_every: 50000
