@@ -37,16 +37,24 @@ def _assert_readme_says(claims) -> None:
         assert claim in text, claim
 
 
+def _log_segments(folder: Path) -> list[tuple[int, float]]:
+    """(env steps at its end, wall seconds) of each segment of a run's SB3 log, in order: a resumed run keeps
+    the segments before the resume as logs/progress_STEP.csv and the last one as logs/progress.csv."""
+    import csv
+
+    paths = [*sorted((folder / "logs").glob("progress_*.csv")), folder / "logs" / "progress.csv"]
+    last_rows = [list(csv.DictReader(path.open()))[-1] for path in paths]
+    return [(int(row["time/total_timesteps"]), float(row["time/time_elapsed"])) for row in last_rows]
+
+
 def _training_record(folder: Path) -> tuple[list[dict], int, float]:
-    """A shipped run's periodic evaluations (eval.csv rows), its env steps and its wall time in seconds
-    (the last row of SB3's logs/progress.csv; a resumed run adds the segments before, progress_STEP.csv)."""
+    """A shipped run's periodic evaluations (eval.csv rows), its env steps and its wall time in seconds (all
+    segments of SB3's log together)."""
     import csv
 
     evals = list(csv.DictReader((folder / "eval.csv").open()))
-    last = list(csv.DictReader((folder / "logs" / "progress.csv").open()))[-1]
-    earlier = [list(csv.DictReader(path.open()))[-1] for path in (folder / "logs").glob("progress_*.csv")]
-    elapsed = sum(float(row["time/time_elapsed"]) for row in [*earlier, last])
-    return evals, int(last["time/total_timesteps"]), elapsed
+    segments = _log_segments(folder)
+    return evals, segments[-1][0], sum(seconds for _, seconds in segments)
 
 
 def _report(policy, seeds, auc, fcr, chamfer, path, **settings):
@@ -592,8 +600,8 @@ def test_readme_training_set_table_and_claims_follow_its_reports_and_logs():
 
     ours = read_report(folder / "eval_val.json")
     shipped = read_report(ROOT / "results" / "orbit_teacher" / "val_reference" / "gennbv_cpu.json")
-    means = {name: _house_and_object_means(r, "auc") for name, r in (("ours", ours), ("shipped", shipped))}
-    (house_auc, object_auc), (shipped_house_auc, shipped_object_auc) = means["ours"], means["shipped"]
+    house_auc, object_auc = _house_and_object_means(ours, "auc")
+    shipped_house_auc, shipped_object_auc = _house_and_object_means(shipped, "auc")
     house_fcr = _house_and_object_means(ours, "final_coverage")[0]
     shipped_house_fcr = _house_and_object_means(shipped, "final_coverage")[0]
     before = read_report(ROOT / "results" / "training" / "orbit_houses_only" / "test_textured.json")
@@ -615,8 +623,6 @@ def test_readme_training_set_table_and_claims_follow_its_reports_and_logs():
 
 
 def test_readme_training_camera_table_and_claims_follow_its_reports_and_logs():
-    import csv
-
     study = ROOT / "results" / "training_camera" / "variants" / "evaluation_camera"
     _assert_val_study_table(study / "eval_val.json", "training_camera_val")
     # The study's run is the first segment of the shipped run, which was resumed after it.
@@ -625,10 +631,7 @@ def test_readme_training_camera_table_and_claims_follow_its_reports_and_logs():
     curve = {int(row["step"]): 100 * float(row["auc"]) for row in evals}
     fcr_curve = {int(row["step"]): 100 * float(row["final_coverage"]) for row in evals}
     summary = yaml.safe_load((study / "summary.yaml").read_text())
-    (segment,) = (shipped / "logs").glob("progress_*.csv")
-    first = list(csv.DictReader(segment.open()))[-1]
-    study_steps, study_seconds = int(first["time/total_timesteps"]), float(first["time/time_elapsed"])
-    resumed_seconds = float(list(csv.DictReader((shipped / "logs" / "progress.csv").open()))[-1]["time/time_elapsed"])
+    (study_steps, study_seconds), (_, resumed_seconds) = _log_segments(shipped)
     study_curve = {step: auc for step, auc in curve.items() if step <= study_steps}
     assert summary["steps"] == study_steps and 100 * summary["best_auc"] == max(study_curve.values())
     study_best = max(study_curve, key=study_curve.get)
@@ -654,18 +657,19 @@ def test_readme_training_camera_table_and_claims_follow_its_reports_and_logs():
     ]
     assert all(ours["summary"]["auc"]["mean"] > r["summary"]["auc"]["mean"] for r in [coarse, *others])
 
-    def percent(*parts, metric="auc"):
-        return f"{100 * read_report(ROOT.joinpath(*parts))['summary'][metric]['mean']:.2f} %"
+    def percent(report: Path, metric="auc"):
+        return f"{100 * read_report(report)['summary'][metric]['mean']:.2f} %"
 
-    def points(metric, *parts, reference="uniform-hemisphere.json"):
-        """The shipped policy's lead over a reference's report in the same folder, in points."""
+    def points(metric, *parts):
+        """The shipped policy's lead over uniform-hemisphere in the report folder results/PARTS, in points."""
         folder = ROOT.joinpath("results", *parts)
-        ours, theirs = (
-            read_report(folder / name)["summary"][metric]["mean"] for name in ("gennbv_cpu.json", reference)
+        shipped_mean, uniform_mean = (
+            read_report(folder / f"{name}.json")["summary"][metric]["mean"]
+            for name in ("gennbv_cpu", "uniform-hemisphere")
         )
-        return 100 * (ours - theirs)
+        return 100 * (shipped_mean - uniform_mean)
 
-    before = ("results", "training", "orbit_coarse_camera")
+    before = ROOT / "results" / "training" / "orbit_coarse_camera"
     claims = (
         f"budget ({study_steps:,} env steps) with the evaluation camera ({round(study_seconds / 60)} minutes on the "
         "same",
@@ -675,11 +679,11 @@ def test_readme_training_camera_table_and_claims_follow_its_reports_and_logs():
         f"{-gap('final_coverage'):.2f} points below it in FCR; by split it is {house - coarse_house:.2f} points above "
         f"it on the 32 val houses ({house:.2f} against {coarse_house:.2f} %) and {coarse_obj - obj:.2f} below on the "
         f"16 val objects ({obj:.2f} against {coarse_obj:.2f} %).",
-        f"on the test houses {percent(*study.parts[-4:], 'test.json')} AUC against the coarse camera's "
-        f"{percent(*before, 'test.json')} and {percent(*study.parts[-4:], 'test.json', metric='final_coverage')} FCR "
-        f"against {percent(*before, 'test.json', metric='final_coverage')}, on the unseen object categories "
-        f"{percent(*study.parts[-4:], 'test_objects.json')} against {percent(*before, 'test_objects.json')}, and on "
-        f"the real meshes {percent(*study.parts[-4:], 'real.json')} against {percent(*before, 'real.json')}",
+        f"on the test houses {percent(study / 'test.json')} AUC against the coarse camera's "
+        f"{percent(before / 'test.json')} and {percent(study / 'test.json', 'final_coverage')} FCR against "
+        f"{percent(before / 'test.json', 'final_coverage')}, on the unseen object categories "
+        f"{percent(study / 'test_objects.json')} against {percent(before / 'test_objects.json')}, and on the real "
+        f"meshes {percent(study / 'real.json')} against {percent(before / 'real.json')}",
         f"to {steps:,} steps, the houses-only policy's budget, another {round(resumed_seconds / 60)} minutes.",
         f"to {curve[best]:.2f} % at {best:,} steps ({curve[steps]:.2f} % at {steps:,}).",
         f"That checkpoint, {gap('auc', resumed, ours):.2f} points of val AUC above the one of {study_best:,} steps and "
