@@ -661,7 +661,7 @@ def test_readme_training_camera_table_and_claims_follow_its_reports_and_logs():
         return f"{100 * read_report(report)['summary'][metric]['mean']:.2f} %"
 
     def points(metric, *parts):
-        """The shipped policy's lead over uniform-hemisphere in the report folder results/PARTS, in points."""
+        """The shipped policy's lead over uniform-hemisphere in points (reports under results, in PARTS)."""
         folder = ROOT.joinpath("results", *parts)
         shipped_mean, uniform_mean = (
             read_report(folder / f"{name}.json")["summary"][metric]["mean"]
