@@ -22,6 +22,18 @@ def _seeds(text: str | None) -> list[int] | None:
         raise fail(f"--seeds takes integers separated by commas, got {text!r}") from error
 
 
+def _policy_options(items: list[str]) -> dict:
+    import yaml
+
+    options = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip().isidentifier():
+            raise fail(f"--policy-option takes KEY=VALUE with a keyword of the planner, got {item!r}")
+        options[key.strip()] = yaml.safe_load(value)
+    return options
+
+
 def summary_table(reports: list[dict], title: str) -> Table:
     """A rich table of reports: AUC, FCR, Chamfer accuracy, path length, collisions (mean +- std)."""
     table = Table(title=title)
@@ -53,8 +65,14 @@ def eval_command(
     policy: str = typer.Option(
         None,
         "--policy",
-        help="Baseline: random, random-hemisphere, uniform-hemisphere, greedy-ig, oracle-greedy, "
+        help="Baseline: random, random-hemisphere, uniform-hemisphere, greedy-ig, oracle-greedy, oracle-beam, "
         "uncertainty-nerf, activermap (the last two fit a radiance field per scene: seconds per view).",
+    ),
+    policy_option: list[str] = typer.Option(
+        None,
+        "--policy-option",
+        help="KEY=VALUE, a keyword of the --policy planner (repeatable; values read as YAML), e.g. "
+        "beam_width=64 or elevations=12; the report's policy name lists them.",
     ),
     checkpoint: Path = typer.Option(
         None,
@@ -97,6 +115,7 @@ def eval_command(
     if (policy is None) == (checkpoint is None):
         raise fail("give exactly one of --policy NAME or --checkpoint PATH")
     seed_list = _seeds(seeds)
+    options = _policy_options(policy_option or [])
     try:
         from nbvtai.data import Dataset
 
@@ -134,6 +153,7 @@ def eval_command(
                 on_batch=lambda count: bar.update(task, completed=round(bar.tasks[0].completed + count, 6)),
                 trust=trust_checkpoint,
                 runner=runner,
+                policy_options=options,
             )
     except (DatasetError, ValueError, FileNotFoundError) as error:
         raise fail(str(error)) from error

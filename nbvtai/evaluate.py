@@ -182,9 +182,13 @@ a Ray cluster."""
 
 def plan_evaluation(arguments: dict[str, Any]) -> EvaluationPlan:
     """Load the policy, its env config and the dataset from :func:`evaluate`'s arguments (a dict by name:
-    ``policy, dataset, split, views, seeds, config, num_envs, checkpoint, scenes, trust``)."""
+    ``policy, dataset, split, views, seeds, config, num_envs, checkpoint, scenes, trust``, and optionally
+    ``policy_options``, the keywords of a baseline planner)."""
     a = arguments
     env_config = resolve_config(a["config"])
+    options = dict(a.get("policy_options") or {})
+    if options and (a["checkpoint"] is not None or not isinstance(a["policy"], str)):
+        raise ValueError("policy options are keywords of a baseline planner named by --policy")
     if a["checkpoint"] is not None:
         planner, saved = load_policy(a["checkpoint"], trust=a["trust"])
         if saved is not None:
@@ -199,7 +203,7 @@ def plan_evaluation(arguments: dict[str, Any]) -> EvaluationPlan:
     elif isinstance(a["policy"], Planner):
         planner, name = a["policy"], a["policy"].name
     else:
-        planner, name = make_planner(a["policy"]), a["policy"]
+        planner, name = make_planner(a["policy"], **options), policy_label(a["policy"], options)
     seeds = a["seeds"]
     if seeds is None:
         seeds = (0, 1, 2, 3, 4) if name.startswith("random") else (0,)
@@ -213,6 +217,13 @@ def plan_evaluation(arguments: dict[str, Any]) -> EvaluationPlan:
         data=data,
         scenes=list(a["scenes"]) if a["scenes"] is not None else data.scenes(a["split"]),
     )
+
+
+def policy_label(name: str, options: dict[str, Any]) -> str:
+    """A baseline's name in reports and tables, with the options it was built with: ``oracle-beam (beam_width=64)``."""
+    if not options:
+        return name
+    return f"{name} ({', '.join(f'{key}={value}' for key, value in options.items())})"
 
 
 def plan_env(plan: EvaluationPlan, config: EnvConfig | None = None) -> BatchedNBVEnv:
@@ -253,6 +264,7 @@ def evaluation_report(
     return {
         "report_version": REPORT_VERSION,
         "policy": plan.name,
+        "policy_options": dict(a.get("policy_options") or {}),
         "checkpoint": None if a["checkpoint"] is None else str(a["checkpoint"]),
         "dataset": str(plan.data.path),
         # The scenes' content and parameters (Dataset.content_sha256); the key keeps its name for old reports.
@@ -287,6 +299,7 @@ def evaluate(
     on_batch: Callable[[int], None] | None = None,
     trust: bool = False,
     runner: BatchRunner | None = None,
+    policy_options: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Evaluate a baseline (by name) or a checkpoint on a dataset split; return the report dict.
 
@@ -294,12 +307,14 @@ def evaluate(
     ``checkpoint`` is a policy file (``.safetensors``); an SB3 zip loads only with ``trust`` (its loading
     unpickles, and so can run, whatever it holds), see :func:`nbvtai.policies.learned.load_policy`.
     ``runner`` runs the batches elsewhere (a Ray cluster: ``nbvtai.scale_out.RayBatches``); the report is
-    the same.
+    the same. ``policy_options`` are keywords of the baseline planner (``{"beam_width": 64}``); the report's
+    policy name carries them (:func:`policy_label`).
     """
     started = time.time()
     arguments = {
         "policy": policy, "dataset": dataset, "split": split, "views": views, "seeds": seeds, "config": config,
         "num_envs": num_envs, "checkpoint": checkpoint, "scenes": scenes, "trust": trust,
+        "policy_options": dict(policy_options or {}),
     }  # fmt: skip
     plan = plan_evaluation(arguments)
     episodes, facts = (runner or local_batches)(plan, plan.batches, on_batch)

@@ -212,13 +212,14 @@ JOURNAL_PLAN = "plan.json"
 
 
 def evaluation_key(plan: EvaluationPlan) -> dict[str, Any]:
-    """What an evaluation's batches depend on: the policy (a baseline's name, or the checkpoint file's
-    SHA-256), the dataset's content, split, views, seeds, scenes, batch size and the env config."""
+    """What an evaluation's batches depend on: the policy (a baseline's name and options, or the checkpoint
+    file's SHA-256), the dataset's content, split, views, seeds, scenes, batch size and the env config."""
     from nbvtai.config import to_dict
 
     a = plan.arguments
     return {
         "policy": a["policy"] if a["checkpoint"] is None else None,
+        "policy_options": dict(a.get("policy_options") or {}),
         "checkpoint_sha256": None if a["checkpoint"] is None else file_sha256(a["checkpoint"]),
         "dataset_sha256": plan.data.content_sha256(),
         "split": a["split"],

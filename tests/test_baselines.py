@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -13,9 +14,11 @@ from nbvtai.geometry.camera import camera_basis, focal_length_px, look_at_pose
 from nbvtai.policies.baselines import (
     PLANNERS,
     GreedyInformationGainPlanner,
+    OracleBeamPlanner,
     OracleGreedyPlanner,
     UniformHemispherePlanner,
     _clear,
+    beam_search_views,
     hemisphere_radius,
     make_planner,
 )
@@ -223,12 +226,21 @@ def test_candidate_gain_matches_brute_force_and_leaves_coverage_unchanged():
     np.testing.assert_array_equal(gains, expected)
     assert expected.min() > 0
 
+    # The new voxels themselves: each candidate's set has its gain's size, and the union of all the
+    # candidates' sets is what they observe together (coverage is a union of per-view sets).
+    sets = tracker.candidate_voxels(candidates, candidate_poses)
+    assert sets.shape == (n, c, -(-max(tracker.gt_voxel_counts) // 32)) and sets.dtype == np.uint32
+    np.testing.assert_array_equal(np.bitwise_count(sets).sum(-1), expected)
+    union = np.bitwise_or.reduce(sets, axis=1)
+    np.testing.assert_array_equal(tracker.observed_voxels(), before)
+
     # The env's observed bits are untouched: a later update counts exactly what the reference counts.
     reference.reset([0, 1], scene_ids)
     reference.update(first, first_poses)
     np.testing.assert_array_equal(
         tracker.update(candidates, candidate_poses), reference.update(candidates, candidate_poses)
     )
+    np.testing.assert_array_equal(tracker.observed_voxels() - before, np.bitwise_count(union).sum(-1))
 
 
 def test_oracle_greedy_reaches_the_coverage_of_uniform_hemisphere(small_env):
@@ -245,3 +257,80 @@ def test_oracle_greedy_reaches_the_coverage_of_uniform_hemisphere(small_env):
     oracle, uniform = final["oracle-greedy"], final["uniform-hemisphere"]
     assert oracle[-1].mean() >= uniform[-1].mean()
     assert oracle.mean() >= uniform.mean()  # and the area under the curve
+
+
+# ------------------------------------------------------------------------------------ beam oracle
+
+
+def _orders_by_brute_force(sets: np.ndarray, observed: int, views: int, allowed: np.ndarray) -> int:
+    """The largest sum of observed voxels over ``views`` views of any order of distinct allowed moves."""
+    c = sets.shape[0]
+    best = -1
+    for order in itertools.permutations(range(c), views):
+        moves = zip((-1, *order[:-1]), order)
+        if not all(allowed[a + 1, b] for a, b in moves):
+            continue
+        covered, total = np.zeros_like(sets[0]), 0
+        for k in order:
+            covered |= sets[k]
+            total += observed + int(np.bitwise_count(covered).sum())
+        best = max(best, total)
+    return best
+
+
+def test_beam_search_with_a_wide_beam_finds_the_best_order_and_a_beam_of_one_is_greedy():
+    rng = np.random.default_rng(3)
+    n, c, views, words = 12, 5, 3, 2
+    sets = rng.integers(0, 2**32, (n, c, words), dtype=np.uint32) & rng.integers(
+        0, 2**32, (n, c, words), dtype=np.uint32
+    )
+    observed = rng.integers(0, 10, n)
+    allowed = rng.random((n, c + 1, c)) < 0.8  # row 0: from the start pose
+
+    def clear(last, nxt):
+        return allowed[np.arange(n)[:, None], last + 1, nxt]
+
+    # 5 x 4 x 3 = 60 orders: a beam of 64 keeps them all, so it is exhaustive.
+    orders, curves = beam_search_views(sets, observed, views, 64, clear)
+    greedy_orders, greedy_curves = beam_search_views(sets, observed, views, 1, clear)
+    beaten = 0
+    for e in range(n):
+        optimum = _orders_by_brute_force(sets[e], int(observed[e]), views, allowed[e])
+        if optimum < 0:  # no allowed order of three views: the plan holds its pose somewhere
+            assert (orders[e] < 0).any()
+            continue
+        assert curves[e].sum() == optimum
+        # The curve is the order's: observed voxels after each view of it.
+        covered = np.zeros(words, np.uint32)
+        for k, count in zip(orders[e], curves[e]):
+            covered |= sets[e, k]
+            assert count == observed[e] + np.bitwise_count(covered).sum()
+        # Greedy: at each view the allowed unvisited candidate of most new voxels (ties: the lowest index).
+        covered, last, reference = np.zeros(words, np.uint32), -1, []
+        for _ in range(views):
+            gains = np.array([np.bitwise_count(sets[e, k] & ~covered).sum() for k in range(c)], np.int64)
+            ok = allowed[e, last + 1] & ~np.isin(np.arange(c), reference)
+            if not ok.any():
+                break
+            last = int(np.argmax(np.where(ok, gains, -1)))
+            reference.append(last)
+            covered |= sets[e, last]
+        np.testing.assert_array_equal(greedy_orders[e, : len(reference)], reference)
+        beaten += greedy_curves[e].sum() < optimum
+    assert beaten > 0  # the instances include ones where greedy is not the best order
+
+
+def test_oracle_beam_plans_the_coverage_that_the_env_measures(small_env):
+    env = small_env
+    sums = {}
+    for width in (1, 4):
+        env.reset(seed=0, scene_ids=[0, 1])
+        planner = OracleBeamPlanner(beam_width=width)
+        planner.reset(env, seed=0)
+        measured = []
+        for _ in range(env.max_steps - 1):
+            env.step(planner.act(env))
+            measured.append(env.coverage.observed_voxels())
+        np.testing.assert_array_equal(np.array(measured).T, planner.planned_voxels)
+        sums[width] = planner.planned_voxels.sum(axis=1)
+    assert (sums[4] >= sums[1]).all() and (sums[4] > sums[1]).any()

@@ -66,6 +66,26 @@ def test_eval_random_policy_defaults_to_five_seeds(nbv_dataset, small_config, tm
     assert report["seeds"] == [0, 1, 2, 3, 4] and len(report["episodes"]) == 10
 
 
+def test_eval_builds_the_baseline_with_its_policy_options_and_names_them(nbv_dataset, small_config, tmp_path):
+    out = tmp_path / "uniform.json"
+    args = ["eval", "--policy", "uniform-hemisphere", "--dataset", str(nbv_dataset), "--views", "4",
+            "--config", str(small_config)]  # fmt: skip
+    result = runner.invoke(
+        app, [*args, "--policy-option", "heights=2", "--policy-option", "descending=true", "--out", str(out)]
+    )
+    assert result.exit_code == 0, result.output
+    report = json.loads(out.read_text())
+    assert report["policy"] == "uniform-hemisphere (heights=2, descending=True)"
+    assert report["policy_options"] == {"heights": 2, "descending": True}
+    # Two heights flown highest first: the second view lies on the top ring (75 degrees) of a radius-r hemisphere.
+    second = np.array(report["episodes"][0]["poses_m_rad"][1][0][:3])
+    elevation = np.degrees(np.arcsin(second[2] / np.linalg.norm(second)))
+    assert elevation == pytest.approx(75.0, abs=0.01)
+    for bad, message in (("heights", "KEY=VALUE"), ("beam_width=4", "unexpected keyword argument 'beam_width'")):
+        result = runner.invoke(app, [*args, "--policy-option", bad, "--out", str(tmp_path / "bad.json")])
+        assert result.exit_code == 2 and message in result.output, result.output
+
+
 def test_eval_rejects_bad_arguments(nbv_dataset, tmp_path):
     result = runner.invoke(app, ["eval", "--dataset", str(nbv_dataset), "--out", str(tmp_path / "r.json")])
     assert result.exit_code == 2 and "exactly one of --policy" in result.output

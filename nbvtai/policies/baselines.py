@@ -15,6 +15,7 @@ bounds. Every hemisphere pose looks at the centre.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -352,22 +353,184 @@ class OracleGreedyPlanner(GreedyCandidatePlanner):
 
     def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
         super().reset(env, seed)
-        renderer = self._renderer
-        camera = env.config.camera
-        if renderer is None or renderer.bank is not env.scene_bank or renderer.fov_deg != float(camera.fov_deg):
-            self._renderer = Renderer(
-                env.scene_bank,
-                width=self.image_size,
-                height=self.image_size,
-                fov_deg=camera.fov_deg,
-                gray_size=0,
-                near=camera.near_m,
-                far=camera.far_m,
-            )
+        self._renderer = candidate_renderer(self._renderer, env, self.image_size, self.image_size)
 
     def gains(self, env: BatchedNBVEnv) -> np.ndarray:
         frame = self._renderer.render(self.candidates, env.scene_ids)
         return env.coverage.candidate_gain(frame, self.candidates).astype(np.float64)
+
+
+class OracleBeamPlanner(GreedyCandidatePlanner):
+    """Privileged reference without myopia: the order of candidate views with the largest AUC that a beam
+    search over the true coverage finds, planned once per episode from renders of the real mesh.
+
+    At reset every candidate is rendered with the env's own camera (so the plan's coverage is the one the env
+    then measures) and the GT voxels each would newly observe after the fixed first view are taken as bitsets
+    (:meth:`nbvtai.sim.coverage.CoverageTracker.candidate_voxels`). The coverage of a set of views is the size
+    of the union of their sets, so a partial order of views is scored exactly on the host:
+    :func:`beam_search_views` keeps the ``beam_width`` orders of t views with the largest sum of observed
+    voxels over the views so far (AUC's numerator) and extends each by every unvisited candidate that a clear
+    move reaches (the env's own rule). ``beam_width`` 1 is greedy on the true gain at the env's resolution;
+    a wider beam can take a view of smaller gain now for a larger one later. It is a reference for what
+    ordering alone is worth, not a rival, and no bound over every policy: a policy may fly off the candidates.
+
+    Args:
+        beam_width: orders kept per view (B).
+        **kwargs: the candidate set (see :class:`GreedyCandidatePlanner`; ``move_cost_per_m`` is not read).
+    """
+
+    name = "oracle-beam"
+
+    def __init__(self, beam_width: int = 16, **kwargs: Any):
+        super().__init__(**kwargs)
+        if beam_width < 1:
+            raise ValueError(f"beam_width must be at least 1, got {beam_width}")
+        self.beam_width = int(beam_width)
+        self._renderer: Any = None
+
+    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
+        super().reset(env, seed)
+        if env.num_drones != 1:
+            raise ValueError(f"{self.name} plans the views of one drone per env, the env has {env.num_drones}")
+        camera = env.config.camera
+        self._renderer = candidate_renderer(self._renderer, env, camera.depth_width, camera.depth_height)
+        n, c = self.candidates.shape[:2]
+        # Render the candidates a few at a time: (N, C, H, W) depth at the env's camera is large.
+        per_view_bytes = 5 * n * camera.depth_width * camera.depth_height
+        chunk = int(np.clip(CANDIDATE_RENDER_BYTES // per_view_bytes, 1, c))
+        sets = []
+        for first in range(0, c, chunk):
+            poses = np.ascontiguousarray(self.candidates[:, first : first + chunk], dtype=np.float32)
+            frame = self._renderer.render(poses, env.scene_ids)
+            sets.append(env.coverage.candidate_voxels(frame, poses))
+        start = env.poses[:, 0].astype(np.float64)
+        views_to_plan = env.max_steps - int(env.step_count.max())
+
+        def clear(last: np.ndarray, nxt: np.ndarray) -> np.ndarray:
+            rows = np.arange(n)[:, None]
+            begin = np.where((last >= 0)[..., None], self.candidates[rows, np.maximum(last, 0)], start[:, None])
+            return _clear(env, begin.astype(np.float32), self.candidates[rows, nxt].astype(np.float32))
+
+        self.plan, self.planned_voxels = beam_search_views(
+            np.concatenate(sets, axis=1), env.coverage.observed_voxels(), views_to_plan, self.beam_width, clear
+        )
+        self._view = 0
+
+    def next_poses(self, env: BatchedNBVEnv) -> np.ndarray:
+        poses = env.poses.copy()
+        if self._view < self.plan.shape[1]:
+            chosen = self.plan[:, self._view]
+            rows = np.nonzero(chosen >= 0)[0]
+            poses[rows, 0] = self.candidates[rows, chosen[rows]]
+        self._view += 1
+        return poses.astype(np.float32)
+
+
+CANDIDATE_RENDER_BYTES = 256 * 2**20
+"""Host memory of one batch of the beam oracle's candidate renders (depth and hit kind), in bytes."""
+
+
+def beam_search_views(
+    sets: np.ndarray,
+    observed: np.ndarray,
+    views: int,
+    beam_width: int,
+    clear: Callable[[np.ndarray, np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """Beam search, per env, for the order of ``views`` candidate views with the largest sum of coverage.
+
+    Args:
+        sets: (N, C, W) uint32 bitsets of the voxels each candidate newly observes.
+        observed: (N,) voxels observed before the first planned view (counted at every view).
+        views: number of views to plan.
+        beam_width: partial orders kept per env after each view.
+        clear: ``clear(last, next)`` with (N, K) candidate indices (``last`` -1: the start pose) gives
+            (N, K) whether that move is allowed; it is asked only about the best-scoring extensions.
+
+    Returns:
+        (N, views) int candidate order (-1: the drone holds its pose, no allowed candidate left) and (N, views)
+        int64 voxels observed after each planned view, of the order with the largest sum.
+
+    Extensions of one view are ranked by the sum of observed voxels over the views so far (ties: the lower
+    beam, then the lower candidate); two orders that have visited the same candidates and end at the same
+    one have the same future, and only the better is kept.
+    """
+    n, c, words = sets.shape
+    b = int(beam_width)
+    # Per env and beam: covered voxels, visited candidates, last candidate, observed count, sum of counts,
+    # the order and its curve of counts (beams padded to the widest env's count with copies of the worst).
+    covered = np.zeros((n, 1, words), np.uint32)
+    visited = np.zeros((n, 1, c), bool)
+    last = np.full((n, 1), -1, np.int64)
+    counts = np.asarray(observed, np.int64).reshape(n, 1)
+    score = np.zeros((n, 1), np.int64)
+    orders = np.zeros((n, 1, 0), np.int64)
+    curves = np.zeros((n, 1, 0), np.int64)
+    for _ in range(views):
+        width = covered.shape[1]
+        gain = np.stack(
+            [np.bitwise_count(sets[e][None] & ~covered[e][:, None]).sum(-1, dtype=np.int64) for e in range(n)]
+        )
+        total = np.where(visited, -1, (score + counts)[..., None] + gain).reshape(n, width * c)
+        ranked = np.argsort(-total, axis=1, kind="stable")
+        keep: list[list[tuple[int, int]]] = [[] for _ in range(n)]
+        seen: list[set[tuple[int, bytes]]] = [set() for _ in range(n)]
+        for first in range(0, width * c, 4 * b):
+            pending = [e for e in range(n) if len(keep[e]) < b and total[e, ranked[e, first]] >= 0]
+            if not pending:
+                break
+            flat = ranked[:, first : first + 4 * b]
+            beam, cand = np.divmod(flat, c)
+            allowed = clear(np.take_along_axis(last, beam, axis=1), cand)
+            for e in pending:
+                for k in range(flat.shape[1]):
+                    if len(keep[e]) == b or total[e, flat[e, k]] < 0:
+                        break
+                    key = (int(cand[e, k]), visited[e, beam[e, k]].tobytes())
+                    if allowed[e, k] and key not in seen[e]:
+                        seen[e].add(key)
+                        keep[e].append((int(beam[e, k]), int(cand[e, k])))
+        # An env without an allowed extension holds its best order's pose for this view (candidate -1).
+        keep = [k or [(int(np.argmax(score[e])), -1)] for e, k in enumerate(keep)]
+        width = max(len(k) for k in keep)
+        picks = [k + [k[-1]] * (width - len(k)) for k in keep]
+        beam = np.array([[p[0] for p in row] for row in picks])
+        cand = np.array([[p[1] for p in row] for row in picks])
+        rows = np.arange(n)[:, None]
+        moved = cand >= 0
+        new_gain = np.where(moved, gain[rows, beam, np.maximum(cand, 0)], 0)
+        covered = covered[rows, beam] | np.where(moved[..., None], sets[rows, np.maximum(cand, 0)], np.uint32(0))
+        visited = visited[rows, beam].copy()
+        visited[rows, np.arange(width)[None], np.maximum(cand, 0)] |= moved
+        last = np.where(moved, cand, last[rows, beam])
+        counts = counts[rows, beam] + new_gain
+        score = score[rows, beam] + counts
+        orders = np.concatenate([orders[rows, beam], cand[..., None]], axis=-1)
+        curves = np.concatenate([curves[rows, beam], counts[..., None]], axis=-1)
+    best = np.argmax(score, axis=1)
+    return orders[np.arange(n), best], curves[np.arange(n), best]
+
+
+def candidate_renderer(renderer: Renderer | None, env: BatchedNBVEnv, width: int, height: int) -> Renderer:
+    """A depth-only renderer of the env's scene bank with the env's field of view and range at ``width`` x
+    ``height`` pixels, for the oracles' candidate views: ``renderer`` itself if it already is one."""
+    camera = env.config.camera
+    if (
+        renderer is not None
+        and renderer.bank is env.scene_bank
+        and renderer.fov_deg == float(camera.fov_deg)
+        and (renderer.width, renderer.height) == (int(width), int(height))
+    ):
+        return renderer
+    return Renderer(
+        env.scene_bank,
+        width=width,
+        height=height,
+        fov_deg=camera.fov_deg,
+        gray_size=0,
+        near=camera.near_m,
+        far=camera.far_m,
+    )
 
 
 PLANNERS = {
@@ -376,6 +539,7 @@ PLANNERS = {
     UniformHemispherePlanner.name: UniformHemispherePlanner,
     GreedyInformationGainPlanner.name: GreedyInformationGainPlanner,
     OracleGreedyPlanner.name: OracleGreedyPlanner,
+    OracleBeamPlanner.name: OracleBeamPlanner,
 }
 
 
@@ -392,4 +556,7 @@ def make_planner(name: str, **kwargs: Any) -> Planner:
     if name not in PLANNERS:
         names = ", ".join(sorted([*PLANNERS, *RADIANCE_PLANNERS]))
         raise ValueError(f"unknown policy {name!r}; choose one of {names}")
-    return PLANNERS[name](**kwargs)
+    try:
+        return PLANNERS[name](**kwargs)
+    except TypeError as error:  # an option the planner does not take
+        raise ValueError(f"policy {name!r}: {error}") from error

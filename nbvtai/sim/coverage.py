@@ -280,6 +280,24 @@ class CoverageTracker:
                 and ``fov_deg`` (the C axis is the candidates, rendered like C drones).
             poses: (N, C, 5) candidate poses (metres, radians).
         """
+        return self._score_candidates(frame, poses).astype(np.int64)
+
+    def candidate_voxels(self, frame: dict, poses: Any) -> np.ndarray:
+        """(N, C, W) uint32 bitsets of the GT voxels each candidate view would newly observe.
+
+        The sets whose sizes :meth:`candidate_gain` returns: bit ``i % 32`` of word ``i // 32`` is the
+        scene's ``i``-th GT voxel (by cell key, as in the env's observed bits), W words per env (the
+        largest scene's voxel count over 32, rounded up). Since a GT voxel is observed once any view's depth point
+        lands in it, the coverage of a set of views is the size of the union of their sets: a planner
+        can score whole sequences of views on the host from one render of each candidate.
+        """
+        self._score_candidates(frame, poses)
+        num_candidates = np.shape(frame["depth"])[1]
+        seen = self._candidate_seen.to_numpy()[: self.num_envs * num_candidates * self._words_per_env]
+        return seen.view(np.uint32).reshape(self.num_envs, num_candidates, self._words_per_env)
+
+    def _score_candidates(self, frame: dict, poses: Any) -> np.ndarray:
+        """Run the candidate kernel: (N, C) int32 gains, the new voxels' bitsets left in ``_candidate_seen``."""
         self._require_envs()
         checked = check_frame(frame, poses, self.num_envs)
         if np.any(self._scene_of_env < 0):
@@ -295,7 +313,7 @@ class CoverageTracker:
         self._candidate_gain_kernel(
             checked.depth, checked.hit_kind, checked.cameras, checked.focal_px, self._candidate_seen, counts
         )
-        return counts.astype(np.int64)
+        return counts
 
     def ratio(self) -> np.ndarray:
         """(N,) float64 coverage ratio so far (0 for an env without a scene)."""
