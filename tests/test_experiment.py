@@ -55,14 +55,14 @@ def _digests(folder: Path) -> dict[str, tuple[str, int]]:
 
 @pytest.mark.parametrize("path", sorted(EXPERIMENTS.glob("*.yaml")), ids=lambda p: p.stem)
 def test_shipped_experiments_load_with_the_published_figures(path):
-    # The paper's studies carry its figures; nbvtai's own studies (orbit_teacher, training_set and
-    # training_camera, selected on val alone) carry none and claim none.
+    # The paper's studies carry its figures; nbvtai's own studies (orbit_teacher, training_set,
+    # training_camera and pose_encoding, selected on val alone) carry none and claim none.
     experiment = load_experiment(path)
     paper_studies = {
         "ablation", "occupancy_threshold", "occupancy_ratio", "training_objects", "gray_history",
         "scan_rl_representation"}  # fmt: skip
     assert {path.stem for path in EXPERIMENTS.glob("*.yaml")} == {
-        *paper_studies, "orbit_teacher", "training_set", "training_camera"}  # fmt: skip
+        *paper_studies, "orbit_teacher", "training_set", "training_camera", "pose_encoding"}  # fmt: skip
     for variant in experiment.variants:
         assert variant.eval_config is not None and variant.eval_config.camera.depth_width == 200
     if path.stem not in paper_studies:
@@ -119,6 +119,18 @@ def test_the_occupancy_and_training_set_studies_set_what_the_supplement_varies()
     gray = load_experiment(EXPERIMENTS / "gray_history.yaml")
     assert [v.config.env.episode.gray_history for v in gray.variants] == [2, 6]
     assert all(not v.config.policy.use_grid and not v.config.policy.use_poses for v in gray.variants)
+
+
+def test_the_pose_encoding_study_changes_the_code_alone_and_its_reference_is_the_camera_studys_run():
+    base = load_config(EXPERIMENTS.parent / "train_cpu.yaml", TrainConfig)
+    (sincos,) = load_experiment(EXPERIMENTS / "pose_encoding.yaml").variants
+    assert base.policy.pose_encoding == "distinct" and sincos.config.policy.pose_encoding == "sincos"
+    same_policy = dataclasses.replace(sincos.config.policy, pose_encoding="distinct")
+    assert dataclasses.replace(sincos.config, policy=same_policy) == base
+    # The distinct run it is compared with: the camera study's evaluation_camera variant, the same recipe.
+    camera = {v.name: v for v in load_experiment(EXPERIMENTS / "training_camera.yaml").variants}
+    assert camera["evaluation_camera"].config == base
+    assert sincos.eval_config == camera["evaluation_camera"].eval_config
 
 
 def test_the_camera_studies_train_with_the_camera_they_say_and_change_nothing_else():
