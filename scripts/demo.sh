@@ -51,7 +51,7 @@ evaluate() {  # evaluate DIR SPLIT VIEWS NAME ARGS...: one report, skipped when 
 evaluate_split() {  # evaluate_split DIR SPLIT VIEWS: every baseline and the shipped policy, plot, table
     local dir="$1" split="$2" views="$3"
     reports=()
-    for policy in random random-hemisphere uniform-hemisphere greedy-ig oracle-greedy; do
+    for policy in random random-hemisphere uniform-hemisphere greedy-ig oracle-greedy oracle-beam; do
         evaluate "$dir" "$split" "$views" "$policy" --policy "$policy"
     done
     for learned in "$POLICY" $LEARNED_BASELINES; do

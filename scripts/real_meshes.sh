@@ -61,7 +61,7 @@ evaluate() {  # evaluate NAME ARGS...: one report, skipped when it is there
         $NBV eval "$@" --dataset "$DATA" --split test --views 30 --config "$CONFIG" --num-envs 10 --out "$RESULTS/$name.json"
     fi
 }
-for policy in random-hemisphere uniform-hemisphere greedy-ig oracle-greedy; do
+for policy in random-hemisphere uniform-hemisphere greedy-ig oracle-greedy oracle-beam; do
     evaluate "$policy" --policy "$policy"
 done
 evaluate "$(basename "$POLICY" .safetensors)" --checkpoint "$POLICY"

@@ -719,3 +719,46 @@ def test_readme_claims_about_the_nbv_show_pictures_follow_the_shipped_policys_re
         "them;",
     )
     _assert_readme_says(claims)
+
+
+def test_readme_oracle_beam_table_and_claims_follow_its_reports():
+    folder = ROOT / "results" / "oracle_beam"
+    references = ROOT / "results" / "orbit_teacher" / "val_reference"
+    val = sorted(folder.glob("val_*.json"))
+    reports = [references / "uniform-hemisphere.json", references / "greedy-ig.json",
+               ROOT / "results" / "training_camera" / "resumed" / "eval_val.json", *val]  # fmt: skip
+    assert {(read_report(p)["split"], read_report(p)["views"]) for p in reports} == {("val", 30)}
+    result = runner.invoke(app, ["table", *map(str, reports)])
+    assert result.exit_code == 0, result.output
+    assert readme_table(ROOT.joinpath("README.md").read_text(), section="oracle_beam_val") == result.stdout.strip()
+
+    def auc(path: Path, metric: str = "auc") -> float:
+        return 100 * read_report(path)["summary"][metric]["mean"]
+
+    v = {path.stem.removeprefix("val_"): auc(path) for path in val}
+    assert read_report(folder / "val_dense.json")["policy_options"] == {"elevations": 12, "azimuths": 32}
+    assert [read_report(folder / f"val_{b}.json")["policy_options"] for b in ("b1", "b64")] == [
+        {"beam_width": 1}, {"beam_width": 64}]  # fmt: skip
+    results, objects = ROOT / "results", ROOT / "results" / "objects"
+    dense_houses, dense_objects = auc(folder / "test_dense.json"), auc(folder / "test_objects_dense.json")
+    target = auc(objects / "uniform-hemisphere.json") + 5.0
+    schedule = ROOT / "results" / "objects_schedule" / "test_objects_uniform_4x5.json"
+    default = objects / "uniform-hemisphere.json"
+    claims = (
+        f"is already {v['b1'] - v['oracle_greedy']:.2f} points of AUC above `oracle-greedy`",
+        f"A beam of 16 adds {v['b16'] - v['b1']:.2f} points and one of 64 another {v['b64'] - v['b16']:.2f},",
+        f"azimuths=32`) add {v['dense'] - v['b16']:.2f} points to the default's 100.",
+        f"`oracle-beam` is {auc(results / 'oracle-beam.json') - auc(results / 'oracle-greedy.json'):.2f} points of "
+        f"AUC above `oracle-greedy` on the houses and "
+        f"{auc(objects / 'oracle-beam.json') - auc(objects / 'oracle-greedy.json'):.2f} on the objects.",
+        f"it reaches {dense_houses:.2f} % on the houses and {dense_objects:.2f} % on the objects",
+        f"the shipped policy is {dense_houses - auc(results / 'gennbv_cpu.json'):.2f} points of AUC below that planner "
+        f"on the test houses and {dense_objects - auc(objects / 'gennbv_cpu.json'):.2f} below it on the unseen "
+        f"objects. A policy 5 points above `uniform-hemisphere` on the objects ({target:.2f} %) would come within "
+        f"{dense_objects - target:.2f} points of a planner that knows the mesh.",
+        f"scores {auc(schedule):.2f} % AUC and {auc(schedule, 'final_coverage'):.2f} % FCR on the same objects",
+        f"{auc(schedule) - auc(default):.2f} points of AUC above the default and "
+        f"{auc(default, 'final_coverage') - auc(schedule, 'final_coverage'):.2f} below it in FCR.",
+    )
+    assert read_report(schedule)["policy_options"] == {"heights": 4, "azimuths": 5}
+    _assert_readme_says(claims)

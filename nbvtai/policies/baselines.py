@@ -155,7 +155,11 @@ class RandomHemispherePlanner(HemispherePlanner):
 
 
 class UniformHemispherePlanner(HemispherePlanner):
-    """Fixed hemisphere positions, flown ring by ring: 5 heights x 6 azimuths (houses), 4 x 5 (objects).
+    """Fixed hemisphere positions, flown ring by ring: 5 heights x 6 azimuths by default, the supplement's
+    schedule for the Houses3K test set; its schedule for OmniObject3D's objects, 4 heights x 5 azimuths, is
+    ``heights=4, azimuths=5`` (``nbv eval --policy-option``). The objects of ``test_objects`` are evaluated
+    with the default, whose first 19 views after the fixed one are its three lowest rings and one view of
+    the fourth.
 
     Each step flies to the next unvisited pose of the schedule whose straight move is clear; a pose that
     cannot be reached from here (the chord would clip a corner of a wide building) is skipped for now and
