@@ -762,3 +762,45 @@ def test_readme_oracle_beam_table_and_claims_follow_its_reports():
     )
     assert read_report(schedule)["policy_options"] == {"heights": 4, "azimuths": 5}
     _assert_readme_says(claims)
+
+
+def _curves_table(steps: list[int], rows: list[tuple[str, list[float]]]) -> str:
+    """A markdown table of periodic evaluations: one column per env step, one row per (label, values in %)."""
+    lines = ["| env steps | " + " | ".join(f"{step:,}" for step in steps) + " |", "|---|" + "---|" * len(steps)]
+    lines += [f"| {label} | " + " | ".join(f"{value:.2f}" for value in values) + " |" for label, values in rows]
+    return "\n".join(lines)
+
+
+def test_readme_pose_encoding_curves_and_claims_follow_both_runs_records():
+    from nbvtai.experiment import load_experiment
+
+    run = ROOT / "results" / "pose_encoding" / "variants" / "sincos"
+    (variant,) = load_experiment(ROOT / "configs" / "experiments" / "pose_encoding.yaml").variants
+    assert load_config(run / "config.yaml", TrainConfig) == dataclasses.replace(variant.config, total_timesteps=409600)
+    sincos, steps, seconds = _training_record(run)
+    shipped, _, _ = _training_record(ROOT / "nbvtai" / "policies" / "pretrained" / "training")
+    distinct = {int(row["step"]): row for row in shipped}
+    at = [int(row["step"]) for row in sincos]
+    # Stopped between evaluations: the log runs past the last checkpoint, the one a resume starts from.
+    checkpoint = json.loads((run / "checkpoints" / "last_state.json").read_text())["num_timesteps"]
+    assert at[-1] == checkpoint < steps
+
+    def values(rows, key):
+        return [100 * float(row[key]) for row in rows]
+
+    ours, theirs = sincos, [distinct[step] for step in at]
+    table = _curves_table(at, [
+        ("distinct AUC %", values(theirs, "auc")), ("sincos AUC %", values(ours, "auc")),
+        ("distinct FCR %", values(theirs, "final_coverage")), ("sincos FCR %", values(ours, "final_coverage")),
+    ])  # fmt: skip
+    assert table in ROOT.joinpath("README.md").read_text()
+    gaps = [a - b for a, b in zip(values(theirs, "auc"), values(ours, "auc"), strict=True)]
+    assert len(gaps) == 5 and min(gaps[:3]) > 0 and gaps[3] < 0 < gaps[4]
+    claims = (
+        f"It was stopped at {steps:,} env steps, after {round(seconds / 60)} minutes on a machine shared with other "
+        f"jobs; its last checkpoint and evaluation are those of {at[-1]:,} steps.",
+        f"`sincos` trails `distinct` by {gaps[0]:.2f}, {gaps[1]:.2f} and {gaps[2]:.2f} points of val AUC at the first "
+        f"three evaluations, leads it by {-gaps[3]:.2f} at {at[3]:,} steps and is {gaps[4]:.2f} below it at "
+        f"{at[4]:,}.",
+    )
+    _assert_readme_says(claims)
