@@ -301,7 +301,7 @@ class CoverageTracker:
         self._require_envs()
         checked = check_frame(frame, poses, self.num_envs)
         if np.any(self._scene_of_env < 0):
-            raise ValueError("candidate_gain needs every env to have a scene: reset them first")
+            raise ValueError("scoring candidate views needs every env to have a scene: reset them first")
         num_candidates = checked.depth.shape[1]
         # Scratch bitsets (one per env x candidate over the largest scene's GT voxels), allocated on the
         # first call and again only if a call brings more candidates.
