@@ -220,10 +220,7 @@ def test_readme_views_to_80_and_90_percent_coverage_follow_the_reports():
 def test_readme_section_table_is_what_nbv_table_prints_of_its_reports(section, folder, split, views):
     reports = sorted(ROOT.joinpath("results", folder).glob("*.json"))
     assert reports, f"results/{folder}/ holds no reports"
-    assert {(read_report(p)["split"], read_report(p)["views"]) for p in reports} == {(split, views)}
-    result = runner.invoke(app, ["table", *map(str, reports)])
-    assert result.exit_code == 0, result.output
-    assert readme_table(ROOT.joinpath("README.md").read_text(), section=section) == result.stdout.strip()
+    _assert_readme_table_of(reports, section, split, views)
 
 
 def test_readme_claims_about_the_box_policy_follow_the_teleport_reports():
@@ -531,8 +528,12 @@ def _assert_val_study_table(report: Path, section: str) -> None:
     """The README's table ``section`` is nbv table of a val study's report beside the val references
     (results/orbit_teacher/val_reference/: the shipped policy and two baselines, the evaluation camera, T = 30)."""
     references = sorted((ROOT / "results" / "orbit_teacher" / "val_reference").glob("*.json"))
-    reports = [*references, report]
-    assert {(read_report(p)["split"], read_report(p)["views"]) for p in reports} == {("val", 30)}
+    _assert_readme_table_of([*references, report], section)
+
+
+def _assert_readme_table_of(reports: list[Path], section: str, split: str = "val", views: int = 30) -> None:
+    """The README's table ``section`` is what nbv table prints of ``reports``, all of ``split`` at T = ``views``."""
+    assert {(read_report(p)["split"], read_report(p)["views"]) for p in reports} == {(split, views)}
     result = runner.invoke(app, ["table", *map(str, reports)])
     assert result.exit_code == 0, result.output
     assert readme_table(ROOT.joinpath("README.md").read_text(), section=section) == result.stdout.strip()
@@ -727,10 +728,7 @@ def test_readme_oracle_beam_table_and_claims_follow_its_reports():
     val = sorted(folder.glob("val_*.json"))
     reports = [references / "uniform-hemisphere.json", references / "greedy-ig.json",
                ROOT / "results" / "training_camera" / "resumed" / "eval_val.json", *val]  # fmt: skip
-    assert {(read_report(p)["split"], read_report(p)["views"]) for p in reports} == {("val", 30)}
-    result = runner.invoke(app, ["table", *map(str, reports)])
-    assert result.exit_code == 0, result.output
-    assert readme_table(ROOT.joinpath("README.md").read_text(), section="oracle_beam_val") == result.stdout.strip()
+    _assert_readme_table_of(reports, "oracle_beam_val")
 
     def auc(path: Path, metric: str = "auc") -> float:
         return 100 * read_report(path)["summary"][metric]["mean"]
