@@ -472,6 +472,26 @@ def check_eval_split(config: TrainConfig) -> None:
     )
 
 
+def _drop_rows_after(path: Path, step_column: str, last_step: int) -> None:
+    """Rewrite the CSV log ``path`` (if it exists) without its rows of more than ``last_step`` env steps."""
+    if not path.is_file():
+        return
+    with open(path, newline="") as handle:
+        reader = csv.DictReader(handle)
+        fields, rows = reader.fieldnames, list(reader)
+    kept = [row for row in rows if row.get(step_column) in (None, "") or float(row[step_column]) <= last_step]
+    if fields is None or len(kept) == len(rows):
+        return
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "w", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=fields)
+            writer.writeheader()
+            writer.writerows(kept)
+
+    write_atomically(path, write)
+
+
 def train(
     config: TrainConfig | str | Path,
     out_dir: str | Path,
@@ -554,8 +574,13 @@ def train(
         for extractor in {id(e): e for e in _extractors(model.policy)}.values():
             extractor.freeze_batch_norm()
     progress_csv = out / "logs" / "progress.csv"
+    if resume:
+        # A run stopped between checkpoints logged steps that the resume trains again: drop them, so that the
+        # segments and eval.csv read as one run (a sum of the segments' times counts each step once).
+        _drop_rows_after(progress_csv, "time/total_timesteps", model.num_timesteps)
+        _drop_rows_after(out / "eval.csv", "step", model.num_timesteps)
     if resume and progress_csv.is_file():
-        # SB3's CSV logger starts its file afresh: keep the earlier segment under the step it ended at.
+        # SB3's CSV logger starts its file afresh: keep the earlier segment under the step it resumes from.
         os.replace(progress_csv, progress_csv.with_name(f"progress_{model.num_timesteps:09d}.csv"))
     model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"]))
     start = model.num_timesteps

@@ -125,6 +125,33 @@ def test_resume_gives_the_weights_of_an_uninterrupted_run(nbv_dataset, tmp_path,
     assert summary["steps"] == 256
 
 
+def test_a_resume_drops_the_log_rows_after_the_checkpoint_so_the_segments_read_as_one_run(
+    nbv_dataset, tmp_path, tiny_train_config
+):
+    import csv
+
+    from nbvtai.train import train
+
+    config = _config(tmp_path, nbv_dataset, tiny_train_config)
+    run = tmp_path / "run"
+    train(config, run, progress=False, total_timesteps=64)
+    # A run killed after another rollout and evaluation but before its checkpoint leaves rows past step 64.
+    for name, column in (("logs/progress.csv", "time/total_timesteps"), ("eval.csv", "step")):
+        with open(run / name, newline="") as handle:
+            rows = list(csv.DictReader(handle))
+        with open(run / name, "a", newline="") as handle:
+            csv.DictWriter(handle, fieldnames=list(rows[-1])).writerow(rows[-1] | {column: "96"})
+    train(config, run, resume=True, progress=False, total_timesteps=128)
+
+    def steps(path, column):
+        with open(path, newline="") as handle:
+            return [int(float(row[column])) for row in csv.DictReader(handle) if row[column]]
+
+    assert steps(run / "logs" / "progress_000000064.csv", "time/total_timesteps")[-1] == 64
+    assert steps(run / "logs" / "progress.csv", "time/total_timesteps")[-1] == 128
+    assert steps(run / "eval.csv", "step") == [64, 128]
+
+
 def test_the_training_rollout_buffer_samples_what_sb3s_does_without_aliasing_its_storage():
     import gymnasium
     import numpy as np
