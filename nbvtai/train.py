@@ -335,16 +335,17 @@ def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int, c
             self.bar = None
             self.eval_env = None
             self.last_row: dict[str, float] | None = None
+            # A resumed run's evaluations so far: the best AUC to beat, and the last one.
+            if (out / "eval.csv").is_file():
+                with open(out / "eval.csv", newline="") as handle:
+                    rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]
+                if rows:
+                    self.best_auc = max(row["auc"] for row in rows)
+                    self.last_row = rows[-1] | {"step": int(rows[-1]["step"])}
 
         def _on_training_start(self) -> None:
             self.started = time.time()
             self.started_step = self.num_timesteps
-            best = out / "eval.csv"
-            if best.is_file():
-                with open(best) as handle:
-                    rows = list(csv.DictReader(handle))
-                if rows:
-                    self.best_auc = max(float(r["auc"]) for r in rows)
             if progress:
                 self.bar = Progress(
                     TextColumn("[bold]train"),
@@ -579,18 +580,20 @@ def train(
         # segments and eval.csv read as one run (a sum of the segments' times counts each step once).
         _drop_rows_after(progress_csv, "time/total_timesteps", model.num_timesteps)
         _drop_rows_after(out / "eval.csv", "step", model.num_timesteps)
-    if resume and progress_csv.is_file():
+    start = model.num_timesteps
+    remaining = max(0, config.total_timesteps - start)
+    if remaining and resume and progress_csv.is_file():
         # SB3's CSV logger starts its file afresh: keep the earlier segment under the step it resumes from.
         os.replace(progress_csv, progress_csv.with_name(f"progress_{model.num_timesteps:09d}.csv"))
-    model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"]))
-    start = model.num_timesteps
+    # A run resumed at its budget trains nothing, and its log gets no empty segment.
+    model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] if remaining else []))
     callback = _callback(config, out, progress, start, counters)
+    callback.init_callback(model)  # learn() does it too; a run at its budget is evaluated without learn()
     started = time.time()
-    remaining = max(0, config.total_timesteps - start)
     if remaining:
         model.learn(total_timesteps=remaining, callback=callback, reset_num_timesteps=not resume, progress_bar=False)
+        callback.save_checkpoint()
     wall = time.time() - started
-    callback.save_checkpoint()
     done = callback.last_row is not None and callback.last_row["step"] == model.num_timesteps
     final = callback.last_row if done else callback.evaluate()
     if not (out / BEST_CHECKPOINT).is_file():

@@ -125,7 +125,7 @@ def test_resume_gives_the_weights_of_an_uninterrupted_run(nbv_dataset, tmp_path,
     assert summary["steps"] == 256
 
 
-def test_a_resume_drops_the_log_rows_after_the_checkpoint_so_the_segments_read_as_one_run(
+def test_a_resume_drops_the_log_rows_after_the_checkpoint_and_one_at_its_budget_trains_nothing(
     nbv_dataset, tmp_path, tiny_train_config
 ):
     import csv
@@ -150,6 +150,13 @@ def test_a_resume_drops_the_log_rows_after_the_checkpoint_so_the_segments_read_a
     assert steps(run / "logs" / "progress_000000064.csv", "time/total_timesteps")[-1] == 64
     assert steps(run / "logs" / "progress.csv", "time/total_timesteps")[-1] == 128
     assert steps(run / "eval.csv", "step") == [64, 128]
+    # Resumed at its budget (an experiment whose budget was cut to where a variant stopped): nothing is
+    # trained or evaluated again, the last evaluation is the final one, and the log keeps its two segments.
+    logs = sorted(path.name for path in (run / "logs").glob("progress*.csv"))
+    summary = train(config, run, resume=True, progress=False, total_timesteps=128)
+    assert (summary["steps"], summary["steps_this_run"], summary["final_eval"]["step"]) == (128, 0, 128)
+    assert steps(run / "eval.csv", "step") == [64, 128]
+    assert sorted(path.name for path in (run / "logs").glob("progress*.csv")) == logs
 
 
 def test_the_training_rollout_buffer_samples_what_sb3s_does_without_aliasing_its_storage():
