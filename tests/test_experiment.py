@@ -56,13 +56,14 @@ def _digests(folder: Path) -> dict[str, tuple[str, int]]:
 @pytest.mark.parametrize("path", sorted(EXPERIMENTS.glob("*.yaml")), ids=lambda p: p.stem)
 def test_shipped_experiments_load_with_the_published_figures(path):
     # The paper's studies carry its figures; nbvtai's own studies (orbit_teacher, training_set,
-    # training_camera and pose_encoding, selected on val alone) carry none and claim none.
+    # training_camera, pose_encoding and beam_teacher, selected on val alone) carry none and claim none.
     experiment = load_experiment(path)
     paper_studies = {
         "ablation", "occupancy_threshold", "occupancy_ratio", "training_objects", "gray_history",
         "scan_rl_representation"}  # fmt: skip
     assert {path.stem for path in EXPERIMENTS.glob("*.yaml")} == {
-        *paper_studies, "orbit_teacher", "training_set", "training_camera", "pose_encoding"}  # fmt: skip
+        *paper_studies, "orbit_teacher", "training_set", "training_camera", "pose_encoding", "beam_teacher",
+    }  # fmt: skip
     for variant in experiment.variants:
         assert variant.eval_config is not None and variant.eval_config.camera.depth_width == 200
     if path.stem not in paper_studies:
@@ -131,6 +132,19 @@ def test_the_pose_encoding_study_changes_the_code_alone_and_its_reference_is_the
     camera = {v.name: v for v in load_experiment(EXPERIMENTS / "training_camera.yaml").variants}
     assert camera["evaluation_camera"].config == base
     assert sincos.eval_config == camera["evaluation_camera"].eval_config
+
+
+def test_the_beam_teacher_study_adds_the_warm_start_alone_to_the_shipped_recipe():
+    from nbvtai.config import ImitationConfig
+
+    base = load_config(EXPERIMENTS.parent / "train_cpu.yaml", TrainConfig)
+    (variant,) = load_experiment(EXPERIMENTS / "beam_teacher.yaml").variants
+    imitation = variant.config.imitation
+    # oracle-beam plans once per episode, so it labels no states off its plan: no DAgger rounds.
+    assert (imitation.teacher, imitation.dagger_rounds) == ("oracle-beam", 0)
+    assert dataclasses.replace(variant.config, imitation=ImitationConfig()) == base
+    camera = {v.name: v for v in load_experiment(EXPERIMENTS / "training_camera.yaml").variants}
+    assert variant.eval_config == camera["evaluation_camera"].eval_config
 
 
 def test_the_camera_studies_train_with_the_camera_they_say_and_change_nothing_else():

@@ -578,6 +578,42 @@ def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
     _assert_readme_says(claims)
 
 
+def test_readme_beam_teacher_table_and_claims_follow_its_reports_and_logs():
+    from nbvtai.experiment import load_experiment
+
+    variant = ROOT / "results" / "beam_teacher" / "variants" / "oracle_beam_teacher"
+    _assert_val_study_table(variant / "eval_val.json", "beam_teacher_val")
+    (study,) = load_experiment(ROOT / "configs" / "experiments" / "beam_teacher.yaml").variants
+    recorded = load_config(variant / "config.yaml", TrainConfig)
+    assert recorded == dataclasses.replace(study.config, total_timesteps=102400)
+    teacher_run, steps, seconds = _training_record(variant)
+    scratch_run, _, _ = _training_record(ROOT / "nbvtai" / "policies" / "pretrained" / "training")
+    teacher = {int(row["step"]): 100 * float(row["auc"]) for row in teacher_run}
+    scratch = {int(row["step"]): 100 * float(row["auc"]) for row in scratch_run}
+    imitation = json.loads((variant / "imitation.json").read_text())
+    assert imitation["teacher"] == "oracle-beam" and [r["flown_by"] for r in imitation["rounds"]] == ["teacher"]
+    errors = [epoch["action_mse"] for epoch in imitation["epochs"]]
+    assert min(errors[2:]) > errors[1] - 0.002  # hardly lower after the second pass
+    # The best checkpoint is the last: the val report is of 102,400 steps.
+    assert steps == max(teacher) == 102400 and max(teacher, key=teacher.get) == steps
+    assert round(100 * read_report(variant / "eval_val.json")["summary"]["auc"]["mean"], 2) == round(teacher[steps], 2)
+    claims = (
+        f"12 teacher episodes per training env ({imitation['samples']:,} samples, "
+        f"{100 * imitation['teacher_final_coverage_mean']:.2f} % final coverage)",
+        f"falls from {errors[0]:.3f} to {errors[1]:.3f} in the first two passes and ends at {errors[-1]:.3f} after "
+        f"{len(errors)}:",
+        f"the clone starts at {teacher[0]:.2f} % AUC, below `uniform-hemisphere`, and PPO takes it to "
+        f"{teacher[51200]:.2f} % at 51,200 env steps and {teacher[102400]:.2f} % at 102,400, where the same recipe "
+        f"trained from scratch (the first segment of the shipped run) stood at {scratch[51200]:.2f} % and "
+        f"{scratch[102400]:.2f} %.",
+        f"the run was stopped at {steps:,} ({round(seconds / 60)} minutes of PPO on the same 2-core machine), "
+        f"{scratch[102400] - teacher[102400]:.2f} points behind.",
+    )
+    uniform = read_report(ROOT / "results" / "orbit_teacher" / "val_reference" / "uniform-hemisphere.json")
+    assert teacher[0] < 100 * uniform["summary"]["auc"]["mean"]
+    _assert_readme_says(claims)
+
+
 def _house_and_object_means(report: dict, metric: str) -> tuple[float, float]:
     """Mean of ``metric`` in percent over a val report's 32 houses, then over its 16 objects."""
     houses = [e[metric] for e in report["episodes"] if e["scene"].startswith("house_")]
