@@ -805,19 +805,18 @@ def _curves_table(steps: list[int], rows: list[tuple[str, list[float]]]) -> str:
     return "\n".join(lines)
 
 
-def test_readme_pose_encoding_curves_and_claims_follow_both_runs_records():
+def test_readme_pose_encoding_curves_table_and_claims_follow_both_runs_records():
     from nbvtai.experiment import load_experiment
 
     run = ROOT / "results" / "pose_encoding" / "variants" / "sincos"
     (variant,) = load_experiment(ROOT / "configs" / "experiments" / "pose_encoding.yaml").variants
-    assert load_config(run / "config.yaml", TrainConfig) == dataclasses.replace(variant.config, total_timesteps=409600)
+    recorded = load_config(run / "config.yaml", TrainConfig)
+    assert recorded == dataclasses.replace(variant.config, total_timesteps=409600)
     sincos, steps, seconds = _training_record(run)
     shipped, _, _ = _training_record(ROOT / "nbvtai" / "policies" / "pretrained" / "training")
     distinct = {int(row["step"]): row for row in shipped}
     at = [int(row["step"]) for row in sincos]
-    # Stopped between evaluations: the log runs past the last checkpoint, the one a resume starts from.
-    checkpoint = json.loads((run / "checkpoints" / "last_state.json").read_text())["num_timesteps"]
-    assert at[-1] == checkpoint < steps
+    assert at[-1] == steps == 409600 and [end for end, _ in _log_segments(run)] == [256000, steps]
 
     def values(rows, key):
         return [100 * float(row[key]) for row in rows]
@@ -829,12 +828,24 @@ def test_readme_pose_encoding_curves_and_claims_follow_both_runs_records():
     ])  # fmt: skip
     assert table in ROOT.joinpath("README.md").read_text()
     gaps = [a - b for a, b in zip(values(theirs, "auc"), values(ours, "auc"), strict=True)]
-    assert len(gaps) == 5 and min(gaps[:3]) > 0 and gaps[3] < 0 < gaps[4]
+    later = gaps[at.index(204800) :]
+    assert min(gaps[:3]) > 0 and min(later) < 0 < max(later)  # behind at first, then each ahead in turn
+
+    # The best checkpoints of both runs on val, beside two baselines.
+    distinct_report = ROOT / "results" / "training_camera" / "variants" / "evaluation_camera" / "eval_val.json"
+    references = [ROOT / "results" / "orbit_teacher" / "val_reference" / f"{name}.json"
+                  for name in ("uniform-hemisphere", "greedy-ig")]  # fmt: skip
+    _assert_readme_table_of([*references, distinct_report, run / "eval_val.json"], "pose_encoding_val")
+    a, b = read_report(run / "eval_val.json"), read_report(distinct_report)
+    assert round(100 * a["summary"]["auc"]["mean"], 2) == round(max(values(ours, "auc")), 2)
+    (a_houses, a_objects), (b_houses, b_objects) = (_house_and_object_means(r, "auc") for r in (a, b))
     claims = (
-        f"It was stopped at {steps:,} env steps, after {round(seconds / 60)} minutes on a machine shared with other "
-        f"jobs; its last checkpoint and evaluation are those of {at[-1]:,} steps.",
-        f"`sincos` trails `distinct` by {gaps[0]:.2f}, {gaps[1]:.2f} and {gaps[2]:.2f} points of val AUC at the first "
-        f"three evaluations, leads it by {-gaps[3]:.2f} at {at[3]:,} steps and is {gaps[4]:.2f} below it at "
-        f"{at[4]:,}.",
+        f"stopped at {at[-4]:,} steps and resumed from that checkpoint, {round(seconds / 60)} minutes in all",
+        f"`sincos` trails `distinct` by {min(gaps[:3]):.2f} to {max(gaps[:3]):.2f} points of val AUC at the first "
+        f"three evaluations; from 204,800 steps on the two are within {max(map(abs, later)):.2f} points of each other",
+        f"The best checkpoints are {100 * (a['summary']['auc']['mean'] - b['summary']['auc']['mean']):.2f} points of "
+        f"val AUC apart: {a_houses - b_houses:.2f} points in favour of `sincos` on the 32 val houses ({a_houses:.2f} "
+        f"against {b_houses:.2f} %) and {b_objects - a_objects:.2f} in favour of `distinct` on the 16 val objects "
+        f"({a_objects:.2f} against {b_objects:.2f} %).",
     )
     _assert_readme_says(claims)
