@@ -141,6 +141,7 @@ def plot_training(run_dir: str | Path, out: str | Path) -> Path:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import FuncFormatter
 
     run = Path(run_dir)
     progress = run / "logs" / "progress.csv"
@@ -157,6 +158,9 @@ def plot_training(run_dir: str | Path, out: str | Path) -> Path:
         return (np.array([p[0] for p in pairs]), np.array([p[1] for p in pairs])) if pairs else (np.zeros(0),) * 2
 
     figure, (left, right) = plt.subplots(1, 2, figsize=(12, 4.2))
+    for axis in (left, right):
+        # Six-digit step counts overlap at a panel's width: label them in thousands.
+        axis.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1000:g}k" if x else "0"))
     steps, reward = column("rollout/ep_rew_mean")
     left.plot(steps, reward, color="tab:blue", label="episode return (mean of last 100)")
     left.set_xlabel("env steps")
