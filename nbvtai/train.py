@@ -45,6 +45,8 @@ LAST_STATE = "last_state.json"
 """The training state of :data:`LAST_CHECKPOINT`, beside it (its arrays in ``last_state.npz``)."""
 BEST_CHECKPOINT = f"best{POLICY_SUFFIX}"
 """The checkpoint of the best periodic evaluation (by AUC), in the run folder."""
+EVAL_LOG = "eval.csv"
+"""The periodic evaluations (step, AUC, FCR, seconds), one row each, in the run folder."""
 
 
 def _save_checkpoint(model: Any, config: TrainConfig, path: Path) -> None:
@@ -336,8 +338,8 @@ def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int, c
             self.eval_env = None
             self.last_row: dict[str, float] | None = None
             # A resumed run's evaluations so far: the best AUC to beat, and the last one.
-            if (out / "eval.csv").is_file():
-                with open(out / "eval.csv", newline="") as handle:
+            if (out / EVAL_LOG).is_file():
+                with open(out / EVAL_LOG, newline="") as handle:
                     rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]
                 if rows:
                     self.best_auc = max(row["auc"] for row in rows)
@@ -427,7 +429,7 @@ def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int, c
             self.logger.record("eval/auc", auc)
             self.logger.record("eval/final_coverage", fcr)
             row = {"step": self.num_timesteps, "auc": auc, "final_coverage": fcr, "time_s": time.time() - self.started}
-            path = out / "eval.csv"
+            path = out / EVAL_LOG
             new = not path.is_file()
             with open(path, "a", newline="") as handle:
                 writer = csv.DictWriter(handle, fieldnames=list(row))
@@ -575,16 +577,16 @@ def train(
         for extractor in {id(e): e for e in _extractors(model.policy)}.values():
             extractor.freeze_batch_norm()
     progress_csv = out / "logs" / "progress.csv"
+    start = model.num_timesteps
+    remaining = max(0, config.total_timesteps - start)
     if resume:
         # A run stopped between checkpoints logged steps that the resume trains again: drop them, so that the
         # segments and eval.csv read as one run (a sum of the segments' times counts each step once).
-        _drop_rows_after(progress_csv, "time/total_timesteps", model.num_timesteps)
-        _drop_rows_after(out / "eval.csv", "step", model.num_timesteps)
-    start = model.num_timesteps
-    remaining = max(0, config.total_timesteps - start)
-    if remaining and resume and progress_csv.is_file():
-        # SB3's CSV logger starts its file afresh: keep the earlier segment under the step it resumes from.
-        os.replace(progress_csv, progress_csv.with_name(f"progress_{model.num_timesteps:09d}.csv"))
+        _drop_rows_after(progress_csv, "time/total_timesteps", start)
+        _drop_rows_after(out / EVAL_LOG, "step", start)
+        if remaining and progress_csv.is_file():
+            # SB3's CSV logger starts its file afresh: keep the earlier segment under the step it resumes from.
+            os.replace(progress_csv, progress_csv.with_name(f"progress_{start:09d}.csv"))
     # A run resumed at its budget trains nothing, and its log gets no empty segment.
     model.set_logger(configure(str(out / "logs"), ["csv", "tensorboard"] if remaining else []))
     callback = _callback(config, out, progress, start, counters)
