@@ -46,7 +46,7 @@ def _preprocess(jobs, params, scenes=None) -> tuple[float, str]:
 def _driver_write_seconds(jobs, params) -> tuple[float, int]:
     """Seconds and bytes for the driver to write one scene built elsewhere (what RayScenes does per scene)."""
     from nbvtai.data.params import SCENE_FILES
-    from nbvtai.scale_out import preprocess_scene, write_scene_files
+    from nbvtai.workflows.scale_out import preprocess_scene, write_scene_files
 
     _, files = preprocess_scene(jobs[0], params)
     with tempfile.TemporaryDirectory(prefix="nbvtai-bench-") as out:
@@ -57,7 +57,7 @@ def _driver_write_seconds(jobs, params) -> tuple[float, int]:
 
 
 def _evaluate(dataset: str, scenes: list[str], config: str, num_envs: int, runner=None) -> tuple[float, dict]:
-    from nbvtai.evaluate import evaluate
+    from nbvtai.workflows.evaluate import evaluate
 
     start = time.perf_counter()
     report = evaluate(
@@ -87,7 +87,7 @@ def main() -> None:
 
     from nbvtai.data import PreprocessParams, procedural_jobs
     from nbvtai.data.dataset import Dataset
-    from nbvtai.scale_out import RayBatches, RayScenes
+    from nbvtai.workflows.scale_out import RayBatches, RayScenes
 
     root = Path(__file__).resolve().parents[1]
     config = str(root / "configs" / "eval_cpu.yaml")

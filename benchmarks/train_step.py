@@ -2,7 +2,7 @@
 
 In one process: (i) the env-only rate of a training preset's env (configs/train_cpu.yaml by default): random
 actions through the same SB3 VecEnv (NBVVecEnv in a VecMonitor) that training steps; (ii) the training
-rate of the real training loop (``nbvtai.train.train``, PPO's updates included) over a few rollouts, with
+rate of the real training loop (``nbvtai.workflows.train.train``, PPO's updates included) over a few rollouts, with
 the periodic evaluations and checkpoints switched off (the final evaluation that ``train`` runs after
 ``learn`` is outside the timed rollouts). The first rollout and update are a warm-up and are not counted.
 The ratio of the two is the figure of merit (the target is at least 75 %).
@@ -176,10 +176,10 @@ def matmul_rate(dtype: str = "float32", size: int = 2048, seconds: float = 2.0) 
 
 
 def training_rate(config, rollouts: int) -> tuple[float, dict[str, float], dict]:
-    """Env-steps/s of ``nbvtai.train.train`` over ``rollouts`` timed rollouts + updates after one warm-up,
+    """Env-steps/s of ``nbvtai.workflows.train.train`` over ``rollouts`` timed rollouts + updates after one warm-up,
     the breakdown in seconds per rollout + update, and the compute bound's inputs (``minibatches`` per
     update, ``minibatch_flops``)."""
-    import nbvtai.train as training
+    import nbvtai.workflows.train as training
 
     steps_per_rollout = config.ppo.n_steps * config.num_envs * config.num_drones
     config.total_timesteps = (rollouts + 1) * steps_per_rollout
@@ -259,7 +259,7 @@ def main() -> None:
     cycle = steps / train_rate
     print(f"\nenv only (random actions, same VecEnv): {env_rate:8.1f} env-steps/s")
     print(
-        f"training (nbvtai.train, PPO updates):   {train_rate:8.1f} env-steps/s over {args.rollouts} rollouts "
+        f"training (workflows.train, PPO updates):   {train_rate:8.1f} env-steps/s over {args.rollouts} rollouts "
         f"of {steps} steps (torch threads {torch.get_num_threads()}, interop {torch.get_num_interop_threads()})"
     )
     print(f"ratio training / env only:              {100 * train_rate / env_rate:8.1f} %  (target >= 75 %)")

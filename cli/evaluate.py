@@ -8,7 +8,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from nbvtai.scale_out import ADDRESS_HELP
+from nbvtai.workflows.scale_out import ADDRESS_HELP
 
 from .app import app, console, fail
 
@@ -109,8 +109,8 @@ def eval_command(
 ) -> None:
     """Evaluate a baseline or a checkpoint on a dataset split: CR curves, AUC, FCR, accuracy, path length."""
     from nbvtai.data import DatasetError
-    from nbvtai.evaluate import evaluate
-    from nbvtai.reports import write_report
+    from nbvtai.reporting.reports import write_report
+    from nbvtai.workflows.evaluate import evaluate
 
     if (policy is None) == (checkpoint is None):
         raise fail("give exactly one of --policy NAME or --checkpoint PATH")
@@ -135,7 +135,7 @@ def eval_command(
             task = bar.add_task("eval", total=total)
             runner = None
             if ray is not None:
-                from nbvtai.scale_out import RayBatches, connect
+                from nbvtai.workflows.scale_out import RayBatches, connect
 
                 connect(ray)
                 # Finished batches are kept beside the report until it is written: a rerun runs the rest.
@@ -159,7 +159,7 @@ def eval_command(
         raise fail(str(error)) from error
     json_path, csv_path = write_report(report, out)
     if runner is not None and runner.journal.is_dir():
-        from nbvtai.scale_out import EvaluationJournal
+        from nbvtai.workflows.scale_out import EvaluationJournal
 
         EvaluationJournal.remove_folder(runner.journal)
     console.print(summary_table([report], f"{report['policy']} on {dataset.name}/{split}, T = {views}"))
@@ -180,8 +180,8 @@ def plot_coverage_command(
     ),
 ) -> None:
     """Plot coverage ratio against views for one or more reports (mean and std band, AUC/FCR in the legend)."""
-    from nbvtai.plotting import plot_coverage
-    from nbvtai.reports import read_report
+    from nbvtai.reporting.plotting import plot_coverage
+    from nbvtai.reporting.reports import read_report
 
     try:
         loaded = [read_report(path) for path in reports]

@@ -1,4 +1,4 @@
-"""``nbv experiment``: train, evaluate and tabulate the variants of an experiment file (see nbvtai.experiment)."""
+"""``nbv experiment``: train, evaluate and tabulate the variants of an experiment file (nbvtai.workflows.experiment)."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from nbvtai.scale_out import ADDRESS_HELP
+from nbvtai.workflows.scale_out import ADDRESS_HELP
 
 from .app import app, console, fail
 
@@ -56,7 +56,7 @@ def experiment_command(
     and write the table (with the paper's figures beside it) and a coverage plot of all variants."""
     from nbvtai.config import ConfigError
     from nbvtai.data import DatasetError
-    from nbvtai.experiment import load_experiment, run_experiment, table_markdown
+    from nbvtai.workflows.experiment import load_experiment, run_experiment, table_markdown
 
     try:
         experiment = load_experiment(
@@ -65,7 +65,7 @@ def experiment_command(
         if ray is None:
             data = run_experiment(experiment, out, only=_names(only, "--only"), force=force, log=console.print)
         else:
-            from nbvtai.scale_out import connect, run_experiment_on_ray
+            from nbvtai.workflows.scale_out import connect, run_experiment_on_ray
 
             connect(ray)
             data = run_experiment_on_ray(experiment, out, only=_names(only, "--only"), force=force, log=console.print)

@@ -9,7 +9,7 @@ from rich.table import Table
 
 from nbvtai.data.params import PreprocessParams
 from nbvtai.data.splits import DEFAULT_SPLIT
-from nbvtai.scale_out import ADDRESS_HELP
+from nbvtai.workflows.scale_out import ADDRESS_HELP
 
 from .app import EXIT_FAILED, app, console, fail
 
@@ -95,7 +95,7 @@ def preprocess(
     try:
         scenes = None
         if ray is not None:
-            from nbvtai.scale_out import RayScenes, connect
+            from nbvtai.workflows.scale_out import RayScenes, connect
 
             connect(ray)
             scenes = RayScenes()
@@ -129,7 +129,7 @@ def preprocess(
         raise fail(str(error)) from error
     _summary(report)
     if preview is not None:
-        from nbvtai.preview import write_preview
+        from nbvtai.reporting.preview import write_preview
 
         path = write_preview(out, preview)
         console.print(f"preview: {path}")

@@ -31,8 +31,8 @@ def show(
     It builds one env: allow a minute for its kernels to compile on a CPU.
     """
     from nbvtai.data import DatasetError
-    from nbvtai.reports import read_report
-    from nbvtai.show import show_episode
+    from nbvtai.reporting.reports import read_report
+    from nbvtai.reporting.show import show_episode
 
     try:
         loaded = read_report(report)

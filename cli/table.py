@@ -1,4 +1,4 @@
-"""``nbv table``: the reports of ``nbv eval`` as one markdown table (see nbvtai.tables)."""
+"""``nbv table``: the reports of ``nbv eval`` as one markdown table (see nbvtai.reporting.tables)."""
 
 from __future__ import annotations
 
@@ -44,13 +44,13 @@ def table_command(
     Given an experiment's table.json instead, print that experiment's table (variants in the file's order).
     With --by-category, print one metric per family or category instead (generalization to unseen ones)."""
     from nbvtai.files import write_text_atomically
-    from nbvtai.reports import read_report
-    from nbvtai.tables import category_table, replace_readme_table, results_table
+    from nbvtai.reporting.reports import read_report
+    from nbvtai.reporting.tables import category_table, replace_readme_table, results_table
 
     try:
         experiment = _experiment_table(reports)
         if experiment is not None:
-            from nbvtai.experiment import readme_section
+            from nbvtai.workflows.experiment import readme_section
 
             table = readme_section(experiment)
         else:
@@ -81,7 +81,7 @@ def _experiment_table(paths: list[Path]) -> dict | None:
     """The data of an experiment's table.json when ``paths`` names one (and nothing else), else None."""
     import json
 
-    from nbvtai.experiment import is_table_data
+    from nbvtai.workflows.experiment import is_table_data
 
     tables = []
     for path in paths:

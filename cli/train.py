@@ -31,7 +31,7 @@ def train_command(
     """
     from nbvtai.config import ConfigError, TrainConfig, load_config
     from nbvtai.data import DatasetError
-    from nbvtai.train import train
+    from nbvtai.workflows.train import train
 
     try:
         train_config = load_config(config, TrainConfig)
@@ -56,7 +56,7 @@ def plot_training_command(
 ) -> None:
     """Plot a training run's learning curves: returns, coverage, and the AUC / FCR of its periodic evaluations
     (on its eval_split) against env steps."""
-    from nbvtai.plotting import plot_training
+    from nbvtai.reporting.plotting import plot_training
 
     try:
         path = plot_training(run, out)
@@ -80,7 +80,7 @@ def export_policy_command(
 ) -> None:
     """Export a checkpoint for sharing: float16 policy tensors in safetensors (no optimizer state, nothing
     pickled, safe for anyone to load), with its training config beside it."""
-    from nbvtai.train import export_policy
+    from nbvtai.workflows.train import export_policy
 
     try:
         path = export_policy(checkpoint, out, trust=trust_checkpoint)

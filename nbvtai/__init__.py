@@ -1,7 +1,10 @@
 """nbvtai: next-best-view active 3D reconstruction (GenNBV) on Taichi.
 
 Subpackages: ``geometry`` (host-side mesh work), ``sim`` (Taichi kernels), ``envs`` (the batched
-environment and its PettingZoo / SB3 / Gymnasium faces), ``policies`` (GenNBV and baselines).
+environment and its PettingZoo / SB3 / Gymnasium faces), ``policies`` (GenNBV and baselines),
+``data`` (datasets and their recipes), ``workflows`` (training, experiments, evaluation, imitation, Ray
+scale-out) and ``reporting`` (reports, tables, plots, pictures of episodes and datasets). The root keeps
+the foundations every layer uses: ``config``, ``files``, ``backend`` and ``metrics``.
 """
 
 from importlib.metadata import PackageNotFoundError, version

@@ -565,7 +565,7 @@ class PolicyConfig:
 
 @dataclass
 class ImitationConfig:
-    """Warm start of the policy before PPO: behaviour cloning of a baseline planner (``nbvtai.imitation``).
+    """Warm start of the policy before PPO: behaviour cloning of a baseline planner (``nbvtai.workflows.imitation``).
 
     The teacher flies ``episodes`` episodes in every training env; the policy's Gaussian mean is fitted to
     the teacher's actions (squared error in the [-1, 1] box) and its value head to the discounted returns

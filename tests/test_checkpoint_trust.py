@@ -24,7 +24,7 @@ from nbvtai.policies.learned import (
     space_from_json,
     space_to_json,
 )
-from nbvtai.train import export_policy, make_model, read_training_state, train
+from nbvtai.workflows.train import export_policy, make_model, read_training_state, train
 
 runner = CliRunner()
 
@@ -218,7 +218,7 @@ import nbvtai
 envs = types.ModuleType("nbvtai.envs")
 envs.__path__ = [nbvtai.__path__[0] + "/envs"]
 sys.modules["nbvtai.envs"] = envs
-import nbvtai.evaluate, nbvtai.train, nbvtai.policies.learned
+import nbvtai.workflows.evaluate, nbvtai.workflows.train, nbvtai.policies.learned
 """
     root = Path(__file__).parent.parent
     result = subprocess.run([sys.executable, "-c", script], cwd=root, capture_output=True, text=True,

@@ -130,7 +130,7 @@ def test_plot_coverage_writes_a_png(uniform_report, tmp_path):
 
 
 def test_plot_coverage_names_the_camera_of_each_report_when_they_differ(uniform_report, tmp_path, monkeypatch):
-    import nbvtai.plotting as plotting
+    import nbvtai.reporting.plotting as plotting
 
     report = json.loads(Path(uniform_report).read_text())
     coarse = dict(report, policy="coarse", depth_resolution=[96, 96], coverage_voxel_m=0.3)

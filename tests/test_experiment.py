@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 
 from cli.main import app
 from nbvtai.config import ConfigError, TrainConfig, load_config
-from nbvtai.experiment import ExperimentError, apply_budget, load_experiment, prepare_folder
-from nbvtai.tables import readme_table
+from nbvtai.reporting.tables import readme_table
+from nbvtai.workflows.experiment import ExperimentError, apply_budget, load_experiment, prepare_folder
 
 runner = CliRunner()
 EXPERIMENTS = Path(__file__).resolve().parent.parent / "configs" / "experiments"
@@ -216,7 +216,7 @@ def test_a_bad_override_fails_before_anything_trains_through_the_cli(tmp_path):
 
 def test_training_scenes_are_the_first_k_of_the_split(nbv_dataset):
     from nbvtai.data import Dataset
-    from nbvtai.train import training_scenes
+    from nbvtai.workflows.train import training_scenes
 
     names = Dataset(nbv_dataset).scenes("train")
     assert training_scenes(TrainConfig(dataset=str(nbv_dataset))) is None
@@ -309,7 +309,7 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
 def test_a_killed_variant_resumes_from_its_checkpoint_and_a_finished_one_is_not_retrained(
     nbv_dataset, tmp_path, tiny_train_config
 ):
-    from nbvtai.train import train
+    from nbvtai.workflows.train import train
 
     out = tmp_path / "study"
     args = _study_args(tmp_path, nbv_dataset, out, tiny_train_config)
@@ -335,7 +335,7 @@ def test_a_killed_variant_resumes_from_its_checkpoint_and_a_finished_one_is_not_
 
 
 def test_the_table_says_when_the_checkpoint_was_chosen_on_a_reported_split():
-    from nbvtai.experiment import table_markdown
+    from nbvtai.workflows.experiment import table_markdown
 
     row = {
         "variant": "a",

@@ -99,7 +99,7 @@ def test_save_figure_failing_part_way_keeps_the_earlier_picture(tmp_path, monkey
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    from nbvtai.plotting import save_figure
+    from nbvtai.reporting.plotting import save_figure
 
     save_figure(plt.figure(figsize=(1, 1)), tmp_path / "coverage.png")
     before = (tmp_path / "coverage.png").read_bytes()

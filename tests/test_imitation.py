@@ -9,8 +9,8 @@ from typer.testing import CliRunner
 from cli.main import app
 from nbvtai.config import PolicyConfig
 from nbvtai.envs.sb3 import NBVVecEnv
-from nbvtai.imitation import collect_demonstrations, fit_policy
 from nbvtai.policies.learned import build_network
+from nbvtai.workflows.imitation import collect_demonstrations, fit_policy
 
 runner = CliRunner()
 
@@ -133,7 +133,7 @@ def test_train_with_a_teacher_records_the_warm_start(nbv_dataset, tmp_path, tiny
 
 def test_yaw_is_fitted_on_the_circle(nbv_dataset):
     """Views from behind the building (yaw near +-180 degrees, actions near -1 and +1) must not average to 0."""
-    from nbvtai.imitation import action_periods
+    from nbvtai.workflows.imitation import action_periods
 
     vec = _vec_env(nbv_dataset)
     one = vec.reset()

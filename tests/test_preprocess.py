@@ -296,7 +296,7 @@ def test_preprocess_interrupted_run_then_rerun_is_complete(tmp_path):
 
 
 def test_preview_writes_a_thumbnail_grid(tmp_path):
-    from nbvtai.preview import write_preview
+    from nbvtai.reporting.preview import write_preview
 
     params = PreprocessParams(points=500, sampler="blue-noise", sdf_cell_m=1.0)
     run_jobs(procedural_jobs(2, 1, seed=7), tmp_path / "d", params, progress=False)

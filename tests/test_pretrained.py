@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import yaml
 
-from nbvtai.evaluate import evaluate
+from nbvtai.workflows.evaluate import evaluate
 
 PRETRAINED = Path(__file__).parent.parent / "nbvtai" / "policies" / "pretrained"
 

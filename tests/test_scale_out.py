@@ -1,4 +1,4 @@
-"""Preprocessing and evaluation on a Ray cluster (nbvtai.scale_out): the outputs of a local run, faults survived.
+"""Preprocessing and evaluation on a Ray cluster (workflows.scale_out): the outputs of a local run, faults survived.
 
 One local cluster (``ray.init(num_cpus=2)``) serves the module: Ray's start costs seconds on two busy cores.
 """
@@ -41,7 +41,7 @@ def ray_cluster():
 @pytest.fixture(scope="module")
 def built(ray_cluster, tmp_path_factory):
     """The six scenes preprocessed locally and on Ray."""
-    from nbvtai.scale_out import RayScenes
+    from nbvtai.workflows.scale_out import RayScenes
 
     local, on_ray = tmp_path_factory.mktemp("local"), tmp_path_factory.mktemp("ray")
     assert run_jobs(JOBS, local, PARAMS, progress=False).count("done") == len(JOBS)
@@ -82,7 +82,7 @@ def test_preprocessing_on_ray_writes_the_local_dataset(built):
 def test_a_restarted_ray_run_rebuilds_only_what_is_missing(built, tmp_path):
     import shutil
 
-    from nbvtai.scale_out import RayScenes
+    from nbvtai.workflows.scale_out import RayScenes
 
     _, on_ray = built
     copy = tmp_path / "copy"
@@ -111,7 +111,7 @@ def _ray_task_pids(name: str) -> list[int]:
 
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds Ray's worker processes in /proc")
 def test_a_worker_killed_mid_run_is_retried_and_every_scene_is_written_once(ray_cluster, tmp_path):
-    from nbvtai.scale_out import RayScenes
+    from nbvtai.workflows.scale_out import RayScenes
 
     params = PreprocessParams(points=3000, sampler="poisson", sdf_cell_m=0.5)  # seconds a scene
     killed: list[int] = []
@@ -173,8 +173,8 @@ def test_a_restarted_ray_evaluation_runs_only_its_missing_batches(built, tmp_pat
     from dataclasses import asdict
 
     from nbvtai.config import EnvConfig, merge
-    from nbvtai.evaluate import plan_evaluation
-    from nbvtai.scale_out import RayBatches, ScaleOutError
+    from nbvtai.workflows.evaluate import plan_evaluation
+    from nbvtai.workflows.scale_out import RayBatches, ScaleOutError
 
     _, dataset = built
     config = merge(EnvConfig(), {"camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16}})
@@ -223,7 +223,7 @@ def test_a_cluster_that_does_not_answer_is_a_one_line_error(built, tmp_path):
 
 def test_without_the_flag_ray_is_never_imported(tmp_path):
     code = (
-        "import sys; from typer.testing import CliRunner; from cli.main import app; import nbvtai.scale_out; "
+        "import sys; from typer.testing import CliRunner; from cli.main import app; import nbvtai.workflows.scale_out; "
         "r = CliRunner().invoke(app, ['preprocess', '--procedural', 'houses', '--count', '1', "
         f"'--out', {str(tmp_path)!r}, '--points', '300', '--sampler', 'blue-noise', '--sdf-cell', '1.0', "
         "'--no-progress']); "
@@ -263,7 +263,7 @@ sys.path.insert(0, {tests!r})
 import ray
 import test_scale_out as t
 from nbvtai.data import run_jobs
-from nbvtai.scale_out import RayScenes, connect
+from nbvtai.workflows.scale_out import RayScenes, connect
 
 connect({address!r})
 deadline = time.time() + 120

@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 from cli.main import app
 from nbvtai.data import Dataset
 from nbvtai.geometry.cells import voxel_cells
-from nbvtai.reports import read_report
-from nbvtai.show import check_replayed_curve, replay_episode, select_episode
+from nbvtai.reporting.reports import read_report
+from nbvtai.reporting.show import check_replayed_curve, replay_episode, select_episode
 
 runner = CliRunner()
 VIEWS = 6

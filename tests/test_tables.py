@@ -11,8 +11,8 @@ from typer.testing import CliRunner
 
 from cli.main import app
 from nbvtai.config import TrainConfig, load_config
-from nbvtai.reports import read_report
-from nbvtai.tables import (
+from nbvtai.reporting.reports import read_report
+from nbvtai.reporting.tables import (
     README_BEGIN,
     README_END,
     readme_markers,
@@ -338,7 +338,7 @@ def _episodes_report(policy, aucs, **settings):
 
 
 def test_category_table_means_each_family_and_category_by_hand():
-    from nbvtai.tables import category_table
+    from nbvtai.reporting.tables import category_table
 
     scenes = ("house_chalet_0000", "house_chalet_0001", "object_ring_0004", "drone_scan")
     a = _episodes_report("a", list(zip(scenes, (0.5, 0.7, 0.9, 0.2))))
@@ -579,7 +579,7 @@ def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
 
 
 def test_readme_beam_teacher_table_and_claims_follow_its_reports_and_logs():
-    from nbvtai.experiment import load_experiment
+    from nbvtai.workflows.experiment import load_experiment
 
     variant = ROOT / "results" / "beam_teacher" / "variants" / "oracle_beam_teacher"
     _assert_val_study_table(variant / "eval_val.json", "beam_teacher_val")
@@ -806,7 +806,7 @@ def _curves_table(steps: list[int], rows: list[tuple[str, list[float]]]) -> str:
 
 
 def test_readme_pose_encoding_curves_table_and_claims_follow_both_runs_records():
-    from nbvtai.experiment import load_experiment
+    from nbvtai.workflows.experiment import load_experiment
 
     run = ROOT / "results" / "pose_encoding" / "variants" / "sincos"
     (variant,) = load_experiment(ROOT / "configs" / "experiments" / "pose_encoding.yaml").variants

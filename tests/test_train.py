@@ -105,7 +105,7 @@ def test_resume_gives_the_weights_of_an_uninterrupted_run(nbv_dataset, tmp_path,
     import torch
 
     from nbvtai.policies.learned import load_policy
-    from nbvtai.train import train
+    from nbvtai.workflows.train import train
 
     config = _config(tmp_path, nbv_dataset, tiny_train_config)
     # Three rollouts of 64 steps, with episodes of 8 views running across the rollout boundaries.
@@ -130,7 +130,7 @@ def test_a_resume_drops_the_log_rows_after_the_checkpoint_and_one_at_its_budget_
 ):
     import csv
 
-    from nbvtai.train import train
+    from nbvtai.workflows.train import train
 
     config = _config(tmp_path, nbv_dataset, tiny_train_config)
     run = tmp_path / "run"
@@ -165,7 +165,7 @@ def test_the_training_rollout_buffer_samples_what_sb3s_does_without_aliasing_its
     import torch
     from stable_baselines3.common.buffers import DictRolloutBuffer
 
-    from nbvtai.train import _rollout_buffer_class
+    from nbvtai.workflows.train import _rollout_buffer_class
 
     space = gymnasium.spaces.Dict(
         {

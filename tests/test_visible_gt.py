@@ -16,7 +16,7 @@ from nbvtai.geometry.mesh import Mesh, clean, normalize
 from nbvtai.geometry.procedural import generate_building, house_specs
 from nbvtai.geometry.sampling import sample_points, visible_surface
 from nbvtai.geometry.visibility import CLEARANCE_M, POSE_LO_M, fibonacci_directions, seen_from_poses
-from nbvtai.tables import results_table
+from nbvtai.reporting.tables import results_table
 
 runner = CliRunner()
 FAST = dict(points=600, sampler="blue-noise", sdf_cell=1.0, progress=False)
@@ -173,8 +173,8 @@ def test_a_dataset_built_before_the_gt_key_reads_as_all_and_is_not_stale(tmp_pat
 
 def test_the_evaluation_report_records_the_datasets_gt(tmp_path):
     from nbvtai.config import EnvConfig
-    from nbvtai.evaluate import EvaluationPlan, evaluation_report
     from nbvtai.metrics import EpisodeMetrics
+    from nbvtai.workflows.evaluate import EvaluationPlan, evaluation_report
 
     preprocess([], tmp_path / "visible", procedural_count=1, gt="visible", **FAST)
     for kind in ("visible", "all"):
@@ -218,7 +218,7 @@ def test_results_table_refuses_mixed_gt_unless_asked_and_then_adds_a_gt_column()
 
 
 def test_nbv_table_and_plot_coverage_refuse_mixed_gt_unless_asked(tmp_path, monkeypatch):
-    import nbvtai.plotting as plotting
+    import nbvtai.reporting.plotting as plotting
 
     paths = []
     for name, report in (("old", _report("uniform-hemisphere", 0.8)), ("new", _report("greedy-ig", 0.9, gt="visible"))):

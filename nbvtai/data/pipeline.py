@@ -62,7 +62,7 @@ class PreprocessReport:
 SceneRunner = Callable[[Sequence[SceneJob], Path, PreprocessParams], Iterator[SceneResult]]
 """Runs scene jobs into a dataset folder and yields each result as its scene is complete on disk, in any order;
 closing the iterator stops the work still running. :func:`local_scenes` runs them on this machine,
-``nbvtai.scale_out.RayScenes`` on a Ray cluster."""
+``nbvtai.workflows.scale_out.RayScenes`` on a Ray cluster."""
 
 
 def _process_packed(args: tuple[SceneJob, str, PreprocessParams]) -> SceneResult:
@@ -104,7 +104,7 @@ def run_jobs(
 ) -> PreprocessReport:
     """Preprocess ``jobs`` into ``out_dir`` (in ``workers`` spawned processes) and write the manifest.
 
-    ``scenes`` runs the jobs elsewhere instead (a Ray cluster: ``nbvtai.scale_out.RayScenes``); the manifest,
+    ``scenes`` runs the jobs elsewhere instead (a Ray cluster: ``nbvtai.workflows.scale_out.RayScenes``); the manifest,
     the progress bar and the report are the same.
 
     Raises:

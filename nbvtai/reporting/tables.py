@@ -7,7 +7,8 @@ A report evaluated over several seeds (the random baselines) says how many in it
 against different ground truths (``nbv preprocess --gt``) share a table only when asked (``mixed_gt``), and then
 a column names each row's.
 
-Reports are read with :func:`nbvtai.reports.read_report` (no Taichi, no torch), so that printing a table is instant.
+Reports are read with :func:`nbvtai.reporting.reports.read_report` (no Taichi, no torch), so that printing a
+table is instant.
 """
 
 from __future__ import annotations
@@ -111,7 +112,8 @@ def results_table(
     """A markdown table of evaluation reports, one row per report, sorted by mean AUC (lowest first).
 
     Args:
-        reports: report dicts as :func:`nbvtai.reports.read_report` (or ``nbvtai.evaluate.evaluate``) returns them.
+        reports: report dicts as :func:`nbvtai.reporting.reports.read_report` (or
+            ``nbvtai.workflows.evaluate.evaluate``) returns them.
         sources: a name per report for error messages (e.g. its file); default: the policies' names.
         mixed_gt: accept reports scored against different ground truths; a :data:`GT_COLUMN` column then
             names each row's (only when they differ).

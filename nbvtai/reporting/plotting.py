@@ -9,7 +9,7 @@ from typing import Any
 import numpy as np
 
 from nbvtai.files import write_atomically
-from nbvtai.tables import mixed_gt_error, report_setting
+from nbvtai.reporting.tables import mixed_gt_error, report_setting
 
 
 def save_figure(figure, out: str | Path, dpi: int = 110) -> Path:

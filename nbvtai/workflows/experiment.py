@@ -295,7 +295,7 @@ def check_data(variants: Sequence[Variant], settings: EvalSettings) -> None:
         ValueError: a variant asks for more training scenes than its split has.
     """
     from nbvtai.data import Dataset
-    from nbvtai.train import training_scenes
+    from nbvtai.workflows.train import training_scenes
 
     for variant in variants:
         config = variant.config
@@ -393,7 +393,7 @@ def trained_steps(run: Path) -> int | None:
 def train_variant(variant: Variant, run: Path, progress: bool = True) -> str:
     """Train a variant into its run folder unless it reached its budget; return what was done
     ('finished before', 'resumed' or 'trained')."""
-    from nbvtai.train import LAST_CHECKPOINT, train
+    from nbvtai.workflows.train import LAST_CHECKPOINT, train
 
     steps = trained_steps(run)
     if steps is not None and steps >= variant.config.total_timesteps:
@@ -409,7 +409,7 @@ def train_variant(variant: Variant, run: Path, progress: bool = True) -> str:
 
 def _checkpoint(run: Path, settings: EvalSettings) -> Path:
     """The checkpoint of a run that the settings evaluate."""
-    from nbvtai.train import BEST_CHECKPOINT, LAST_CHECKPOINT
+    from nbvtai.workflows.train import BEST_CHECKPOINT, LAST_CHECKPOINT
 
     return run / BEST_CHECKPOINT if settings.checkpoint == "best" else run / "checkpoints" / LAST_CHECKPOINT
 
@@ -441,7 +441,7 @@ def _report_key(variant: Variant, run: Path, settings: EvalSettings, split: str)
 
 def current_report(variant: Variant, run: Path, settings: EvalSettings, split: str) -> dict[str, Any] | None:
     """The variant's report on ``split`` if one exists and was made from its present checkpoint and settings."""
-    from nbvtai.reports import read_report
+    from nbvtai.reporting.reports import read_report
 
     path = report_path(run, split)
     key = _report_key(variant, run, settings, split)
@@ -458,8 +458,8 @@ def evaluate_variant(variant: Variant, run: Path, settings: EvalSettings, split:
     """The variant's report on ``split``: the one on disk when current, else a new one (written atomically).
     Returns the report and whether it was made now."""
     from nbvtai.data import Dataset
-    from nbvtai.evaluate import evaluate
-    from nbvtai.reports import write_report
+    from nbvtai.reporting.reports import write_report
+    from nbvtai.workflows.evaluate import evaluate
 
     report = current_report(variant, run, settings, split)
     if report is not None:
@@ -592,7 +592,7 @@ def readme_section(data: dict[str, Any]) -> str:
 def write_outputs(experiment: Experiment, out: Path) -> dict[str, Any]:
     """Write ``table.md``, ``table.json`` and (once a variant is evaluated) ``coverage.png`` (on the last
     split), atomically; return the table's data."""
-    from nbvtai.plotting import plot_coverage
+    from nbvtai.reporting.plotting import plot_coverage
 
     data = table_data(experiment, out)
     write_json_atomically(out / "table.json", data)

@@ -1,6 +1,6 @@
 """What a policy did in one episode of an evaluation report (``nbv show``).
 
-A report (``nbvtai.evaluate``) records the pose of every view of every episode (``poses_m_rad``). Here the
+A report (``nbvtai.workflows.evaluate``) records the pose of every view of every episode (``poses_m_rad``). Here the
 episode's poses are replayed in an env built with the report's settings: each view is rendered and scored
 by the simulator's coverage tracker again, which gives the coverage curve (checked against the report's,
 so a dataset changed since the report is refused) and, at the end, which ground-truth points were covered
@@ -21,7 +21,7 @@ from nbvtai.data import Dataset
 from nbvtai.envs.core import BatchedNBVEnv
 from nbvtai.geometry.camera import camera_basis, focal_length_px
 from nbvtai.geometry.mesh import Mesh
-from nbvtai.plotting import save_figure
+from nbvtai.reporting.plotting import save_figure
 
 POSES_KEY = "poses_m_rad"
 """The episode key of the recorded poses (``nbvtai.metrics.EpisodeMetrics.poses_m_rad``)."""

@@ -319,9 +319,9 @@ def _callback(config: TrainConfig, out: Path, progress: bool, start_step: int, c
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
     from stable_baselines3.common.callbacks import BaseCallback
 
-    from nbvtai.evaluate import run_episodes
     from nbvtai.metrics import summarize
     from nbvtai.policies.learned import LearnedPolicy
+    from nbvtai.workflows.evaluate import run_episodes
 
     class NBVTrainCallback(BaseCallback):
         """Progress bar, periodic checkpoints, evaluation on ``config.eval_split`` and the best-by-AUC checkpoint."""
@@ -568,7 +568,7 @@ def train(
             # A checkpoint without its training state: the policy and the step count go on, the episodes restart.
             warnings.warn(f"{state} is missing: resuming with fresh episodes, not where the run stopped", stacklevel=2)
     elif config.imitation.teacher is not None:
-        from nbvtai.imitation import warm_start
+        from nbvtai.workflows.imitation import warm_start
 
         # A resumed run's checkpoint already holds the warm-started policy; a fresh one clones the teacher first.
         warm_start(model, vec.venv, config, out, progress=progress)

@@ -12,8 +12,8 @@ config dataclasses, paths, file bytes and episode metrics; never an env or a Tai
   filesystem); procedural houses need no input file.
 - Evaluation (:class:`RayBatches`): Ray actors, each with its own Taichi runtime (initialised once, on
   ``cuda`` when the actor holds a GPU, else on the CPU) and its own env, evaluate the batches of
-  :func:`nbvtai.evaluate.evaluation_batches`, the batches of the local run with its seeds; the driver joins the
-  episodes in the local order, so the report is the local report. With a journal folder, finished batches are
+  :func:`nbvtai.workflows.evaluate.evaluation_batches`, the batches of the local run with its seeds; the driver
+  joins the episodes in the local order, so the report is the local report. With a journal folder, finished batches are
   kept as they arrive, and a restarted driver runs only the missing ones (:class:`EvaluationJournal`).
 - Experiments (:func:`run_experiment_on_ray`): each variant one Ray task (one GPU each where the cluster has
   GPUs) that trains and evaluates it into its run folder, which must be on a filesystem the driver shares;
@@ -37,8 +37,8 @@ from nbvtai.data.scene import SceneResult, process_scene, remove_leftovers, skip
 from nbvtai.files import file_sha256, write_atomically, write_json_atomically, write_text_atomically
 
 if TYPE_CHECKING:
-    from nbvtai.evaluate import EvaluationPlan
-    from nbvtai.experiment import EvalSettings, Experiment, Variant
+    from nbvtai.workflows.evaluate import EvaluationPlan
+    from nbvtai.workflows.experiment import EvalSettings, Experiment, Variant
 
 ADDRESS_HELP = (
     "Run on Ray: 'auto' joins the running cluster (ray start --head), 'local' starts one in this process, "
@@ -193,7 +193,7 @@ class EvaluationWorker:
 
         from nbvtai import backend
         from nbvtai.config import merge
-        from nbvtai.evaluate import plan_env, plan_evaluation
+        from nbvtai.workflows.evaluate import plan_env, plan_evaluation
 
         arch = "cuda" if ray.get_gpu_ids() else "cpu"
         backend.init(arch)
@@ -202,7 +202,7 @@ class EvaluationWorker:
 
     def run(self, batch: tuple[int, int]) -> tuple[list, dict[str, Any]]:
         """The episodes and facts of one ``(seed, start)`` batch."""
-        from nbvtai.evaluate import run_plan_batches
+        from nbvtai.workflows.evaluate import run_plan_batches
 
         return run_plan_batches(self.plan, [batch], self.env)
 
@@ -280,7 +280,7 @@ class EvaluationJournal:
 
 
 class RayBatches:
-    """A :data:`nbvtai.evaluate.BatchRunner` on Ray actors of the connected cluster: ``workers`` actors
+    """A :data:`nbvtai.workflows.evaluate.BatchRunner` on Ray actors of the connected cluster: ``workers`` actors
     (default: one per GPU, else one per CPU, at most one per batch), each given the next batch when free.
 
     With ``journal`` (a folder), each finished batch is kept there as it arrives and a rerun of the same
@@ -363,7 +363,7 @@ class RayBatches:
 
 def variant_task(variant: Variant, out: Path, settings: EvalSettings) -> list[str]:
     """The Ray task of one variant: train and evaluate it into ``out/variants/NAME``; its log lines."""
-    from nbvtai.experiment import run_variant
+    from nbvtai.workflows.experiment import run_variant
 
     return list(run_variant(variant, out, settings, progress=False))
 
@@ -375,15 +375,16 @@ def run_experiment_on_ray(
     force: bool = False,
     log: Callable[[str], None] = print,
 ) -> dict[str, Any]:
-    """:func:`nbvtai.experiment.run_experiment` with every variant a Ray task (one GPU each where the cluster has
-    GPUs, else one CPU), all submitted at once; the table and the plot are rewritten as each variant finishes.
+    """:func:`nbvtai.workflows.experiment.run_experiment` with every variant a Ray task (one GPU each where the
+    cluster has GPUs, else one CPU), all submitted at once; the table and the plot are rewritten as each variant
+    finishes.
 
     ``out`` must be on a filesystem every node shares (the variants write their run folders there). A variant
     whose worker dies is run again and resumes from its last checkpoint.
     """
     import ray
 
-    from nbvtai.experiment import plan_run, write_outputs
+    from nbvtai.workflows.experiment import plan_run, write_outputs
 
     out = Path(out).resolve()
     chosen = plan_run(experiment, out, only, force)

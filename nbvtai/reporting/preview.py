@@ -8,7 +8,7 @@ import numpy as np
 
 from nbvtai.data import Dataset
 from nbvtai.geometry.camera import look_at_pose
-from nbvtai.plotting import save_figure
+from nbvtai.reporting.plotting import save_figure
 
 
 def preview_poses(bounds: np.ndarray, fov_deg: float) -> np.ndarray:

@@ -1,7 +1,7 @@
 """Evaluation reports on disk: the JSON that ``nbv eval`` writes (with a CSV of its episodes) and reads back.
 
 A report holds every episode's coverage curve and metrics, their summary, the settings it was measured
-with and where its data came from (see :func:`nbvtai.evaluate.evaluate`). Reading and writing one needs
+with and where its data came from (see :func:`nbvtai.workflows.evaluate.evaluate`). Reading and writing one needs
 neither Taichi nor torch, so that tables and plots of reports start at once.
 """
 

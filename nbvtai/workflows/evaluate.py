@@ -25,7 +25,7 @@ from nbvtai.envs.core import BatchedNBVEnv, resolve_config
 from nbvtai.metrics import EpisodeMetrics, episode_metrics, summarize
 from nbvtai.policies.baselines import Planner, make_planner
 from nbvtai.policies.learned import LearnedPolicy, load_policy, observation_compatible
-from nbvtai.reports import REPORT_VERSION
+from nbvtai.reporting.reports import REPORT_VERSION
 
 
 def evaluation_env(
@@ -83,7 +83,7 @@ def run_episodes(
         env: reuse an env built for this dataset and split (its num_envs decides the batch size).
         batches: the ``(seed, start)`` batches to run, of those :func:`evaluation_batches` lists (default:
             all, in that order). An episode depends only on its batch, so the batches of one evaluation can
-            be shared out among processes (``nbvtai.scale_out``) and their episodes joined in this order.
+            be shared out among processes (``nbvtai.workflows.scale_out``) and their episodes joined in this order.
 
     Returns:
         The episodes' metrics, and facts for the report (e.g. the hemisphere radius per scene).
@@ -153,7 +153,7 @@ def _episode_end(env: BatchedNBVEnv, k: int, views: int) -> int:
 @dataclass
 class EvaluationPlan:
     """What :func:`evaluate` runs, resolved from its arguments; every process of a shared-out evaluation
-    resolves the same plan from the same arguments (``nbvtai.scale_out``)."""
+    resolves the same plan from the same arguments (``nbvtai.workflows.scale_out``)."""
 
     arguments: dict[str, Any]
     """:func:`evaluate`'s arguments the plan was resolved from (:func:`plan_evaluation`)."""
@@ -176,7 +176,7 @@ BatchRunner = Callable[
     [EvaluationPlan, Sequence[tuple[int, int]], Callable[[int], None] | None], tuple[list[EpisodeMetrics], dict]
 ]
 """Runs a plan's batches (calling ``on_batch`` with each batch's episode count as it finishes) and returns their
-episodes and facts in the order of the batches: :func:`local_batches` here, ``nbvtai.scale_out.RayBatches`` on
+episodes and facts in the order of the batches: :func:`local_batches` here, ``nbvtai.workflows.scale_out.RayBatches`` on
 a Ray cluster."""
 
 
@@ -269,7 +269,7 @@ def evaluation_report(
         "dataset": str(plan.data.path),
         # The scenes' content and parameters (Dataset.content_sha256); the key keeps its name for old reports.
         "dataset_manifest_sha256": plan.data.content_sha256(),
-        # The ground truth coverage and accuracy were scored against ('all' or 'visible'; see nbvtai.tables).
+        # The ground truth coverage and accuracy were scored against ('all' or 'visible'; see nbvtai.reporting.tables).
         "gt": plan.data.gt,
         "split": a["split"],
         "views": int(a["views"]),
@@ -306,7 +306,7 @@ def evaluate(
     Random baselines default to seeds 0 to 4 (the supplement's protocol), the others to seed 0.
     ``checkpoint`` is a policy file (``.safetensors``); an SB3 zip loads only with ``trust`` (its loading
     unpickles, and so can run, whatever it holds), see :func:`nbvtai.policies.learned.load_policy`.
-    ``runner`` runs the batches elsewhere (a Ray cluster: ``nbvtai.scale_out.RayBatches``); the report is
+    ``runner`` runs the batches elsewhere (a Ray cluster: ``nbvtai.workflows.scale_out.RayBatches``); the report is
     the same. ``policy_options`` are keywords of the baseline planner (``{"beam_width": 64}``); the report's
     policy name carries them (:func:`policy_label`).
     """
