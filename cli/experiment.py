@@ -56,7 +56,8 @@ def experiment_command(
     and write the table (with the paper's figures beside it) and a coverage plot of all variants."""
     from nbvtai.config import ConfigError
     from nbvtai.data import DatasetError
-    from nbvtai.workflows.experiment import load_experiment, run_experiment, table_markdown
+    from nbvtai.workflows.experiment import run_experiment, table_markdown
+    from nbvtai.workflows.experiment_spec import load_experiment
 
     try:
         experiment = load_experiment(

@@ -24,7 +24,8 @@ from nbvtai.policies.learned import (
     space_from_json,
     space_to_json,
 )
-from nbvtai.workflows.train import export_policy, make_model, read_training_state, train
+from nbvtai.workflows.run_state import read_training_state
+from nbvtai.workflows.train import export_policy, make_model, train
 
 runner = CliRunner()
 

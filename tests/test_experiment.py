@@ -12,7 +12,8 @@ from typer.testing import CliRunner
 from cli.main import app
 from nbvtai.config import ConfigError, TrainConfig, load_config
 from nbvtai.reporting.tables import readme_table
-from nbvtai.workflows.experiment import ExperimentError, apply_budget, load_experiment, prepare_folder
+from nbvtai.workflows.experiment import prepare_folder
+from nbvtai.workflows.experiment_spec import ExperimentError, apply_budget, load_experiment
 
 runner = CliRunner()
 EXPERIMENTS = Path(__file__).resolve().parent.parent / "configs" / "experiments"

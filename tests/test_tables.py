@@ -579,7 +579,7 @@ def test_readme_orbit_teacher_table_and_claims_follow_its_reports_and_logs():
 
 
 def test_readme_beam_teacher_table_and_claims_follow_its_reports_and_logs():
-    from nbvtai.workflows.experiment import load_experiment
+    from nbvtai.workflows.experiment_spec import load_experiment
 
     variant = ROOT / "results" / "beam_teacher" / "variants" / "oracle_beam_teacher"
     _assert_val_study_table(variant / "eval_val.json", "beam_teacher_val")
@@ -806,7 +806,7 @@ def _curves_table(steps: list[int], rows: list[tuple[str, list[float]]]) -> str:
 
 
 def test_readme_pose_encoding_curves_table_and_claims_follow_both_runs_records():
-    from nbvtai.workflows.experiment import load_experiment
+    from nbvtai.workflows.experiment_spec import load_experiment
 
     run = ROOT / "results" / "pose_encoding" / "variants" / "sincos"
     (variant,) = load_experiment(ROOT / "configs" / "experiments" / "pose_encoding.yaml").variants

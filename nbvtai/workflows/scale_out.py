@@ -38,7 +38,7 @@ from nbvtai.files import file_sha256, write_atomically, write_json_atomically, w
 
 if TYPE_CHECKING:
     from nbvtai.workflows.evaluate import EvaluationPlan
-    from nbvtai.workflows.experiment import EvalSettings, Experiment, Variant
+    from nbvtai.workflows.experiment_spec import EvalSettings, Experiment, Variant
 
 ADDRESS_HELP = (
     "Run on Ray: 'auto' joins the running cluster (ray start --head), 'local' starts one in this process, "

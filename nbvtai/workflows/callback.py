@@ -1,0 +1,156 @@
+"""The training callback of ``nbv train``: progress bar, periodic checkpoints with their resume state, the
+periodic evaluation on ``config.eval_split`` and the checkpoint of its best AUC.
+
+Importing this module imports Stable-Baselines3 (and torch); :func:`nbvtai.workflows.train.train` imports it
+when a run starts.
+"""
+
+from __future__ import annotations
+
+import csv
+import time
+from pathlib import Path
+
+import numpy as np
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from stable_baselines3.common.callbacks import BaseCallback
+
+from nbvtai.config import TrainConfig
+from nbvtai.metrics import summarize
+from nbvtai.policies.learned import POLICY_SUFFIX, LearnedPolicy
+from nbvtai.workflows.evaluate import run_episodes
+from nbvtai.workflows.run_state import (
+    BEST_CHECKPOINT,
+    EVAL_LOG,
+    LAST_CHECKPOINT,
+    LAST_STATE,
+    save_checkpoint,
+    save_training_state,
+)
+
+
+class NBVTrainCallback(BaseCallback):
+    """Progress bar, periodic checkpoints, evaluation on ``config.eval_split`` and the best-by-AUC checkpoint."""
+
+    def __init__(self, config: TrainConfig, out: Path, progress: bool, start_step: int, counters: dict[str, int]):
+        """``counters``: the resumed run's steps of its last checkpoint and evaluation (empty for a fresh run);
+        ``start_step``: the step the run starts or resumes at."""
+        super().__init__()
+        self.config, self.out, self.progress = config, out, progress
+        self.last_checkpoint = int(counters.get("last_checkpoint", start_step))
+        self.last_eval = int(counters.get("last_eval", start_step))
+        self.best_auc = -np.inf
+        self.coverage: list[float] = []
+        self.returns: list[float] = []
+        self.started = time.time()
+        self.bar = None
+        self.eval_env = None
+        self.last_row: dict[str, float] | None = None
+        # A resumed run's evaluations so far: the best AUC to beat, and the last one.
+        if (self.out / EVAL_LOG).is_file():
+            with open(self.out / EVAL_LOG, newline="") as handle:
+                rows = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(handle)]
+            if rows:
+                self.best_auc = max(row["auc"] for row in rows)
+                self.last_row = rows[-1] | {"step": int(rows[-1]["step"])}
+
+    def _on_training_start(self) -> None:
+        self.started = time.time()
+        self.started_step = self.num_timesteps
+        if self.progress:
+            self.bar = Progress(
+                TextColumn("[bold]train"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("{task.fields[rate]} steps/s  CR {task.fields[cr]}  R {task.fields[ret]}"),
+                TimeElapsedColumn(),
+            )
+            self.task = self.bar.add_task(
+                "train", total=self.config.total_timesteps, completed=self.num_timesteps, rate="-", cr="-", ret="-"
+            )
+            self.bar.start()
+        if self.config.imitation.teacher is not None and self.num_timesteps == 0 and self.config.eval_every:
+            # The learning curve starts at the cloned teacher, so that PPO's gain over it can be read off.
+            self.evaluate()
+
+    def _on_step(self) -> bool:
+        for info in self.locals.get("infos", []):
+            if "episode" in info:
+                self.returns.append(float(info["episode"]["r"]))
+                self.coverage.append(float(info.get("coverage_ratio", np.nan)))
+        if self.bar is not None:
+            elapsed = max(time.time() - self.started, 1e-9)
+            self.bar.update(
+                self.task,
+                completed=self.num_timesteps,
+                rate=f"{(self.num_timesteps - self.started_step) / elapsed:.0f}",
+                cr=f"{np.mean(self.coverage[-100:]):.3f}" if self.coverage else "-",
+                ret=f"{np.mean(self.returns[-100:]):.2f}" if self.returns else "-",
+            )
+        return True
+
+    def _on_rollout_start(self) -> None:
+        # Between an update and the next rollout the whole run is in the model, the envs and the
+        # generators: a checkpoint taken here resumes exactly (see save_training_state).
+        if self.num_timesteps - self.last_checkpoint >= self.config.checkpoint_every:
+            self.save_checkpoint()
+
+    def _on_rollout_end(self) -> None:
+        if self.coverage:
+            self.logger.record("nbv/episode_coverage_ratio", float(np.mean(self.coverage[-100:])))
+        elapsed = max(time.time() - self.started, 1e-9)
+        self.logger.record("nbv/steps_per_second", (self.num_timesteps - self.started_step) / elapsed)
+        if self.config.eval_every and self.num_timesteps - self.last_eval >= self.config.eval_every:
+            self.evaluate()
+
+    def save_checkpoint(self) -> None:
+        self.last_checkpoint = self.num_timesteps
+        checkpoints = self.out / "checkpoints"
+        save_checkpoint(self.model, self.config, checkpoints / f"step_{self.num_timesteps:09d}{POLICY_SUFFIX}")
+        save_training_state(self.model, {"last_checkpoint": self.last_checkpoint, "last_eval": self.last_eval},
+                            checkpoints / LAST_STATE)  # fmt: skip
+        save_checkpoint(self.model, self.config, checkpoints / LAST_CHECKPOINT)
+
+    def evaluate(self) -> dict[str, float]:
+        from nbvtai.data import Dataset
+        from nbvtai.envs.core import BatchedNBVEnv
+
+        self.last_eval = self.num_timesteps
+        data = Dataset(self.config.dataset)
+        names = data.scenes(self.config.eval_split)
+        if self.config.eval_scenes:
+            names = names[: self.config.eval_scenes]
+        if self.eval_env is None:
+            self.eval_env = BatchedNBVEnv(
+                data,
+                self.config.eval_split,
+                num_envs=min(len(names), self.config.num_envs),
+                config=self.config.env,
+                seed=0,
+                keep_points=True,
+            )
+        episodes, _ = run_episodes(
+            LearnedPolicy(self.model.policy), data, self.config.eval_split, self.config.eval_views, (0,), scenes=names,
+            env=self.eval_env,
+        )  # fmt: skip
+        summary = summarize(episodes)
+        auc, fcr = summary["auc"]["mean"], summary["final_coverage"]["mean"]
+        self.logger.record("eval/auc", auc)
+        self.logger.record("eval/final_coverage", fcr)
+        row = {"step": self.num_timesteps, "auc": auc, "final_coverage": fcr, "time_s": time.time() - self.started}
+        path = self.out / EVAL_LOG
+        new = not path.is_file()
+        with open(path, "a", newline="") as handle:
+            writer = csv.DictWriter(handle, fieldnames=list(row))
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+        if auc > self.best_auc:
+            self.best_auc = auc
+            save_checkpoint(self.model, self.config, self.out / BEST_CHECKPOINT)
+        self.last_row = row
+        return row
+
+    def _on_training_end(self) -> None:
+        if self.bar is not None:
+            self.bar.stop()
