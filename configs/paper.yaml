@@ -1,6 +1,8 @@
 # The paper's semantics (docs/paper.md): its continuous action inside the released code's bounds, the drone
-# teleported to each pose, the released camera and grid, the supplement's occupancy constants. Keys left
-# out keep nbvtai's defaults, which are the paper's; every value that differs from the paper says why.
+# teleported to each pose, the released camera and grid, the supplement's occupancy constants. This preset
+# states the paper's values, nbvtai's defaults among them, so that they read in one place
+# (configs/train_paper.yaml takes its env from here). Keys left out keep nbvtai's defaults, which are the
+# paper's or leave off what nbvtai adds; every value that differs from the paper says why.
 arch: auto
 camera: {depth_width: 400, depth_height: 400, fov_deg: 90.0, gray_size: 64, near_m: 0.001, far_m: 50.0}
 occupancy:

@@ -1,4 +1,6 @@
-# Training sized for a 2-core CPU (about 1 M steps in 2 hours against the paper's 32.8 M on a V100).
+# Training sized for a 2-core CPU (about 1 M steps in 2 hours against the paper's 32.8 M on a V100). Keys
+# left out keep TrainConfig's defaults; configs/train_box_cpu.yaml and configs/train_scan_rl_cpu.yaml start
+# from this file (base:), so what is set here holds for them too unless they set it otherwise.
 # - Camera: the evaluation camera and voxel (configs/eval_cpu.yaml: 200 x 200 depth, 0.2 m coverage voxels),
 #   so the reward (20 x the coverage gain) is the score evaluation reports. On a CPU the PPO update, not the
 #   env, bounds training, so this camera trains about as fast as a 96 x 96 one on 0.3 m voxels; the
@@ -16,38 +18,27 @@
 #   released learning rate (1e-4) keeps the policy from drifting on the weak signal (at 3e-4 the
 #   evaluation AUC peaked early and fell from there).
 # - Selection: the periodic evaluation, and with it best.safetensors, runs on the val split (TrainConfig's
-#   eval_split), all 48 val scenes of datasets/default.yaml, its 32 houses and 16 objects: the first 16 by
-#   name would come from only three of the six house families, and a cut at 32 would drop every object
-#   (houses sort first). The 16 objects make each periodic evaluation 3 batches of 16 episodes instead of
-#   2, half as long again. The test splits (test, test_objects) are left for `nbv eval` after training.
+#   eval_split), all 48 val scenes of datasets/default.yaml (its eval_scenes: 0), its 32 houses and 16
+#   objects: the first 16 by name would come from only three of the six house families, and a cut at 32
+#   would drop every object (houses sort first). The 16 objects make each periodic evaluation 3 batches of
+#   16 episodes instead of 2, half as long again. The test splits (test, test_objects) are left for
+#   `nbv eval` after training.
 # These values were chosen before the val split existed, by comparing evaluations on the test split; they
 # are to be re-checked on val, and no test figure of those comparisons is quoted here.
-dataset: data/default
 num_envs: 16
 total_timesteps: 1000000
-seed: 0
 device: cpu
 checkpoint_every: 50000
 eval_every: 50000
-eval_views: 30
-eval_scenes: 0
-eval_split: val
 env:
   arch: cpu
-  camera: {depth_width: 200, depth_height: 200, fov_deg: 90.0, gray_size: 64}
+  camera: {depth_width: 200, depth_height: 200}
   coverage: {voxel_size_m: 0.2}
   action: {kind: orbit}
-  episode: {max_steps: 30, gray_history: 5}
+  episode: {max_steps: 30}
+# The PPO settings left out are PPOConfig's, the released code's (the learning rate among them).
 ppo:
-  n_steps: 128
   batch_size: 256
-  n_epochs: 5
-  learning_rate: 0.0001
   gamma: 0.95
-  gae_lambda: 0.95
-  clip_range: 0.2
-  vf_coef: 0.8
   ent_coef: 0.0
-  max_grad_norm: 1.0
-  target_kl: 0.05
   log_std_init: -1.6

@@ -14,35 +14,14 @@
 #   runs at full resolution (8 x 8 kernels, no stride): at 64 x 64 one PPO minibatch (256 samples of 6
 #   views) took 9 s forward and backward on 2 cores, 11 x the GenNBV network's, about 5 env steps/s for
 #   training; at 32 x 32 it is 4 x cheaper.
-# - Camera, coverage voxel, episode length: otherwise those of configs/train_cpu.yaml.
-dataset: data/default
-num_envs: 16
-total_timesteps: 1000000
-seed: 0
-device: cpu
-checkpoint_every: 50000
-eval_every: 50000
-eval_views: 30
-# Every val scene (datasets/default.yaml's 32 houses and 16 objects), as configs/train_cpu.yaml.
-eval_scenes: 0
-eval_split: val
+# - Budget, envs, episode length, selection (every val scene) and PPO settings: configs/train_cpu.yaml's, this
+#   file's base; below is what differs from it. Depth camera and coverage voxel: 96 x 96 on 0.3 m voxels,
+#   the camera configs/train_cpu.yaml trained with when this preset was made (it has trained with the
+#   evaluation camera since).
+base: train_cpu.yaml
 env:
-  arch: cpu
-  camera: {depth_width: 96, depth_height: 96, fov_deg: 90.0, gray_size: 32, rgb: true}
+  camera: {depth_width: 96, depth_height: 96, gray_size: 32, rgb: true}
   coverage: {voxel_size_m: 0.3}
   action: {kind: hemisphere}
-  episode: {max_steps: 30, gray_history: 5, rgb_history: 6}
+  episode: {rgb_history: 6}
 policy: {network: scan-rl}
-ppo:
-  n_steps: 128
-  batch_size: 256
-  n_epochs: 5
-  learning_rate: 0.0001
-  gamma: 0.95
-  gae_lambda: 0.95
-  clip_range: 0.2
-  vf_coef: 0.8
-  ent_coef: 0.0
-  max_grad_norm: 1.0
-  target_kl: 0.05
-  log_std_init: -1.6

@@ -4,7 +4,26 @@ Every field has a one-line docstring (the string literal under it) that gives it
 strict: an unknown key, a value of the wrong type or a value out of range is a :class:`ConfigError`
 that names the key and the file, never a silent default or a failure deep inside a kernel. A field's
 range is declared with its type, ``Annotated[int, AtLeast(1)]``; a bound may name a sibling field
-(``Above("near_m")``). Defaults are the paper's (see ``docs/paper.md``).
+(``Above("near_m")``). Defaults are the paper's (see ``docs/paper.md``), and these dataclasses are the
+only place they are written: a config file states what differs from them.
+
+A config file may start from another one: ``base: train_cpu.yaml`` names a file of the same kind (a path
+relative to the naming file's folder), which is loaded first, with its own base before it; the file's keys
+are then merged over it, a nested mapping key by key and any other value replacing the base's. A block of
+settings inside a file may name a base of its own kind the same way, which is how a training file takes
+its environment from an EnvConfig file::
+
+    base: train_cpu.yaml          # a TrainConfig file: every key below overrides it
+    env:
+      base: paper.yaml            # an EnvConfig file: this block starts from it
+      collision: {check: path}    # and overrides it
+    ppo: {learning_rate: 3.0e-5}
+
+Such a block is first built from its base and its own keys, then merged over what the file's base gave
+for it. A file that is, through its bases, its own base is an error naming the files of the cycle; an
+error inside a base names the base file and the key there (after the file and key that named it), and a
+value out of range names the file that set it. Paths inside the settings are merged as written (a
+TrainConfig's ``dataset`` is relative to the working directory whichever file sets it).
 """
 
 from __future__ import annotations
@@ -12,9 +31,10 @@ from __future__ import annotations
 import dataclasses
 import math
 import operator
+import os
 import types
 import typing
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, ClassVar, Literal, TypeVar
@@ -283,6 +303,10 @@ class EnvConfig:
     """Episode."""
     collision: CollisionConfig = field(default_factory=CollisionConfig)
     """Collision."""
+    task: str = "nbv"
+    """Name of the registered env class that runs the episodes (``nbvtai.envs.registry``): 'nbv' is
+    ``BatchedNBVEnv``, GenNBV's coverage task; a subclass with another reward or ending registers its own
+    name (``nbvtai.envs.register_task``) and is chosen here, for ``nbv train`` and ``nbv eval`` alike."""
 
 
 T = TypeVar("T")
@@ -364,20 +388,29 @@ def _convert(value: Any, tp: Any, key: str, source: str) -> Any:
     raise ConfigError(f"{source}: key '{key}' has an unsupported type {tp!r}")
 
 
+def _unknown_key(names: set[str], key: str, source: str, prefix: str) -> ConfigError:
+    """The error of a key that no field of the dataclass at ``prefix`` has."""
+    return ConfigError(f"{source}: unknown key '{prefix}{key}' (known keys: {', '.join(sorted(names))})")
+
+
 def _build(cls: type[T], data: dict[str, Any], source: str, prefix: str = "") -> T:
     hints = typing.get_type_hints(cls)
     names = {f.name for f in dataclasses.fields(cls)}
     kwargs = {}
     for key, value in data.items():
         if key not in names:
-            known = ", ".join(sorted(names))
-            raise ConfigError(f"{source}: unknown key '{prefix}{key}' (known keys: {known})")
+            raise _unknown_key(names, key, source, prefix)
         kwargs[key] = _convert(value, hints[key], prefix + key, source)
     return cls(**kwargs)
 
 
-def check_ranges(config: Any, source: str = "<config>", prefix: str = "") -> None:
+def check_ranges(
+    config: Any, source: str = "<config>", prefix: str = "", origins: Mapping[str, str] | None = None
+) -> None:
     """Check every range declared on the fields of the config dataclass ``config``, nested ones too.
+
+    ``origins`` maps a dotted key to the file that set it, where that is another file than ``source`` (a
+    base file); the error then names that file too.
 
     Raises:
         ConfigError: the first setting out of range, named by its dotted key (``camera.depth_width``),
@@ -387,11 +420,12 @@ def check_ranges(config: Any, source: str = "<config>", prefix: str = "") -> Non
     for f in dataclasses.fields(config):
         value = getattr(config, f.name)
         if dataclasses.is_dataclass(value):
-            check_ranges(value, source, prefix=f"{prefix}{f.name}.")
+            check_ranges(value, source, prefix=f"{prefix}{f.name}.", origins=origins)
         for rule in getattr(hints[f.name], "__metadata__", ()):
             problem = rule.problem(value, config, prefix + f.name, prefix)
             if problem is not None:
-                raise ConfigError(f"{source}: {problem}")
+                origin = (origins or {}).get(prefix + f.name, source)
+                raise ConfigError(f"{source}: {problem}" + ("" if origin == source else f" (set in {origin})"))
 
 
 def from_dict(cls: type[T], data: dict[str, Any] | None, source: str = "<dict>") -> T:
@@ -405,38 +439,138 @@ def from_dict(cls: type[T], data: dict[str, Any] | None, source: str = "<dict>")
     return config
 
 
-def load_config(path: str | Path, cls: type[T] = EnvConfig) -> T:  # type: ignore[assignment]
-    """Load a YAML file into the dataclass ``cls`` (default :class:`EnvConfig`), strictly.
+BASE_KEY = "base"
+"""The key by which a config file, or a block of settings in it, names the file it starts from."""
+
+
+def read_yaml(path: str | Path, what: str = "config") -> Any:
+    """The content of the YAML file ``path``, parsed safely (``yaml.safe_load``: nothing in a file runs code).
 
     Raises:
-        ConfigError: the file is missing or not valid YAML, or a key is unknown, of the wrong type or out
-            of range; the message names the file and the key.
+        ConfigError: the file cannot be read or is not valid YAML; the message names it (and says that it
+            was meant as ``what``: 'config', 'experiment file').
     """
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as error:
-        raise ConfigError(f"{path}: cannot read config ({error.strerror or error})") from error
+        raise ConfigError(f"{path}: cannot read {what} ({error.strerror or error})") from error
     try:
-        data = yaml.safe_load(text)
+        return yaml.safe_load(text)
     except yaml.YAMLError as error:
         raise ConfigError(f"{path}: not valid YAML ({error})") from error
-    return from_dict(cls, data, source=str(path))
+
+
+def _deep_merge(base: dict[str, Any], new: Mapping[str, Any]) -> dict[str, Any]:
+    """``base`` with ``new`` merged over it, in place: nested mappings key by key, every other value replaced."""
+    for key, value in new.items():
+        if isinstance(value, dict) and isinstance(base.get(key), dict):
+            _deep_merge(base[key], value)
+        else:
+            base[key] = value
+    return base
+
+
+_Layers = tuple[dict[str, Any], dict[str, str]]
+"""Settings read from a file and its bases: the merged mapping, and the file that set each value (by dotted key
+from the mapping's top)."""
+
+
+def _read_file(cls: type, path: Path, chain: tuple[Path, ...]) -> _Layers:
+    """The settings of the config file ``path`` for the dataclass ``cls``, its bases merged under them.
+
+    ``chain`` holds the files whose bases are being read, outermost first (a file met again there is a cycle).
+    """
+    data = read_yaml(path)
+    if data is None:  # an empty file: every setting at its base's value or default
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path}: expects a mapping at the top level, got {type(data).__name__}")
+    return _read_block(cls, data, str(path), path.parent, (*chain, path))
+
+
+def _read_base(cls: type, name: Any, where: str, folder: Path, chain: tuple[Path, ...]) -> _Layers:
+    """The settings of the base file ``name`` (relative to ``folder``) that the key ``where`` names."""
+    if not isinstance(name, str) or not name:
+        raise ConfigError(f"{where} expects the path of a config file ({cls.__name__}), got {name!r}")
+    path = Path(os.path.normpath(folder / name))  # configs/train_cpu.yaml, not configs/experiments/../train_cpu.yaml
+    resolved = [part.resolve() for part in chain]
+    if path.resolve() in resolved:
+        cycle = [*chain[resolved.index(path.resolve()) :], path]
+        raise ConfigError(f"{where}: the bases form a cycle: {' -> '.join(map(str, cycle))}")
+    try:
+        return _read_file(cls, path, chain)
+    except ConfigError as error:
+        raise ConfigError(f"{where}: {error}") from error
+
+
+def _read_block(
+    cls: type, data: dict[str, Any], source: str, folder: Path, chain: tuple[Path, ...], prefix: str = ""
+) -> _Layers:
+    """One mapping of the file ``source`` for the dataclass ``cls``: the base it names (if any) with the
+    mapping's keys merged over it, every key and type checked against ``cls``; ``prefix`` is the mapping's
+    dotted place in the file, for errors."""
+    names = {f.name for f in dataclasses.fields(cls)}
+    if BASE_KEY in names:
+        raise TypeError(f"{cls.__name__} has a field '{BASE_KEY}', the key by which config files name their base")
+    merged: dict[str, Any] = {}
+    origins: dict[str, str] = {}
+    if BASE_KEY in data:
+        merged, origins = _read_base(cls, data[BASE_KEY], f"{source}: key '{prefix}{BASE_KEY}'", folder, chain)
+    hints = typing.get_type_hints(cls)
+    for key, value in data.items():
+        if key == BASE_KEY:
+            continue
+        if key not in names:
+            raise _unknown_key(names, key, source, prefix)
+        if dataclasses.is_dataclass(hints[key]) and isinstance(value, dict):
+            value, block_origins = _read_block(hints[key], value, source, folder, chain, f"{prefix}{key}.")
+            origins.update({f"{key}.{inner}": origin for inner, origin in block_origins.items()})
+        else:
+            _convert(value, hints[key], prefix + key, source)  # the type is checked here; the value merges as written
+            origins = {inner: origin for inner, origin in origins.items() if not inner.startswith(f"{key}.")}
+            origins[key] = source
+        _deep_merge(merged, {key: value})
+    return merged, origins
+
+
+def load_config(path: str | Path, cls: type[T] = EnvConfig) -> T:  # type: ignore[assignment]
+    """Load a YAML file into the dataclass ``cls`` (default :class:`EnvConfig`), strictly, over the files it
+    names as its bases (see the module's docstring).
+
+    Raises:
+        ConfigError: the file or a base is missing or not valid YAML, the bases form a cycle, or a key is
+            unknown, of the wrong type or out of range; the message names the file and the key.
+    """
+    path = Path(path)
+    data, origins = _read_file(cls, path, ())
+    config = _build(cls, data, str(path))
+    check_ranges(config, str(path), origins=origins)
+    return config
+
+
+def load_named_config(name: str, naming_file: str | Path, key: str, cls: type[T]) -> T:
+    """Load the config file that the key ``key`` of the file ``naming_file`` names (``name``, a path relative to
+    that file's folder), as :func:`load_config` does: how an experiment file's ``base`` and ``eval.config`` load.
+
+    Raises:
+        ConfigError: as :func:`load_config`, the message starting with the naming file and key.
+    """
+    naming_file = Path(naming_file)
+    where = f"{naming_file}: key '{key}'"
+    data, origins = _read_base(cls, name, where, naming_file.parent, (naming_file,))
+    source = os.path.normpath(naming_file.parent / name)
+    try:
+        config = _build(cls, data, source)
+        check_ranges(config, source, origins=origins)
+    except ConfigError as error:
+        raise ConfigError(f"{where}: {error}") from error
+    return config
 
 
 def merge(config: T, overrides: dict[str, Any], source: str = "<overrides>") -> T:
-    """Return a copy of ``config`` with nested ``overrides`` applied strictly."""
-    data = to_dict(config)
-
-    def deep_update(base: dict[str, Any], new: dict[str, Any]) -> None:
-        for key, value in new.items():
-            if isinstance(value, dict) and isinstance(base.get(key), dict):
-                deep_update(base[key], value)
-            else:
-                base[key] = value
-
-    deep_update(data, overrides)
-    return from_dict(type(config), data, source=source)
+    """Return a copy of ``config`` with nested ``overrides`` applied strictly (nested mappings key by key)."""
+    return from_dict(type(config), _deep_merge(to_dict(config), overrides), source=source)
 
 
 def resolve_config(config: str | Path | EnvConfig | None = None, **overrides: Any) -> EnvConfig:

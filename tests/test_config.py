@@ -1,6 +1,8 @@
+from pathlib import Path
+
 import pytest
 
-from nbvtai.config import ConfigError, EnvConfig, load_config, merge, to_dict
+from nbvtai.config import ConfigError, EnvConfig, TrainConfig, load_config, merge, to_dict
 
 
 def test_config_defaults_are_the_papers():
@@ -55,19 +57,13 @@ def test_config_merge_and_round_trip():
 
 
 def test_config_presets_load():
-    from pathlib import Path
-
-    from nbvtai.config import TrainConfig
-
     for preset in sorted(Path(__file__).parent.parent.joinpath("configs").glob("*.yaml")):
         kind = TrainConfig if preset.name.startswith("train") else EnvConfig
         assert isinstance(load_config(preset, kind), kind)
 
 
 def test_config_shipped_policy_configs_load_within_range():
-    from pathlib import Path
-
-    from nbvtai.config import TrainConfig, check_ranges
+    from nbvtai.config import check_ranges
 
     shipped = sorted(Path(__file__).parent.parent.joinpath("nbvtai", "policies", "pretrained").rglob("*.yaml"))
     assert shipped
@@ -144,8 +140,6 @@ def test_config_bounds_pairs_are_lower_then_upper(tmp_path):
 
 
 def test_config_training_settings_are_checked_with_their_dotted_keys(tmp_path):
-    from nbvtai.config import TrainConfig
-
     def error(text):
         return _range_error(tmp_path, text, TrainConfig)
 
@@ -168,8 +162,6 @@ def test_config_every_number_has_a_range_but_those_without_a_plain_one():
     import dataclasses
     import typing
 
-    from nbvtai.config import TrainConfig
-
     unchecked = []
 
     def walk(cls, prefix):
@@ -185,3 +177,179 @@ def test_config_every_number_has_a_range_but_those_without_a_plain_one():
     walk(TrainConfig, "")
     # A pose mixes metres and degrees (any value can be meant); the initial log std may be any number.
     assert unchecked == ["env.episode.start_pose", "ppo.log_std_init"]
+
+
+def _write_yaml(path, text):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path
+
+
+def test_config_base_values_are_kept_and_the_files_keys_merge_over_them_key_by_key(tmp_path):
+    _write_yaml(tmp_path / "base.yaml", "camera: {depth_width: 128, fov_deg: 60}\noccupancy: {shape: [8, 8, 8]}\n"
+                "coverage: {voxel_size_m: 0.3}\n")  # fmt: skip
+    child = _write_yaml(tmp_path / "child.yaml", "base: base.yaml\ncamera: {depth_width: 64}\n"
+                        "episode: {max_steps: 7}\n")  # fmt: skip
+    config = load_config(child)
+    assert config.camera.depth_width == 64  # the file's own value over its base's
+    assert config.camera.fov_deg == 60.0  # the base's value beside it in the same block
+    assert config.occupancy.shape == (8, 8, 8) and config.coverage.voxel_size_m == 0.3  # blocks the file leaves out
+    assert config.episode.max_steps == 7 and config.camera.depth_height == 400  # set nowhere else: the default
+    # A base of a base, each path relative to the folder of the file that names it.
+    grandchild = _write_yaml(tmp_path / "sub" / "grandchild.yaml", "base: ../child.yaml\ncamera: {fov_deg: 75}\n")
+    config = load_config(grandchild)
+    assert (config.camera.depth_width, config.camera.fov_deg, config.episode.max_steps) == (64, 75.0, 7)
+    assert config.occupancy.shape == (8, 8, 8)
+
+
+def test_config_a_training_files_env_block_starts_from_the_env_file_it_names(tmp_path):
+    _write_yaml(tmp_path / "envs" / "env.yaml", "arch: cpu\ncamera: {depth_width: 48, gray_size: 16}\n"
+                "coverage: {voxel_size_m: 0.5}\n")  # fmt: skip
+    _write_yaml(tmp_path / "train_base.yaml", "num_envs: 4\nenv: {camera: {depth_width: 32, fov_deg: 70}, "
+                "episode: {max_steps: 9}}\nppo: {gamma: 0.9, n_steps: 8}\n")  # fmt: skip
+    train = _write_yaml(tmp_path / "train.yaml", "base: train_base.yaml\nenv:\n  base: envs/env.yaml\n"
+                        "  coverage: {voxel_size_m: 0.4}\nppo: {n_steps: 16}\n")  # fmt: skip
+    config = load_config(train, TrainConfig)
+    # The block: env.yaml with the block's own keys over it, then merged over the training base's env.
+    assert config.env.coverage.voxel_size_m == 0.4
+    assert (config.env.arch, config.env.camera.gray_size) == ("cpu", 16)
+    assert config.env.camera.depth_width == 48  # env.yaml sets it: over the training base's 32
+    assert config.env.camera.fov_deg == 70.0 and config.env.episode.max_steps == 9  # only the training base sets them
+    assert (config.num_envs, config.ppo.gamma, config.ppo.n_steps) == (4, 0.9, 16)
+
+
+def test_config_a_cycle_of_base_files_is_an_error_naming_them(tmp_path):
+    first = _write_yaml(tmp_path / "first.yaml", "base: second.yaml\n")
+    second = _write_yaml(tmp_path / "second.yaml", "base: first.yaml\ncamera: {depth_width: 64}\n")
+    with pytest.raises(ConfigError, match="cycle") as caught:
+        load_config(first)
+    assert f"{first} -> {second} -> {first}" in str(caught.value)
+    alone = _write_yaml(tmp_path / "alone.yaml", "base: alone.yaml\n")
+    with pytest.raises(ConfigError, match=f"cycle: {alone} -> {alone}$"):
+        load_config(alone)
+    # Through a block's base too: an env file cannot name the training file that names it.
+    train = _write_yaml(tmp_path / "train.yaml", "env: {base: env.yaml}\n")
+    _write_yaml(tmp_path / "env.yaml", "base: train.yaml\n")
+    with pytest.raises(ConfigError, match="cycle"):
+        load_config(train, TrainConfig)
+
+
+def test_config_a_missing_base_file_is_named_with_the_file_and_key_that_name_it(tmp_path):
+    child = _write_yaml(tmp_path / "child.yaml", "camera: {depth_width: 64}\nbase: nowhere.yaml\n")
+    with pytest.raises(ConfigError) as caught:
+        load_config(child)
+    message = str(caught.value)
+    assert message.startswith(f"{child}: key 'base': {tmp_path / 'nowhere.yaml'}: cannot read config"), message
+    with pytest.raises(ConfigError, match=r"key 'base' expects the path of a config file \(EnvConfig\), got 3"):
+        load_config(_write_yaml(tmp_path / "number.yaml", "base: 3\n"))
+
+
+def test_config_a_bad_key_or_value_in_a_base_file_names_the_base_file(tmp_path):
+    base = _write_yaml(tmp_path / "base.yaml", "camera: {depth_widht: 128}\n")
+    child = _write_yaml(tmp_path / "child.yaml", "base: base.yaml\n")
+    with pytest.raises(ConfigError) as caught:
+        load_config(child)
+    assert str(caught.value).startswith(f"{child}: key 'base': {base}: unknown key 'camera.depth_widht'")
+    # The key is named as the base file writes it, also when the base fills a block of another file.
+    env = _write_yaml(tmp_path / "env.yaml", "episode: {max_steps: many}\n")
+    train = _write_yaml(tmp_path / "train.yaml", "env: {base: env.yaml}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_config(train, TrainConfig)
+    assert str(caught.value).startswith(f"{train}: key 'env.base': {env}: key 'episode.max_steps' expects an integer")
+    # A value out of range is checked on the merged settings and names the file that set it.
+    _write_yaml(tmp_path / "range.yaml", "camera: {depth_height: 0}\n")
+    child = _write_yaml(tmp_path / "child.yaml", "base: range.yaml\ncamera: {depth_width: 64}\n")
+    with pytest.raises(ConfigError) as caught:
+        load_config(child)
+    message = f"{child}: key 'camera.depth_height' must be at least 1, got 0 (set in {tmp_path / 'range.yaml'})"
+    assert str(caught.value) == message
+    # A rule between two keys fails at one of them, and names the file that set that one.
+    _write_yaml(tmp_path / "far.yaml", "camera: {far_m: 5.0}\n")
+    child = _write_yaml(tmp_path / "child.yaml", "base: far.yaml\ncamera: {near_m: 6.0}\n")
+    with pytest.raises(ConfigError, match=r"'camera.far_m' must be above camera.near_m \(6.0\), got 5.0 \(set in"):
+        load_config(child)
+
+
+CONFIGS = Path(__file__).parent.parent / "configs"
+PRETRAINED = Path(__file__).parent.parent / "nbvtai" / "policies" / "pretrained"
+
+# A few settings of every shipped config that its comments argue for, by dotted key.
+SHIPPED_SETTINGS = {
+    "default.yaml": {"camera.depth_width": 400, "coverage.voxel_size_m": 0.1, "occupancy.shape": (20, 20, 20)},
+    "eval_cpu.yaml": {"camera.depth_width": 200, "camera.depth_height": 200, "coverage.voxel_size_m": 0.2,
+                      "collision.check": "path"},
+    "eval_teleport_cpu.yaml": {"camera.depth_width": 200, "coverage.voxel_size_m": 0.2, "collision.check": "pose"},
+    "paper.yaml": {"action.x_m": (-8.0, 8.0), "occupancy.observation": "probability", "collision.check": "pose"},
+    "train_cpu.yaml": {"num_envs": 16, "total_timesteps": 1_000_000, "checkpoint_every": 50_000,
+                       "env.camera.depth_width": 200, "env.coverage.voxel_size_m": 0.2, "env.action.kind": "orbit",
+                       "env.episode.max_steps": 30, "ppo.batch_size": 256, "ppo.gamma": 0.95, "ppo.ent_coef": 0.0,
+                       "ppo.learning_rate": 1e-4, "ppo.log_std_init": -1.6, "imitation.teacher": None},
+    "train_box_cpu.yaml": {"num_envs": 16, "checkpoint_every": 25_000, "env.camera.depth_width": 96,
+                           "env.coverage.voxel_size_m": 0.3, "env.action.kind": "continuous",
+                           "env.action.x_m": (-12.0, 12.0), "env.collision.check": "pose",
+                           "env.occupancy.observation": "probability", "env.episode.max_steps": 30,
+                           "ppo.batch_size": 256, "ppo.gamma": 0.95, "ppo.learning_rate": 3e-5,
+                           "ppo.log_std_init": -2.0, "imitation.teacher": "uniform-hemisphere",
+                           "imitation.dagger_rounds": 2},
+    "train_scan_rl_cpu.yaml": {"num_envs": 16, "checkpoint_every": 50_000, "env.camera.depth_width": 96,
+                               "env.camera.gray_size": 32, "env.camera.rgb": True, "env.coverage.voxel_size_m": 0.3,
+                               "env.action.kind": "hemisphere", "env.episode.rgb_history": 6,
+                               "policy.network": "scan-rl", "ppo.gamma": 0.95, "ppo.log_std_init": -1.6,
+                               "imitation.teacher": None},
+    "train_paper.yaml": {"num_envs": 256, "total_timesteps": 32_768_000, "checkpoint_every": 1_000_000,
+                         "env.camera.depth_width": 400, "ppo.batch_size": 128, "ppo.gamma": 0.99,
+                         "ppo.ent_coef": 0.01, "policy.head_layers": (256, 256, 256)},
+}  # fmt: skip
+
+
+def _setting(config, dotted):
+    for part in dotted.split("."):
+        config = getattr(config, part)
+    return config
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED_SETTINGS))
+def test_config_shipped_configs_hold_the_settings_their_comments_give(name):
+    assert sorted(p.name for p in CONFIGS.glob("*.yaml")) == sorted(SHIPPED_SETTINGS)
+    config = load_config(CONFIGS / name, TrainConfig if name.startswith("train") else EnvConfig)
+    assert {key: _setting(config, key) for key in SHIPPED_SETTINGS[name]} == SHIPPED_SETTINGS[name]
+
+
+@pytest.mark.parametrize("recipe, record", [("train_cpu.yaml", "training"), ("train_box_cpu.yaml", "training_box"),
+                                            ("train_scan_rl_cpu.yaml", "training_scan_rl")])  # fmt: skip
+def test_config_training_presets_are_the_settings_the_shipped_policies_trained_with(recipe, record):
+    # Each record is the resolved TrainConfig that `nbv train` wrote for a shipped policy; the preset that made
+    # it, read through its base, holds the same settings but for the budget that training ran to.
+    preset = to_dict(load_config(CONFIGS / recipe, TrainConfig))
+    trained = to_dict(load_config(PRETRAINED / record / "config.yaml", TrainConfig))
+    assert preset.pop("total_timesteps") >= trained.pop("total_timesteps")
+    assert preset == trained
+
+
+def _leaves(data, prefix=""):
+    """Dotted key -> value of every setting a YAML mapping writes, leaving out the ``base`` keys."""
+    for key, value in data.items():
+        if key == "base":
+            continue
+        if isinstance(value, dict):
+            yield from _leaves(value, f"{prefix}{key}.")
+        else:
+            yield prefix + key, value
+
+
+@pytest.mark.parametrize("name", sorted(set(SHIPPED_SETTINGS) - {"paper.yaml"}))
+def test_config_shipped_configs_write_only_what_differs_from_their_base_or_the_defaults(name):
+    # configs/paper.yaml states the paper's values, defaults among them, on purpose (its comment says so).
+    import yaml
+
+    kind = TrainConfig if name.startswith("train") else EnvConfig
+    data = yaml.safe_load((CONFIGS / name).read_text()) or {}
+    under = to_dict(load_config(CONFIGS / data["base"], kind) if "base" in data else kind())
+    repeated = []
+    for key, value in _leaves(data):
+        inherited = under
+        for part in key.split("."):
+            inherited = inherited[part]
+        if inherited == value:
+            repeated.append(key)
+    assert not repeated, f"{name} repeats what it would get anyway: {repeated}"

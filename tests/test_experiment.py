@@ -203,6 +203,29 @@ def test_an_unknown_key_or_a_bad_override_fails_naming_the_file_and_the_key(tmp_
         assert str(path) in str(error.value) and words in str(error.value), (name, str(error.value))
 
 
+def test_the_base_and_the_evaluation_config_load_over_bases_of_their_own(tmp_path):
+    configs, studies = tmp_path / "configs", tmp_path / "studies"
+    configs.mkdir()
+    studies.mkdir()
+    (configs / "train.yaml").write_text(f"base: {EXPERIMENTS.parent / 'train_cpu.yaml'}\nseed: 3\n")
+    (configs / "eval.yaml").write_text(f"base: {EXPERIMENTS.parent / 'eval_cpu.yaml'}\ncollision: {{check: pose}}\n")
+    path = _write(studies / "study.yaml", {"base": "../configs/train.yaml", "eval": {"config": "../configs/eval.yaml"},
+                                           "variants": {"a": {"overrides": {"num_envs": 2}}}})  # fmt: skip
+    (variant,) = load_experiment(path).variants
+    shipped = load_config(EXPERIMENTS.parent / "train_cpu.yaml", TrainConfig)
+    assert variant.config == dataclasses.replace(shipped, seed=3, num_envs=2)
+    assert variant.eval_config == load_config(EXPERIMENTS.parent / "eval_teleport_cpu.yaml")  # eval_cpu + the teleport
+    # A misspelt key in the base's base names that file, after the experiment file and the training file.
+    (configs / "typo.yaml").write_text("ppo: {gama: 0.9}\n")
+    (configs / "train.yaml").write_text("base: typo.yaml\n")
+    with pytest.raises(ConfigError) as error:
+        load_experiment(path)
+    assert str(error.value).startswith(
+        f"{path}: key 'base': {configs / 'train.yaml'}: key 'base': {configs / 'typo.yaml'}: "
+        "unknown key 'ppo.gama'"
+    ), str(error.value)
+
+
 def test_a_bad_override_fails_before_anything_trains_through_the_cli(tmp_path):
     bad = {"base": str(EXPERIMENTS.parent / "train_cpu.yaml"),
            "variants": {"a": {}, "b": {"overrides": {"env": {"camera": {"depth_widht": 8}}}}}}  # fmt: skip

@@ -1,8 +1,10 @@
-"""The paper's presets: configs/paper.yaml (env) and configs/train_paper.yaml (training) use its semantics."""
+"""The paper's presets: configs/paper.yaml (env) and configs/train_paper.yaml (training, its env block based on
+configs/paper.yaml) use its semantics."""
 
 from pathlib import Path
 
 import pytest
+import yaml
 
 from nbvtai.config import EnvConfig, TrainConfig, load_config, to_dict
 from nbvtai.envs.actions import PoseSpace
@@ -37,9 +39,10 @@ def test_paper_presets_teleport_and_use_the_supplement_constants(paper_env):
     assert paper_env.episode.start_pose == (0.0, 0.0, 10.1, 90.0, 0.0)
 
 
-def test_train_paper_inlines_configs_paper_yaml():
+def test_train_paper_takes_its_env_from_configs_paper_yaml():
     train = load_config(CONFIGS / "train_paper.yaml", TrainConfig)
     assert to_dict(train.env) == to_dict(load_config(CONFIGS / "paper.yaml", EnvConfig))
+    assert yaml.safe_load((CONFIGS / "train_paper.yaml").read_text())["env"] == {"base": "paper.yaml"}  # no copy
     assert train.num_envs == 256 and train.total_timesteps == 32_768_000
     assert train.policy.pose_encoding == "distinct"
     ppo = train.ppo

@@ -21,5 +21,4 @@ eval: {config: ../eval_cpu.yaml, views: 30, splits: [val], seeds: [0], scenes: 0
 variants:
   oracle_beam_teacher:
     overrides:
-      imitation: {teacher: oracle-beam, episodes: 12, epochs: 10, batch_size: 256, learning_rate: 0.001,
-                  dagger_rounds: 0}
+      imitation: {teacher: oracle-beam, episodes: 12, learning_rate: 0.001}

@@ -14,6 +14,5 @@ eval: {config: ../eval_cpu.yaml, views: 30, splits: [val], seeds: [0], scenes: 0
 variants:
   oracle_greedy_teacher:
     overrides:
-      imitation: {teacher: oracle-greedy, episodes: 8, epochs: 10, batch_size: 256, learning_rate: 0.001,
-                  dagger_rounds: 2, dagger_episodes: 4}
+      imitation: {teacher: oracle-greedy, learning_rate: 0.001, dagger_rounds: 2}
       env: {camera: {depth_width: 96, depth_height: 96}, coverage: {voxel_size_m: 0.3}}

@@ -18,8 +18,9 @@ naming the file and the key, before anything trains) reads::
         eval_overrides: {}                                          # nested EnvConfig keys of the evaluation
         paper: {auc: 81.06, fcr: 84.56}                             # published, per cent
 
-Paths in the file (``base``, ``eval.config``) are relative to the file's folder; paths inside the
-configs keep their own rule (a TrainConfig's ``dataset`` is relative to the working directory).
+Paths in the file (``base``, ``eval.config``) are relative to the file's folder, and the config files
+they name load as :func:`nbvtai.config.load_config` loads any (over their own ``base:`` files); paths inside
+the configs keep their own rule (a TrainConfig's ``dataset`` is relative to the working directory).
 
 The output folder holds ``experiment.json`` (the plan: every variant's resolved config and the evaluation
 settings; a rerun with another plan is refused unless forced), ``variants/NAME/`` (the ``nbv train`` run
@@ -37,9 +38,18 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-import yaml
-
-from nbvtai.config import AtLeast, ConfigError, EnvConfig, TrainConfig, from_dict, load_config, merge, to_dict
+from nbvtai.config import (
+    AtLeast,
+    ConfigError,
+    EnvConfig,
+    TrainConfig,
+    from_dict,
+    load_config,
+    load_named_config,
+    merge,
+    read_yaml,
+    to_dict,
+)
 
 PLAN_FORMAT = "nbvtai-experiment/1"
 """The ``format`` entry of an experiment folder's ``experiment.json``."""
@@ -183,14 +193,6 @@ def apply_budget(config: TrainConfig, budget: int) -> TrainConfig:
     return merge(config, overrides, source="budget")
 
 
-def _load_named(path: Path | str, cls: type, where: str) -> Any:
-    """A config file the experiment file names, its errors prefixed with the naming file and key."""
-    try:
-        return load_config(path, cls)
-    except ConfigError as error:
-        raise ConfigError(f"{where}: {error}") from error
-
-
 def load_experiment(
     path: str | Path,
     budget: int | None = None,
@@ -214,12 +216,7 @@ def load_experiment(
             does not fit the config; the message names the file and the key.
     """
     path = Path(path)
-    try:
-        data = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as error:
-        raise ConfigError(f"{path}: cannot read experiment file ({error.strerror or error})") from error
-    except yaml.YAMLError as error:
-        raise ConfigError(f"{path}: not valid YAML ({error})") from error
+    data = read_yaml(path, what="experiment file")
     if not isinstance(data, dict):
         raise ConfigError(f"{path}: an experiment file is a mapping with the keys 'base' and 'variants'")
     spec = from_dict(ExperimentFile, data, source=str(path))
@@ -232,19 +229,21 @@ def load_experiment(
         settings.splits = tuple(splits)
     if not settings.splits or len(set(settings.splits)) != len(settings.splits):
         raise ConfigError(f"{path}: key 'eval.splits' must name distinct splits, got {list(settings.splits)}")
-    folder = path.parent
-    base_config = _load_named(
-        Path(base) if base is not None else folder / spec.base, TrainConfig, f"{path}: key 'base'"
-    )
+    # The file's paths are relative to its folder, as a config file's base is (nbvtai.config); those given
+    # instead of them (the command line's) are relative to the working directory.
+    if base is not None:
+        base_config = load_config(base, TrainConfig)
+    else:
+        base_config = load_named_config(spec.base, path, "base", TrainConfig)
     if dataset is not None:
         base_config.dataset = str(dataset)
+    eval_base = None
     if eval_config is not None:
         settings.config = str(eval_config)
+        eval_base = load_config(eval_config, EnvConfig)
     elif settings.config is not None:
-        settings.config = str(folder / settings.config)
-    eval_base = (
-        None if settings.config is None else _load_named(settings.config, EnvConfig, f"{path}: key 'eval.config'")
-    )
+        eval_base = load_named_config(settings.config, path, "eval.config", EnvConfig)
+        settings.config = str(path.parent / settings.config)
     variants = []
     for name, entry in spec.variants.items():
         where = f"{path}: variant '{name}'"
