@@ -1,11 +1,16 @@
 # The two commands of the README. Both set up .venv first (idempotent, seconds when done).
-.PHONY: setup demo test lint bench
+.PHONY: setup demo record test lint bench
 
 setup:
 	@./scripts/setup.sh
 
+# Writes its reports to out/demo/ (never a tracked file) and compares its tables with the record's in results/.
 demo: setup
 	@./scripts/demo.sh
+
+# The one command that rewrites the record: the same run, its reports written into results/ and results/objects/.
+record: setup
+	@./scripts/demo.sh --record
 
 # Two workers: most of the suite's time is single-threaded kernel compilation (Taichi compiles each kernel
 # for each simulator object it is bound to), so a second process nearly halves it on two cores.

@@ -38,15 +38,28 @@ def table_command(
         "scenes (from their names: house_chalet_0003 is a chalet; any other scene a column of its own), then all "
         "scenes; the reports must cover the same scenes.",
     ),
+    against: Path = typer.Option(
+        None,
+        "--against",
+        help="Also compare with a record folder of reports (e.g. results/): print its table of the same policies, "
+        "each mean AUC and FCR beside the record's, and the largest difference in points; exit 1 unless every "
+        "report has a counterpart measured the same way and every difference lies within the tolerance.",
+    ),
 ) -> None:
     """Print a markdown table of reports: policy, AUC %, FCR %, Chamfer L1 (m), path (m); sorted by AUC.
 
     Given an experiment's table.json instead, print that experiment's table (variants in the file's order).
-    With --by-category, print one metric per family or category instead (generalization to unseen ones)."""
+    With --by-category, print one metric per family or category instead (generalization to unseen ones).
+    With --against, compare with a record's reports (nbvtai.reporting.compare)."""
     from nbvtai.files import write_text_atomically
     from nbvtai.reporting.reports import read_report
     from nbvtai.reporting.tables import category_table, replace_readme_table, results_table
 
+    if against is not None:
+        if readme is not None or by_category is not None:
+            raise fail("--against compares the results table; it takes neither --readme nor --by-category")
+        _compare_command(reports, against, mixed_gt)
+        return
     try:
         experiment = _experiment_table(reports)
         if experiment is not None:
@@ -75,6 +88,38 @@ def table_command(
         except OSError as error:
             raise fail(f"{readme}: cannot write ({error.strerror or error})", EXIT_FAILED) from error
         console.print(f"wrote the table into {readme}")
+
+
+def _compare_command(reports: list[Path], record_folder: Path, mixed_gt: bool) -> None:
+    """Print the reports' table, the record's table of the same policies, their means side by side and the
+    verdict; exit 1 (EXIT_FAILED) when outside the tolerance or not comparable."""
+    from nbvtai.reporting.compare import compare_with_record, difference_table, read_record, verdict
+    from nbvtai.reporting.reports import read_report
+    from nbvtai.reporting.tables import results_table
+
+    try:
+        loaded, sources = [read_report(path) for path in reports], [str(path) for path in reports]
+        table = results_table(loaded, sources=sources, mixed_gt=mixed_gt)
+        record, record_sources = read_record(record_folder)
+        comparison = compare_with_record(loaded, record, sources, record_sources)
+        record_table = (
+            results_table(list(comparison.record_reports), mixed_gt=mixed_gt) if comparison.record_reports else None
+        )
+    except ValueError as error:
+        raise fail(str(error)) from error
+    typer.echo(table)
+    typer.echo(f"\nthe record ({record_folder}):")
+    typer.echo(record_table if record_table is not None else "(no report of these policies)")
+    if comparison.differences:
+        typer.echo("\n" + difference_table(comparison))
+    typer.echo("")
+    for problem in comparison.problems:
+        typer.echo(problem)
+    if comparison.not_rerun:
+        typer.echo(f"in the record but not rerun: {', '.join(comparison.not_rerun)}")
+    typer.echo(verdict(comparison))
+    if not comparison.within_tolerance:
+        raise typer.Exit(EXIT_FAILED)
 
 
 def _experiment_table(paths: list[Path]) -> dict | None:

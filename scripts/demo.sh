@@ -1,44 +1,77 @@
 #!/usr/bin/env bash
 # The main job: build the default procedural dataset (once), evaluate the baselines (Scan-RL's shipped
-# policy among them) and the shipped GenNBV policy on its two unseen test splits (committed: the README's
-# tables are generated from them): `test` (house families) at T = 30 views into RESULTS, `test_objects`
-# (object categories) at the paper's T = 20 for objects into RESULTS/objects; write the coverage plots and
-# print the tables. A rerun reuses the dataset (complete scenes are skipped) and every report whose inputs
-# (code, dataset content, config, policy) are unchanged; delete OUT (its keys) to recompute everything.
-# The same run under another evaluation config and policy writes another table, e.g. the paper's teleport
-# rule with the box policy:
-#   NBV_EVAL_CONFIG=configs/eval_teleport_cpu.yaml NBV_RESULTS=results/teleport NBV_OUT=out/teleport \
-#   NBV_POLICY=nbvtai/policies/pretrained/gennbv_box_cpu.safetensors NBV_LEARNED_BASELINES= scripts/demo.sh
+# policy among them) and the shipped GenNBV policy on its two unseen test splits, `test` (house families)
+# at T = 30 views and `test_objects` (object categories) at the paper's T = 20 for objects; write the
+# coverage plots and print the tables. Two modes:
+#   scripts/demo.sh (`make demo`): the reports go to OUT/results and OUT/results/objects (git-ignored) and
+#     no tracked file changes. At the end each table is printed beside the committed record's (RESULTS and
+#     RESULTS_OBJECTS) with the largest difference of a mean AUC or FCR in points and whether it lies within
+#     the tolerance (nbvtai.reporting.compare.MEAN_TOLERANCE_POINTS, `nbv table ... --against`); the script
+#     exits 1 when either table does not agree with the record.
+#   scripts/demo.sh --record (`make record`): the reports are written into the record itself, RESULTS and
+#     RESULTS_OBJECTS (the README's tables are generated from them); review with `git diff`, then commit.
+# A rerun reuses the dataset (complete scenes are skipped) and every report whose inputs (code, dataset
+# content, config, arguments and any file among them: a policy) are unchanged. Each report's key lies beside
+# it in OUT (demo), or in OUT/record (--record: the record holds reports only); delete a key to recompute.
+# Settings, environment variables (default): NBV_DATA (data/default), NBV_RECIPE (datasets/default.yaml),
+# NBV_OUT (out/demo), NBV_RESULTS (results), NBV_RESULTS_OBJECTS (RESULTS/objects), NBV_EVAL_CONFIG
+# (configs/eval_cpu.yaml), NBV_POLICY (the shipped GenNBV policy), NBV_LEARNED_BASELINES (the shipped Scan-RL
+# policy; several separated by spaces), NBV_BASELINES (the six planners below, separated by spaces) and
+# NBV_SCENES (only the first N scenes of each split: a quick check, which the record does not compare with).
+# The same run under another evaluation config and policy makes another table, e.g. the paper's teleport
+# rule with the box policy, compared with its record (add --record to rewrite that record):
+#   NBV_EVAL_CONFIG=configs/eval_teleport_cpu.yaml NBV_RESULTS=results/teleport \
+#   NBV_RESULTS_OBJECTS=results/objects_teleport NBV_OUT=out/teleport NBV_LEARNED_BASELINES= \
+#   NBV_POLICY=nbvtai/policies/pretrained/gennbv_box_cpu.safetensors scripts/demo.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
+RECORD_MODE=0
+case "${1:-}" in
+    "") ;;
+    --record) RECORD_MODE=1 ;;
+    *) echo "usage: scripts/demo.sh [--record]" >&2; exit 2 ;;
+esac
 NBV=".venv/bin/nbv"
 DATA="${NBV_DATA:-data/default}"
+RECIPE="${NBV_RECIPE:-datasets/default.yaml}"
 OUT="${NBV_OUT:-out/demo}"
 RESULTS="${NBV_RESULTS:-results}"
+RESULTS_OBJECTS="${NBV_RESULTS_OBJECTS:-$RESULTS/objects}"
 CONFIG="${NBV_EVAL_CONFIG:-configs/eval_cpu.yaml}"
 POLICY="${NBV_POLICY:-nbvtai/policies/pretrained/gennbv_cpu.safetensors}"
 # Learned baselines evaluated beside the policy (Scan-RL flies the path rule: empty for the teleport table).
 LEARNED_BASELINES="${NBV_LEARNED_BASELINES-nbvtai/policies/pretrained/scan_rl_cpu.safetensors}"
+BASELINES="${NBV_BASELINES:-random random-hemisphere uniform-hemisphere greedy-ig oracle-greedy oracle-beam}"
+scene_option=()
+[ -z "${NBV_SCENES:-}" ] || scene_option=(--scenes "$NBV_SCENES")
 WORKERS="$(nproc 2>/dev/null || echo 2)"
+if [ "$RECORD_MODE" = 1 ]; then
+    houses_dir="$RESULTS" objects_dir="$RESULTS_OBJECTS"
+else
+    houses_dir="$OUT/results" objects_dir="$OUT/results/objects"
+fi
 
-mkdir -p "$OUT" "$RESULTS"
+mkdir -p "$OUT"
 preview=()
 [ -f "$OUT/dataset_preview.png" ] || preview=(--preview "$OUT/dataset_preview.png")
-$NBV preprocess --recipe datasets/default.yaml --out "$DATA" --workers "$WORKERS" "${preview[@]}"
+$NBV preprocess --recipe "$RECIPE" --out "$DATA" --workers "$WORKERS" "${preview[@]}"
 
 code_hash="$(find pyproject.toml nbvtai -name "*.py" -o -name pyproject.toml | sort | xargs cat | sha256sum | cut -c1-16)"
 data_hash="$(.venv/bin/python -c 'import sys; from nbvtai.data import Dataset; print(Dataset(sys.argv[1]).content_sha256())' "$DATA")"
+# The evaluation config as loaded (its base files merged in), so that a change to a base is a change too.
+config_settings="$(.venv/bin/python -c 'import json, sys; from nbvtai.config import load_config, to_dict; print(json.dumps(to_dict(load_config(sys.argv[1]))))' "$CONFIG")"
 inputs_hash() {  # code, dataset content, eval config, arguments and any file among them (a checkpoint)
     {
-        echo "$code_hash"; echo "$data_hash"; cat "$CONFIG"; echo "$@"
+        echo "$code_hash"; echo "$data_hash"; echo "$config_settings"; echo "$@"
         for arg in "$@"; do if [ -f "$arg" ]; then sha256sum "$arg"; fi; done
     } | sha256sum | cut -c1-16
 }
 evaluate() {  # evaluate DIR SPLIT VIEWS NAME ARGS...: one report, skipped when its inputs are unchanged
     local dir="$1" split="$2" views="$3" name="$4"; shift 4
     local key; key="$(inputs_hash "$split" "$views" "$@")"
-    local keyfile="$OUT/$split.$name.key"
-    mkdir -p "$dir"
+    local keyfile="$dir/$name.key"
+    [ "$RECORD_MODE" = 0 ] || keyfile="$OUT/record/$split.$name.key"
+    mkdir -p "$dir" "$(dirname "$keyfile")"
     if [ -f "$dir/$name.json" ] && [ "$(cat "$keyfile" 2>/dev/null)" = "$key" ]; then
         echo "$name on $split: report up to date ($dir/$name.json)"
     else
@@ -51,19 +84,32 @@ evaluate() {  # evaluate DIR SPLIT VIEWS NAME ARGS...: one report, skipped when 
 evaluate_split() {  # evaluate_split DIR SPLIT VIEWS: every baseline and the shipped policy, plot, table
     local dir="$1" split="$2" views="$3"
     reports=()
-    for policy in random random-hemisphere uniform-hemisphere greedy-ig oracle-greedy oracle-beam; do
-        evaluate "$dir" "$split" "$views" "$policy" --policy "$policy"
+    for policy in $BASELINES; do
+        evaluate "$dir" "$split" "$views" "$policy" --policy "$policy" "${scene_option[@]}"
     done
     for learned in "$POLICY" $LEARNED_BASELINES; do
         if [ -f "$learned" ]; then
-            evaluate "$dir" "$split" "$views" "$(basename "$learned" .safetensors)" --checkpoint "$learned"
+            evaluate "$dir" "$split" "$views" "$(basename "$learned" .safetensors)" --checkpoint "$learned" \
+                "${scene_option[@]}"
         fi
     done
     $NBV plot-coverage "${reports[@]}" --out "$OUT/coverage_$split.png"
     echo "$split reports: $dir/; coverage plot: $OUT/coverage_$split.png"
-    $NBV table "${reports[@]}"
 }
 
-evaluate_split "$RESULTS" test 30
-evaluate_split "$RESULTS/objects" test_objects 20
+evaluate_split "$houses_dir" test 30
+houses_reports=("${reports[@]}")
+evaluate_split "$objects_dir" test_objects 20
+objects_reports=("${reports[@]}")
 echo "dataset preview: $OUT/dataset_preview.png"
+if [ "$RECORD_MODE" = 1 ]; then
+    echo; $NBV table "${houses_reports[@]}"
+    echo; $NBV table "${objects_reports[@]}"
+    echo; echo "the record is rewritten: review it with git diff $RESULTS $RESULTS_OBJECTS"
+    exit 0
+fi
+# Each table beside the record's; one that does not agree fails the run, once both are printed.
+status=0
+echo; $NBV table "${houses_reports[@]}" --against "$RESULTS" || status=1
+echo; $NBV table "${objects_reports[@]}" --against "$RESULTS_OBJECTS" || status=1
+exit "$status"

@@ -11,6 +11,7 @@ from typer.testing import CliRunner
 
 from cli.main import app
 from nbvtai.config import ConfigError, TrainConfig, load_config
+from nbvtai.reporting.reports import read_report
 from nbvtai.reporting.tables import readme_table
 from nbvtai.workflows.experiment import prepare_folder
 from nbvtai.workflows.experiment_spec import ExperimentError, apply_budget, load_experiment
@@ -292,9 +293,10 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
     table = json.loads((out / "table.json").read_text())
     assert [row["variant"] for row in table["rows"]] == ["ratio_40"]
     assert table["budget"] == 64 and table["splits"] == ["test"]
+    assert set(table["provenance"]) == {"commit", "dirty", "command", "versions"}
     for row in table["rows"]:
         run = out / "variants" / row["variant"]
-        report = json.loads((run / "eval_test.json").read_text())
+        report = read_report(run / "eval_test.json")
         assert report["policy"] == row["variant"] and len(report["episodes"]) == 2
         assert row["auc"]["test"] == pytest.approx(report["summary"]["auc"]["mean"])
         assert row["steps"] == yaml.safe_load((run / "summary.yaml").read_text())["steps"] == 64

@@ -386,8 +386,9 @@ def test_content_hash_survives_a_rerun_and_follows_the_scene_files(small, tmp_pa
     assert Dataset(copy).content_sha256() != before
 
 
-def test_content_hash_of_a_scene_written_before_hashes_were_recorded(small, tmp_path):
-    """An older scene (no recorded hashes, a gt_voxels.npz): complete, and hashed from its files on demand."""
+def test_a_scene_without_recorded_hashes_is_hashed_from_its_files_and_rebuilt_by_a_rerun(small, tmp_path):
+    """A scene whose meta.json lacks the array hashes and the GT voxel lattice (and that has a gt_voxels.npz):
+    hashed from its files on demand, and rebuilt, to the same content, by a rerun of the preprocessing."""
     copy = tmp_path / "old"
     shutil.copytree(small, copy)
     before = Dataset(copy).content_sha256()
@@ -402,12 +403,13 @@ def test_content_hash_of_a_scene_written_before_hashes_were_recorded(small, tmp_
         np.savez_compressed(meta_path.parent / "gt_voxels.npz", keys=keys, origin=np.zeros(3), voxel_size=0.2)
     assert Dataset(copy).content_sha256() == before
     report = run_jobs(procedural_jobs(2, 1, seed=5), copy, SMALL, progress=False)
-    assert report.count("skipped") == 3
+    assert report.count("done") == 3
     data = Dataset(copy)
     assert data.content_sha256() == before
-    for name, count in counts.items():  # the skipping rerun recorded the hashes and the coverage denominator
+    for name, count in counts.items():  # the rebuilt scenes record the hashes and the coverage denominator
         assert data.meta(name)["counts"]["gt_voxels"] == count == data.manifest["scenes"][name]["gt_voxels"]
         assert set(data.meta(name)["arrays"]) == {"mesh.npz", "gt_points.npy", "sdf.npz"}
+        assert not (copy / name / "gt_voxels.npz").exists()
 
 
 def test_gt_voxel_count_is_the_coverage_trackers_denominator(small):

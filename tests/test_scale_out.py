@@ -21,6 +21,7 @@ from typer.testing import CliRunner
 
 from cli.main import app
 from nbvtai.data import ARRAY_FILES, Dataset, PreprocessParams, array_file_sha256, procedural_jobs, run_jobs
+from nbvtai.reporting.reports import read_report
 
 PARAMS = PreprocessParams(points=1000, sampler="blue-noise", sdf_cell_m=1.0)
 """Six tiny scenes: a thousand GT points, a 1 m distance field."""
@@ -150,8 +151,9 @@ def _eval(dataset: Path, config: Path, out: Path, *ray: str) -> dict:
     args += ["--seeds", "0,1", "--num-envs", "2", "--config", str(config), "--out", str(out), *ray]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
-    report = json.loads(out.read_text())
+    report = read_report(out)
     report.pop("wall_time_s")
+    report.pop("provenance")  # the command line is the process's own
     return report
 
 
@@ -166,7 +168,7 @@ def test_evaluation_on_ray_actors_gives_the_local_report(built, tmp_path):
     assert len(local["episodes"]) == 8 and len({e["auc"] for e in local["episodes"]}) > 1
     # json.dumps: NaN (an empty reconstruction) equals itself there
     assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
-    assert (tmp_path / "ray.csv").read_text() == (tmp_path / "local.csv").read_text()
+    assert (tmp_path / "ray.csv.gz").read_bytes() == (tmp_path / "local.csv.gz").read_bytes()
 
 
 def test_a_restarted_ray_evaluation_runs_only_its_missing_batches(built, tmp_path):
@@ -323,8 +325,9 @@ def test_a_two_node_cluster_gives_the_local_outputs(built, tmp_path):
             recorded.unlink()
     _same_scenes(built[0], out)
     local = _eval(out, config, tmp_path / "local.json")
-    on_ray = json.loads(report_path.read_text())
+    on_ray = read_report(report_path)
     on_ray.pop("wall_time_s")
+    on_ray.pop("provenance")
     assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
 
 
@@ -342,7 +345,7 @@ def test_an_experiment_on_ray_runs_each_variant_as_a_task_and_a_rerun_skips_them
     table = json.loads((out / "table.json").read_text())
     assert sorted(row["variant"] for row in table["rows"]) == ["ratio_40", "ratio_5"]
     for row in table["rows"]:
-        report = json.loads((out / "variants" / row["variant"] / "eval_test.json").read_text())
+        report = read_report(out / "variants" / row["variant"] / "eval_test.json")
         assert report["policy"] == row["variant"] and len(report["episodes"]) == 2
         assert row["auc"]["test"] == pytest.approx(report["summary"]["auc"]["mean"]) and row["steps"] == 64
     before = _digests(out / "variants")

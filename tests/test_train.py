@@ -8,6 +8,7 @@ from typer.testing import CliRunner
 
 from cli.main import app
 from nbvtai.data import Dataset
+from nbvtai.reporting.reports import read_report
 
 runner = CliRunner()
 
@@ -25,7 +26,7 @@ def _auc_of(checkpoint, dataset, split, tmp_path):
     args = ["eval", "--checkpoint", str(checkpoint), "--dataset", str(dataset), "--split", split]
     result = runner.invoke(app, [*args, "--views", "4", "--out", str(out)])
     assert result.exit_code == 0, result.output
-    report = json.loads(out.read_text())
+    report = read_report(out)
     return report["summary"]["auc"]["mean"], {e["scene"] for e in report["episodes"]}
 
 
@@ -78,7 +79,7 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path, tiny_trai
          "--out", str(report_path)],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
-    report = json.loads(report_path.read_text())
+    report = read_report(report_path)
     assert report["policy"] == "policy" and len(report["episodes"]) == 2
     # The checkpoint's own env config (32 x 32 depth) is used when no --config is given.
     assert report["depth_resolution"] == [32, 32]

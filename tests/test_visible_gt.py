@@ -16,6 +16,7 @@ from nbvtai.geometry.mesh import Mesh, clean, normalize
 from nbvtai.geometry.procedural import generate_building, house_specs
 from nbvtai.geometry.sampling import sample_points, visible_surface
 from nbvtai.geometry.visibility import CLEARANCE_M, POSE_LO_M, fibonacci_directions, seen_from_poses
+from nbvtai.reporting.reports import REPORT_VERSION, write_report
 from nbvtai.reporting.tables import results_table
 
 runner = CliRunner()
@@ -190,17 +191,19 @@ def test_the_evaluation_report_records_the_datasets_gt(tmp_path):
 
 
 def _report(policy: str, auc: float, **extra) -> dict:
-    """A report as nbv eval writes it, reduced to what the table and the plot read."""
-    means = {"auc": auc, "final_coverage": auc + 0.1, "chamfer_l1_m": 0.03, "path_length_m": 300.0, "collisions": 0}
+    """A report as nbv eval writes it, reduced to what the table and the plot read (scored against every
+    sampled point, 'all', unless ``extra`` says otherwise)."""
+    means = {"auc": auc, "final_coverage": auc + 0.1, "chamfer_l1_m": 0.03, "chamfer_squared_m2": 0.0,
+             "path_length_m": 300.0, "collisions": 0}  # fmt: skip
     episodes = [
-        {"scene": "house_0", "seed": 0, "coverage_curve": [auc - 0.1, auc, auc + 0.1]} | means,
-        {"scene": "house_1", "seed": 0, "coverage_curve": [auc - 0.2, auc, auc + 0.1]} | means,
+        {"scene": "house_0", "seed": 0, "coverage_curve": [auc - 0.1, auc, auc + 0.1], "poses_m_rad": []} | means,
+        {"scene": "house_1", "seed": 0, "coverage_curve": [auc - 0.2, auc, auc + 0.1], "poses_m_rad": []} | means,
     ]
     summary = {k: {"mean": v, "std": 0.0, "count": 2.0, "seed_std": None} for k, v in means.items()}
-    summary |= {k: {"mean": 0.0, "std": 0.0, "count": 2.0, "seed_std": None} for k in ("chamfer_squared_m2",)}
     return {
-        "policy": policy, "seeds": [0], "split": "test", "views": 3, "num_scenes": 2, "depth_resolution": [200, 200],
-        "coverage_voxel_m": 0.2, "dataset": "data/x", "episodes": episodes, "summary": summary,
+        "report_version": REPORT_VERSION, "policy": policy, "seeds": [0], "split": "test", "views": 3,
+        "num_scenes": 2, "depth_resolution": [200, 200], "coverage_voxel_m": 0.2, "gt": "all",
+        "config": {"collision": {"check": "path"}}, "dataset": "data/x", "episodes": episodes, "summary": summary,
     } | extra  # fmt: skip
 
 
@@ -212,7 +215,7 @@ def test_results_table_refuses_mixed_gt_unless_asked_and_then_adds_a_gt_column()
     assert lines[0] == "| policy | GT | AUC % | FCR % | Chamfer L1 (m) | path (m) |"
     assert lines[2].startswith("| uniform-hemisphere | all | 80.00 |")
     assert lines[3].startswith("| greedy-ig | visible | 90.00 |")
-    # One ground truth (an old report reads as 'all'): no column, with or without the option.
+    # One ground truth: no column, with or without the option.
     same = results_table([old, _report("greedy-ig", 0.9, gt="all")], mixed_gt=True).splitlines()
     assert same[0] == "| policy | AUC % | FCR % | Chamfer L1 (m) | path (m) |"
 
@@ -222,8 +225,7 @@ def test_nbv_table_and_plot_coverage_refuse_mixed_gt_unless_asked(tmp_path, monk
 
     paths = []
     for name, report in (("old", _report("uniform-hemisphere", 0.8)), ("new", _report("greedy-ig", 0.9, gt="visible"))):
-        paths.append(str(tmp_path / f"{name}.json"))
-        Path(paths[-1]).write_text(json.dumps(report))
+        paths.append(str(write_report(report, tmp_path / f"{name}.json")[0]))
     result = runner.invoke(app, ["table", *paths])
     assert result.exit_code == 2 and "--mixed-gt" in result.output
     result = runner.invoke(app, ["table", *paths, "--mixed-gt"])

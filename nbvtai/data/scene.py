@@ -73,10 +73,8 @@ def array_file_record(path: Path) -> dict[str, Any]:
 
 
 def recorded_sha256(path: Path, record: dict[str, Any] | None) -> str:
-    """The array file's hash: the recorded one while size and mtime still match the record, else computed.
-
-    Scenes written before hashes were recorded have no record; theirs is computed (a few milliseconds).
-    """
+    """The array file's hash: the recorded one while size and mtime still match the record, else (no record,
+    or a file changed or copied since) computed from the file, in a few milliseconds."""
     stat = path.stat()
     if record and record.get("bytes") == stat.st_size and record.get("mtime_ns") == stat.st_mtime_ns:
         return str(record["sha256"])
@@ -91,7 +89,8 @@ def meta_matches(meta: Any, params: PreprocessParams) -> bool:
 
 
 def scene_is_complete(scene_dir: Path, params: PreprocessParams, input_hash: str) -> bool:
-    """True when ``meta.json`` exists, matches the parameters and the input, and every file is there."""
+    """True when ``meta.json`` exists, matches the parameters and the input, records its arrays' hashes and its
+    GT voxel lattice, and every file is there. A scene that fails any of these is rebuilt."""
     meta = read_json(scene_dir / "meta.json")
     if not isinstance(meta, dict):
         return False
@@ -99,6 +98,7 @@ def scene_is_complete(scene_dir: Path, params: PreprocessParams, input_hash: str
         meta.get("format_version") == FORMAT_VERSION
         and meta_matches(meta, params)
         and meta.get("input_hash") == input_hash
+        and {"arrays", "gt_voxel_origin_m"} <= set(meta)
         and all((scene_dir / name).is_file() for name in SCENE_FILES)
     )
 
@@ -106,22 +106,6 @@ def scene_is_complete(scene_dir: Path, params: PreprocessParams, input_hash: str
 def _gt_voxel_count(points: np.ndarray, params: PreprocessParams) -> int:
     """The coverage denominator: the GT voxels as the coverage tracker counts them, at ``params.voxel_m``."""
     return int(len(voxelize(points, params.voxel_m)))
-
-
-def _update_earlier_meta(scene_dir: Path, params: PreprocessParams) -> None:
-    """Complete the meta.json of a scene written by an earlier version, which stays valid (no rebuild).
-
-    Such a scene has no recorded array hashes, and counted its GT voxels on another lattice than the
-    coverage tracker's; both are computed once here (milliseconds) and recorded.
-    """
-    meta = read_json(scene_dir / "meta.json")
-    if "arrays" in meta and "gt_voxel_origin_m" in meta:
-        return
-    meta["arrays"] = {name: array_file_record(scene_dir / name) for name in ARRAY_FILES}
-    points = np.load(scene_dir / "gt_points.npy", allow_pickle=False)
-    meta["counts"]["gt_voxels"] = _gt_voxel_count(points, params)
-    meta["gt_voxel_origin_m"] = [DEFAULT_COVERAGE_ORIGIN_M] * 3
-    write_json_atomically(scene_dir / "meta.json", meta)
 
 
 def _load_job_mesh(job: SceneJob, params: PreprocessParams) -> Mesh:
@@ -153,8 +137,8 @@ def remove_leftovers(scene_dir: Path) -> None:
 
 def skip_or_hash(job: SceneJob, out_dir: str | Path, params: PreprocessParams) -> tuple[SceneResult | None, str]:
     """What a job needs before any work: ``(result, "")`` when none is left (a 'skipped' result for a complete
-    scene, whose earlier version's meta.json is completed; a 'failed' one for an unreadable input), else
-    ``(None, input hash)``. The input file is read once, here."""
+    scene, a 'failed' one for an unreadable input), else ``(None, input hash)``. The input file is read once,
+    here."""
     start = time.perf_counter()
     scene_dir = Path(out_dir) / job.name
     try:
@@ -162,7 +146,6 @@ def skip_or_hash(job: SceneJob, out_dir: str | Path, params: PreprocessParams) -
     except OSError as error:
         return SceneResult(job.name, job.split, job.source, "failed", f"{job.source}: unreadable ({error})"), ""
     if scene_is_complete(scene_dir, params, input_hash):
-        _update_earlier_meta(scene_dir, params)
         return SceneResult(job.name, job.split, job.source, "skipped", seconds=time.perf_counter() - start), ""
     return None, input_hash
 

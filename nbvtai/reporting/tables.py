@@ -46,14 +46,11 @@ def readme_markers(section: str | None = None) -> tuple[str, str]:
 
 
 def report_setting(report: Mapping[str, Any], key: str) -> Any:
-    """A setting of :data:`COMPARED_SETTINGS`: a report key, or the move rule of the report's env config
-    (reports written before ``collision.check`` existed used the path rule, and those written before ``gt``
-    existed every sampled point, 'all')."""
+    """A setting of :data:`COMPARED_SETTINGS`: a report key, or (``collision_check``) the move rule of the
+    report's env config."""
     if key == "collision_check":
-        return (report.get("config") or {}).get("collision", {}).get("check", "path")
-    if key == "gt":
-        return report.get("gt", "all")
-    return report.get(key)
+        return report["config"]["collision"]["check"]
+    return report[key]
 
 
 def mixed_gt_error(reports: Sequence[Mapping[str, Any]], names: Sequence[str]) -> str | None:
@@ -71,7 +68,7 @@ def mixed_gt_error(reports: Sequence[Mapping[str, Any]], names: Sequence[str]) -
 
 def policy_label(report: Mapping[str, Any]) -> str:
     """The row's policy name: the report's policy, with its seed count when it ran over several seeds."""
-    seeds = report.get("seeds") or []
+    seeds = report["seeds"]
     return f"{report['policy']} ({len(seeds)} seeds)" if len(seeds) > 1 else str(report["policy"])
 
 

@@ -15,7 +15,7 @@ from typing import Any
 import yaml
 
 from nbvtai.config import to_dict
-from nbvtai.files import file_sha256, write_json_atomically, write_text_atomically
+from nbvtai.files import file_sha256, provenance, write_json_atomically, write_text_atomically
 from nbvtai.workflows.experiment_spec import (
     BUDGET_KEYS,
     PLAN_FILE,
@@ -333,12 +333,12 @@ def readme_section(data: dict[str, Any]) -> str:
 
 
 def write_outputs(experiment: Experiment, out: Path) -> dict[str, Any]:
-    """Write ``table.md``, ``table.json`` and (once a variant is evaluated) ``coverage.png`` (on the last
-    split), atomically; return the table's data."""
+    """Write ``table.md``, ``table.json`` (the table's data and its provenance, :func:`nbvtai.files.provenance`)
+    and (once a variant is evaluated) ``coverage.png`` (on the last split), atomically; return the table's data."""
     from nbvtai.reporting.plotting import plot_coverage
 
     data = table_data(experiment, out)
-    write_json_atomically(out / "table.json", data)
+    write_json_atomically(out / "table.json", data | {"provenance": provenance()})
     write_text_atomically(out / "table.md", table_markdown(data))
     split = experiment.eval.splits[-1]
     finished = {row["variant"] for row in data["rows"]}
