@@ -8,6 +8,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
+from nbvtai.policies.registry import planner_help, policy_entry
 from nbvtai.workflows.scale_out import ADDRESS_HELP
 
 from .app import app, console, fail
@@ -65,8 +66,7 @@ def eval_command(
     policy: str = typer.Option(
         None,
         "--policy",
-        help="Baseline: random, random-hemisphere, uniform-hemisphere, greedy-ig, oracle-greedy, oracle-beam, "
-        "uncertainty-nerf, activermap (the last two fit a radiance field per scene: seconds per view).",
+        help=f"Baseline planner by name: {planner_help()}.",
     ),
     policy_option: list[str] = typer.Option(
         None,
@@ -87,7 +87,7 @@ def eval_command(
     ),
     out: Path = typer.Option(..., "--out", help="Report JSON (a CSV of the episodes is written beside it)."),
     seeds: str = typer.Option(
-        None, "--seeds", help="Comma-separated seeds (default: 0-4 for random policies, else 0)."
+        None, "--seeds", help="Comma-separated seeds (default: 0-4 for stochastic planners, the random ones; else 0)."
     ),
     config: Path = typer.Option(None, "--config", help="Env config YAML (camera, grid, coverage voxel)."),
     num_envs: int = typer.Option(16, "--num-envs", help="Scenes evaluated at once."),
@@ -110,7 +110,7 @@ def eval_command(
     """Evaluate a baseline or a checkpoint on a dataset split: CR curves, AUC, FCR, accuracy, path length."""
     from nbvtai.data import DatasetError
     from nbvtai.reporting.reports import write_report
-    from nbvtai.workflows.evaluate import evaluate
+    from nbvtai.workflows.evaluate import STOCHASTIC_SEEDS, evaluate
 
     if (policy is None) == (checkpoint is None):
         raise fail("give exactly one of --policy NAME or --checkpoint PATH")
@@ -122,7 +122,8 @@ def eval_command(
         scenes = Dataset(dataset).scenes(split)
         if scene_count is not None:
             scenes = scenes[:scene_count]
-        total = len(scenes) * (len(seed_list) if seed_list else (5 if policy and policy.startswith("random") else 1))
+        stochastic = policy is not None and policy_entry(policy, "planner").stochastic
+        total = len(scenes) * (len(seed_list) if seed_list else (len(STOCHASTIC_SEEDS) if stochastic else 1))
         with Progress(
             TextColumn(f"[bold]eval {policy or checkpoint.name}"),
             BarColumn(),

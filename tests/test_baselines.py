@@ -11,8 +11,8 @@ from test_occupancy import reference_walk
 
 from nbvtai.envs.core import BatchedNBVEnv
 from nbvtai.geometry.camera import camera_basis, focal_length_px, look_at_pose
+from nbvtai.policies.base import GroundTruth, policy_inputs
 from nbvtai.policies.baselines import (
-    PLANNERS,
     GreedyInformationGainPlanner,
     OracleBeamPlanner,
     OracleGreedyPlanner,
@@ -20,13 +20,17 @@ from nbvtai.policies.baselines import (
     _clear,
     beam_search_views,
     hemisphere_radius,
-    make_planner,
 )
+from nbvtai.policies.registry import make_planner, policy_entry, policy_names
 from nbvtai.sim import CoverageTracker, OccupancyGrid
 from nbvtai.sim.information_gain import InformationGain, ray_range_m
 
 F32 = np.float32
 SMALL_CAMERA = dict(depth_size=32, gray_size=16, max_steps=12, voxel_size_m=0.4)
+BASELINES = [
+    name for name in policy_names("planner") if policy_entry(name).target.startswith("nbvtai.policies.baselines:")
+]
+"""The planners of this module (the radiance-field planners have their own tests)."""
 
 
 @pytest.fixture(scope="module")
@@ -78,16 +82,17 @@ def reference_gains(grid: OccupancyGrid, poses: np.ndarray, fan: int, fov_deg: f
 # ------------------------------------------------------------------------------------ every baseline
 
 
-@pytest.mark.parametrize("name", sorted(PLANNERS))
+@pytest.mark.parametrize("name", BASELINES)
 def test_baseline_poses_are_in_bounds_and_their_moves_clear(small_env, name):
     env = small_env
     kwargs = {"fan_size": 8} if name == "greedy-ig" else {"image_size": 16} if name == "oracle-greedy" else {}
     planner = make_planner(name, **kwargs)
     env.reset(seed=0, scene_ids=[0, 1])
-    planner.reset(env, seed=0)
+    view, ground_truth = policy_inputs(planner, env)
+    planner.reset(view, seed=0, ground_truth=ground_truth)
     low, high = env.pose_space.low, env.pose_space.high
     for _ in range(4):
-        poses = planner.next_poses(env)
+        poses = planner.next_poses(view)
         assert poses.shape == (env.num_envs, env.num_drones, 5) and poses.dtype == np.float32
         assert np.all(np.isfinite(poses))
         tol = 1e-5
@@ -99,7 +104,7 @@ def test_baseline_poses_are_in_bounds_and_their_moves_clear(small_env, name):
             assert not infos[agent]["collision"].any()
             assert not infos[agent]["action_clipped"].any()
         np.testing.assert_allclose(env.poses[..., :3], poses[..., :3], atol=1e-4)
-    assert "hemisphere_radius_m" in planner.describe(env) or name == "random"
+    assert "hemisphere_radius_m" in planner.describe(view) or name == "random"
 
 
 def test_uniform_hemisphere_poses_lie_on_the_hemisphere_and_look_at_the_centre(small_env):
@@ -248,10 +253,11 @@ def test_oracle_greedy_reaches_the_coverage_of_uniform_hemisphere(small_env):
     final = {}
     for planner in (UniformHemispherePlanner(), OracleGreedyPlanner(image_size=32)):
         env.reset(seed=0, scene_ids=[0, 1])
-        planner.reset(env, seed=0)
+        view, ground_truth = policy_inputs(planner, env)
+        planner.reset(view, seed=0, ground_truth=ground_truth)
         curve = [env.coverage.ratio()]
         for _ in range(9):  # T = 10 views, the first one fixed
-            env.step(planner.act(env))
+            env.step(planner.act(view))
             curve.append(env.coverage.ratio())
         final[planner.name] = np.array(curve)
     oracle, uniform = final["oracle-greedy"], final["uniform-hemisphere"]
@@ -326,7 +332,7 @@ def test_oracle_beam_plans_the_coverage_that_the_env_measures(small_env):
     for width in (1, 4):
         env.reset(seed=0, scene_ids=[0, 1])
         planner = OracleBeamPlanner(beam_width=width)
-        planner.reset(env, seed=0)
+        planner.reset(env, seed=0, ground_truth=GroundTruth(env))
         measured = []
         for _ in range(env.max_steps - 1):
             env.step(planner.act(env))

@@ -1,6 +1,6 @@
 """nbv eval and nbv plot-coverage on a tiny dataset, through the CLI."""
 
-import json
+import gzip
 import shutil
 from pathlib import Path
 
@@ -10,6 +10,7 @@ from typer.testing import CliRunner
 
 from cli.main import app
 from nbvtai.metrics import coverage_auc, final_coverage
+from nbvtai.reporting.reports import read_report
 
 runner = CliRunner()
 
@@ -34,7 +35,7 @@ def uniform_report(nbv_dataset, small_config, tmp_path_factory):
 
 
 def test_eval_report_numbers_match_metrics_of_its_curves(uniform_report):
-    report = json.loads(uniform_report.read_text())
+    report = read_report(uniform_report)
     assert report["views"] == 8 and report["split"] == "test" and report["policy"] == "uniform-hemisphere"
     assert len(report["episodes"]) == 2  # both test scenes, seed 0
     for episode in report["episodes"]:
@@ -48,9 +49,10 @@ def test_eval_report_numbers_match_metrics_of_its_curves(uniform_report):
     assert report["summary"]["auc"]["mean"] == pytest.approx(np.mean(aucs))
     assert report["summary"]["auc"]["std"] == pytest.approx(np.std(aucs))
     assert set(report["facts"]["hemisphere_radius_m"]) == {e["scene"] for e in report["episodes"]}
-    assert report["dataset_manifest_sha256"] and report["wall_time_s"] > 0
+    assert report["dataset_content_sha256"] and report["wall_time_s"] > 0
     assert report["depth_resolution"] == [48, 48] and report["coverage_voxel_m"] == 0.4
-    rows = uniform_report.with_suffix(".csv").read_text().splitlines()
+    assert set(report["provenance"]) == {"commit", "dirty", "command", "versions"} and "code_version" not in report
+    rows = gzip.decompress(uniform_report.with_suffix(".csv.gz").read_bytes()).decode().splitlines()
     assert len(rows) == 3 and rows[0].startswith("policy,scene,seed,auc")
 
 
@@ -62,7 +64,7 @@ def test_eval_random_policy_defaults_to_five_seeds(nbv_dataset, small_config, tm
          "--config", str(small_config)],
     )  # fmt: skip
     assert result.exit_code == 0, result.output
-    report = json.loads(out.read_text())
+    report = read_report(out)
     assert report["seeds"] == [0, 1, 2, 3, 4] and len(report["episodes"]) == 10
 
 
@@ -74,7 +76,7 @@ def test_eval_builds_the_baseline_with_its_policy_options_and_names_them(nbv_dat
         app, [*args, "--policy-option", "heights=2", "--policy-option", "descending=true", "--out", str(out)]
     )
     assert result.exit_code == 0, result.output
-    report = json.loads(out.read_text())
+    report = read_report(out)
     assert report["policy"] == "uniform-hemisphere (heights=2, descending=True)"
     assert report["policy_options"] == {"heights": 2, "descending": True}
     # Two heights flown highest first: the second view lies on the top ring (75 degrees) of a radius-r hemisphere.
@@ -132,7 +134,7 @@ def test_plot_coverage_writes_a_png(uniform_report, tmp_path):
 def test_plot_coverage_names_the_camera_of_each_report_when_they_differ(uniform_report, tmp_path, monkeypatch):
     import nbvtai.reporting.plotting as plotting
 
-    report = json.loads(Path(uniform_report).read_text())
+    report = read_report(uniform_report)
     coarse = dict(report, policy="coarse", depth_resolution=[96, 96], coverage_voxel_m=0.3)
     figures = []
     monkeypatch.setattr(plotting, "save_figure", lambda figure, out, dpi=110: figures.append(figure) or Path(out))

@@ -52,7 +52,7 @@ def test_returns_are_discounted_rewards_to_go(nbv_dataset):
     vec = _vec_env(nbv_dataset)
     demos = collect_demonstrations(vec, "uniform-hemisphere", episodes=1, gamma=0.5, seed=3)
     # The same episode flown again by hand: the teacher and the env are deterministic in the seed.
-    from nbvtai.policies.baselines import make_planner
+    from nbvtai.policies.registry import make_planner
 
     core, planner = vec.core, make_planner("uniform-hemisphere")
     obs, _ = core.reset(seed=3 * 1_000_003)
@@ -70,7 +70,7 @@ def test_returns_are_discounted_rewards_to_go(nbv_dataset):
 
 
 def test_dagger_labels_the_students_states_with_the_teachers_actions(nbv_dataset):
-    from nbvtai.policies.baselines import make_planner
+    from nbvtai.policies.registry import make_planner
 
     vec = _vec_env(nbv_dataset)
     core = vec.core

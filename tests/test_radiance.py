@@ -1,6 +1,5 @@
 """The radiance-field planners: the field's depth on a toy box, its uncertainty, ActiveRMap's travel term, nbv eval."""
 
-import json
 
 import numpy as np
 import pytest
@@ -9,9 +8,15 @@ from typer.testing import CliRunner
 
 from cli.main import app
 from nbvtai.geometry.camera import look_at_pose
-from nbvtai.policies.baselines import RADIANCE_PLANNERS, make_planner
 from nbvtai.policies.radiance import ActiveRMapPlanner, UncertaintyGuidedPlanner, view_rays
 from nbvtai.policies.radiance_field import RadianceField, RadianceFieldConfig
+from nbvtai.policies.registry import make_planner, policy_entry, policy_names
+from nbvtai.reporting.reports import read_report
+
+RADIANCE_PLANNERS = [
+    name for name in policy_names("planner") if policy_entry(name).target.startswith("nbvtai.policies.radiance:")
+]
+"""The radiance-field planners of the registry."""
 
 BOX = np.array([[-2.0, -2.0, 0.0], [2.0, 2.0, 3.0]])
 """The toy building, metres: a 4 x 4 x 3 m box on the ground."""
@@ -146,6 +151,7 @@ def test_the_radiance_planners_are_made_by_name():
     assert isinstance(make_planner("uncertainty-nerf"), UncertaintyGuidedPlanner)
     assert isinstance(make_planner("activermap"), ActiveRMapPlanner)
     assert {UncertaintyGuidedPlanner.name, ActiveRMapPlanner.name} == set(RADIANCE_PLANNERS)
+    assert not any(policy_entry(name).stochastic or policy_entry(name).privileged for name in RADIANCE_PLANNERS)
     assert make_planner("uncertainty-nerf").move_cost_per_m == 0.0 < make_planner("activermap").move_cost_per_m
 
 
@@ -159,7 +165,7 @@ def test_nbv_eval_runs_the_radiance_planners_reproducibly(nbv_dataset, tmp_path,
         arguments = ["eval", "--policy", policy, "--dataset", str(nbv_dataset), "--views", "3", "--scenes", "1"]
         result = runner.invoke(app, [*arguments, "--out", str(out)])
         assert result.exit_code == 0, result.output
-        reports.append(json.loads(out.read_text()))
+        reports.append(read_report(out))
     report = reports[0]
     assert report["policy"] == policy and len(report["episodes"]) == 1
     episode = report["episodes"][0]

@@ -1,7 +1,7 @@
 """nbv show: the poses a report records, their replay, and the picture, on a tiny evaluation."""
 
 import copy
-import json
+import gzip
 import math
 
 import numpy as np
@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from cli.main import app
 from nbvtai.data import Dataset
 from nbvtai.geometry.cells import voxel_cells
-from nbvtai.reporting.reports import read_report
+from nbvtai.reporting.reports import REPORT_VERSION, episodes_path, read_report, write_report
 from nbvtai.reporting.show import check_replayed_curve, replay_episode, select_episode
 
 runner = CliRunner()
@@ -35,7 +35,7 @@ def uniform_report(nbv_dataset, tmp_path_factory):
 
 def test_report_records_the_poses_the_env_flew(uniform_report):
     report = read_report(uniform_report)
-    assert report["report_version"] == 2
+    assert report["report_version"] == REPORT_VERSION
     for episode in report["episodes"]:
         poses = np.asarray(episode["poses_m_rad"])
         assert poses.shape == (len(episode["coverage_curve"]), 1, 5)
@@ -54,10 +54,10 @@ def test_report_records_the_poses_the_env_flew(uniform_report):
         expected = [radius * math.cos(low) * math.cos(azimuth), radius * math.cos(low) * math.sin(azimuth)]
         np.testing.assert_allclose([x[0], y[0], z[0]], expected + [radius * math.sin(low)], atol=1e-4)
         assert abs(math.remainder(azimuth, math.pi / 3)) < 1e-5
-    # The CSV keeps its columns.
-    header = uniform_report.with_suffix(".csv").read_text().splitlines()[0].split(",")
+    # The CSV's columns: the metrics, the curve, then the five numbers of each view's pose.
+    header = gzip.decompress(episodes_path(uniform_report).read_bytes()).decode().splitlines()[0].split(",")
     assert header[:9] == ["policy", "scene", "seed", "auc", "final_coverage", "chamfer_l1_m", "chamfer_squared_m2",
-                          "path_length_m", "collisions"] and len(header) == 9 + VIEWS  # fmt: skip
+                          "path_length_m", "collisions"] and len(header) == 9 + VIEWS + 5 * VIEWS  # fmt: skip
 
 
 def test_replay_gives_the_reports_curve_and_the_covered_points(uniform_report, nbv_dataset):
@@ -89,12 +89,11 @@ def test_nbv_show_writes_the_picture(uniform_report, tmp_path):
 
 
 def test_old_report_without_poses_is_one_line(uniform_report, tmp_path):
-    report = json.loads(uniform_report.read_text())
+    # A report converted from one written before the poses were recorded.
+    report = read_report(uniform_report)
     for episode in report["episodes"]:
-        del episode["poses_m_rad"]
-    report["report_version"] = 1
-    old = tmp_path / "old.json"
-    old.write_text(json.dumps(report))
+        episode["poses_m_rad"] = []
+    old, _ = write_report(report, tmp_path / "old.json")
     result = runner.invoke(
         app, ["show", str(old), "--scene", report["episodes"][0]["scene"], "--out", str(tmp_path / "o.png")]
     )
@@ -131,6 +130,6 @@ def test_a_replay_that_differs_is_refused(uniform_report, nbv_dataset):
     with pytest.raises(ValueError, match="at view 3.*changed since the report; rerun nbv eval"):
         check_replayed_curve(changed, episode, report, data)
     other = copy.deepcopy(report)
-    other["dataset_manifest_sha256"] = "0" * 64
+    other["dataset_content_sha256"] = "0" * 64
     with pytest.raises(ValueError, match="content hash differs"):
         check_replayed_curve(changed, episode, other, data)

@@ -1,8 +1,9 @@
 """Environments: the batched core and its PettingZoo, Stable-Baselines3 and Gymnasium faces.
 
 Names are imported lazily, so that ``import nbvtai.envs`` imports neither PettingZoo nor
-Stable-Baselines3 (nor torch): only the face that is asked for loads its library. The Gymnasium id
-``nbvtai/NBV-v0`` is registered on import, with its entry point as a string.
+Stable-Baselines3 (nor torch): only the face that is asked for loads its library. Every face builds its
+core with :func:`nbvtai.envs.registry.make_env`, which picks the env class of the config's ``task``. The
+Gymnasium id ``nbvtai/NBV-v0`` is registered on import, with its entry point as a string.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ _EXPORTS = {
     "NBVEnv": "nbvtai.envs.gymnasium",
     "NBVParallelEnv": "nbvtai.envs.pettingzoo",
     "NBVVecEnv": "nbvtai.envs.sb3",
+    "make_env": "nbvtai.envs.registry",
+    "register_task": "nbvtai.envs.registry",
     "resolve_config": "nbvtai.config",
 }
 

@@ -9,7 +9,7 @@ import gymnasium
 import numpy as np
 
 from nbvtai.config import EnvConfig
-from nbvtai.envs.core import BatchedNBVEnv
+from nbvtai.envs.registry import make_env
 
 
 class NBVEnv(gymnasium.Env):
@@ -33,7 +33,7 @@ class NBVEnv(gymnasium.Env):
         seed: int | None = None,
         **overrides: Any,
     ):
-        self.core = BatchedNBVEnv(dataset, split, num_envs=1, num_drones=1, config=config, seed=seed, **overrides)
+        self.core = make_env(dataset, split, num_envs=1, num_drones=1, config=config, seed=seed, **overrides)
         self._agent = self.core.possible_agents[0]
         self.observation_space = self.core.observation_space(self._agent)
         self.action_space = self.core.action_space(self._agent)

@@ -10,6 +10,7 @@ from pettingzoo import ParallelEnv
 
 from nbvtai.config import EnvConfig
 from nbvtai.envs.core import BatchedNBVEnv
+from nbvtai.envs.registry import make_env
 
 _DRONE_COLOURS = np.array(
     [[230, 60, 50], [50, 130, 230], [60, 190, 80], [240, 170, 40], [170, 80, 200], [40, 200, 200]], np.uint8
@@ -38,7 +39,7 @@ class NBVParallelEnv(ParallelEnv):
         render_mode: str | None = None,
         **overrides: Any,
     ):
-        self.core = BatchedNBVEnv(dataset, split, 1, num_drones, config, seed, **overrides)
+        self.core = make_env(dataset, split, 1, num_drones, config, seed, **overrides)
         self.possible_agents = list(self.core.possible_agents)
         self.agents: list[str] = []
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:

@@ -17,14 +17,16 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from nbvtai.config import EnvConfig
 from nbvtai.envs.core import BatchedNBVEnv
+from nbvtai.envs.registry import make_env
 
 
 class NBVVecEnv(VecEnv):
     """SB3 ``VecEnv`` with ``num_envs = N x A`` over a batched NBV core.
 
     Args:
-        dataset, split, num_envs, num_drones, config, seed, **overrides: as for :class:`BatchedNBVEnv`;
-            ``num_envs`` counts scenes, so SB3 sees ``num_envs * num_drones`` sub-environments.
+        dataset, split, num_envs, num_drones, config, seed, **overrides: as for :class:`BatchedNBVEnv`
+            (built by :func:`nbvtai.envs.registry.make_env`, of the config's task); ``num_envs`` counts
+            scenes, so SB3 sees ``num_envs * num_drones`` sub-environments.
         core: wrap an existing core instead of building one.
     """
 
@@ -42,7 +44,7 @@ class NBVVecEnv(VecEnv):
         if core is None:
             if dataset is None:
                 raise ValueError("NBVVecEnv needs a dataset folder (or an existing core)")
-            core = BatchedNBVEnv(dataset, split, num_envs, num_drones, config, seed, **overrides)
+            core = make_env(dataset, split, num_envs, num_drones, config, seed, **overrides)
         self.core = core
         self._drones = core.num_drones
         self._actions: np.ndarray | None = None

@@ -1,9 +1,11 @@
 """Baseline next-best-view planners (the supplement's list, a classical information-gain planner, and a
 privileged oracle that bounds what greedy view selection can reach).
 
-A planner acts on a :class:`nbvtai.envs.BatchedNBVEnv`: ``reset(env, seed)`` at the start of the
-episodes of all envs, then ``act(env, observations)`` returns the (N, A, 5) actions of the next step.
-Planners think in poses (radians) and convert them with ``env.to_action``.
+A planner acts on the env's view (:class:`nbvtai.policies.base.PolicyEnv`): ``reset(env, seed)`` at the
+start of the episodes of all envs, then ``act(env, observations)`` returns the (N, A, 5) actions of the
+next step. Planners think in poses (radians) and convert them with ``env.to_action``. The oracles are
+privileged: they read the ground truth, which they are given at reset (:class:`nbvtai.policies.base.GroundTruth`).
+The planners are listed by name in :mod:`nbvtai.policies.registry`.
 
 Hemisphere: centred on the building's footprint centre at ground level, radius
 max(9 m, footprint half-diagonal + 1 m, bounding-box top corner + 0.5 m) (the supplement's 9 m clears
@@ -20,14 +22,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from nbvtai.config import ActionConfig
+from nbvtai.config import ActionConfig, CameraConfig
 from nbvtai.geometry.camera import look_at_pose
 from nbvtai.geometry.spherical import HEMISPHERE_MIN_RADIUS_M, spherical_to_position
+from nbvtai.policies.base import GroundTruth, Planner, PolicyEnv
 from nbvtai.sim.information_gain import InformationGain
 from nbvtai.sim.raycast import Renderer
 
 if TYPE_CHECKING:
-    from nbvtai.envs.core import BatchedNBVEnv
+    from nbvtai.sim.scene_bank import SceneBank
 
 # The hemisphere's rings span the orbit action's default elevation range: a policy and the baselines fly alike.
 MIN_ELEVATION_DEG = ActionConfig.orbit_elevation_deg[0]
@@ -36,7 +39,7 @@ MAX_ELEVATION_DEG = ActionConfig.orbit_elevation_deg[1]
 """Highest ring (75 degrees); the straight-down view of the pole is the episode's fixed first view."""
 
 
-def hemisphere_radius(env: BatchedNBVEnv, scene: int, minimum_m: float = HEMISPHERE_MIN_RADIUS_M) -> float:
+def hemisphere_radius(env: PolicyEnv, scene: int, minimum_m: float = HEMISPHERE_MIN_RADIUS_M) -> float:
     """The scene's hemisphere radius (see ``BatchedNBVEnv.hemisphere_radius``), capped by the action bounds."""
     radius = env.hemisphere_radius(scene, minimum_m)
     low, high = env.pose_space.low, env.pose_space.high
@@ -70,29 +73,7 @@ def uniform_hemisphere_schedule(heights: int, azimuths: int, descending: bool = 
     return np.array(rows), np.array(cols)
 
 
-class Planner:
-    """Base class: a planner chooses the next pose of every drone of every env."""
-
-    name = "planner"
-
-    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
-        """Start of new episodes in all envs (after ``env.reset``)."""
-        self.rng = np.random.default_rng(seed)
-
-    def next_poses(self, env: BatchedNBVEnv) -> np.ndarray:
-        """(N, A, 5) poses in radians for the next step."""
-        raise NotImplementedError
-
-    def act(self, env: BatchedNBVEnv, observations: dict[str, Any] | None = None) -> np.ndarray:
-        """(N, A, 5) actions of the env's action space that reach :meth:`next_poses`."""
-        return env.to_action(self.next_poses(env))
-
-    def describe(self, env: BatchedNBVEnv) -> dict[str, Any]:
-        """Per-env facts a report should state (e.g. the hemisphere radius per scene)."""
-        return {}
-
-
-def _clear(env: BatchedNBVEnv, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+def _clear(env: PolicyEnv, start: np.ndarray, end: np.ndarray) -> np.ndarray:
     """Whether each move from ``start`` to ``end`` poses is legal by the env's own rule (``collision.check``)."""
     collided, _ = env.move_collides(start[..., :3], end[..., :3])
     return ~collided
@@ -102,11 +83,12 @@ class RandomPlanner(Planner):
     """A uniformly random pose in the action bounds, resampled until the move does not collide."""
 
     name = "random"
+    stochastic = True
 
     def __init__(self, max_tries: int = 100):
         self.max_tries = max_tries
 
-    def next_poses(self, env: BatchedNBVEnv) -> np.ndarray:
+    def next_poses(self, env: PolicyEnv) -> np.ndarray:
         low, high = env.pose_space.low, env.pose_space.high
         shape = (env.num_envs, env.num_drones, 5)
         poses = self.rng.uniform(low, high, size=shape)
@@ -121,10 +103,10 @@ class RandomPlanner(Planner):
 class HemispherePlanner(Planner):
     """Shared set-up of the hemisphere baselines: per-env radius from the env's scene."""
 
-    def radii(self, env: BatchedNBVEnv) -> np.ndarray:
+    def radii(self, env: PolicyEnv) -> np.ndarray:
         return np.array([hemisphere_radius(env, int(s)) for s in env.scene_ids])
 
-    def describe(self, env: BatchedNBVEnv) -> dict[str, Any]:
+    def describe(self, env: PolicyEnv) -> dict[str, Any]:
         return {"hemisphere_radius_m": self.radii(env).tolist()}
 
 
@@ -132,11 +114,12 @@ class RandomHemispherePlanner(HemispherePlanner):
     """A random point on the hemisphere (uniform in area between the ring limits), looking at the centre."""
 
     name = "random-hemisphere"
+    stochastic = True
 
     def __init__(self, max_tries: int = 100):
         self.max_tries = max_tries
 
-    def _sample(self, env: BatchedNBVEnv) -> np.ndarray:
+    def _sample(self, env: PolicyEnv) -> np.ndarray:
         n, a = env.num_envs, env.num_drones
         lo, hi = math.sin(math.radians(MIN_ELEVATION_DEG)), math.sin(math.radians(MAX_ELEVATION_DEG))
         elevation = np.arcsin(self.rng.uniform(lo, hi, size=(n, a)))  # uniform in area on the sphere
@@ -144,7 +127,7 @@ class RandomHemispherePlanner(HemispherePlanner):
         radii = self.radii(env)
         return np.stack([hemisphere_pose(radii[i], elevation[i], azimuth[i]) for i in range(n)])
 
-    def next_poses(self, env: BatchedNBVEnv) -> np.ndarray:
+    def next_poses(self, env: PolicyEnv) -> np.ndarray:
         poses = self._sample(env)
         for _ in range(self.max_tries):
             ok = _clear(env, env.poses, poses)
@@ -173,17 +156,17 @@ class UniformHemispherePlanner(HemispherePlanner):
         self.heights, self.azimuths = heights, azimuths
         self.elevation, self.azimuth = uniform_hemisphere_schedule(heights, azimuths, descending)
 
-    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
-        super().reset(env, seed)
+    def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
+        super().reset(env, seed, ground_truth)
         count = len(self.elevation)
         self.visited = np.zeros((env.num_envs, env.num_drones, count), bool)
         self.schedules = np.stack([self.schedule(env, int(s)) for s in env.scene_ids])  # (N, V, 5)
 
-    def schedule(self, env: BatchedNBVEnv, scene: int) -> np.ndarray:
+    def schedule(self, env: PolicyEnv, scene: int) -> np.ndarray:
         """All (heights x azimuths, 5) poses of the schedule for a scene, in flying order."""
         return hemisphere_pose(hemisphere_radius(env, scene), self.elevation, self.azimuth)
 
-    def next_poses(self, env: BatchedNBVEnv) -> np.ndarray:
+    def next_poses(self, env: PolicyEnv) -> np.ndarray:
         count = len(self.elevation)
         n, a = env.num_envs, env.num_drones
         poses = env.poses.copy()
@@ -259,18 +242,18 @@ class GreedyCandidatePlanner(HemispherePlanner):
         """C, candidate views per env."""
         return len(self.elevation)
 
-    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
-        super().reset(env, seed)
+    def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
+        super().reset(env, seed, ground_truth)
         radii = self.radii(env)
         self.candidates = np.stack([hemisphere_pose(r, self.elevation, self.azimuth) for r in radii])  # (N, C, 5)
         self.visited = np.zeros((env.num_envs, self.num_candidates), bool)
         self.last_gains: np.ndarray | None = None
 
-    def gains(self, env: BatchedNBVEnv) -> np.ndarray:
+    def gains(self, env: PolicyEnv) -> np.ndarray:
         """(N, C) gain of every candidate view of every env (larger is better)."""
         raise NotImplementedError
 
-    def next_poses(self, env: BatchedNBVEnv) -> np.ndarray:
+    def next_poses(self, env: PolicyEnv) -> np.ndarray:
         n = env.num_envs
         gains = self.gains(env)
         self.last_gains = gains
@@ -313,8 +296,8 @@ class GreedyInformationGainPlanner(GreedyCandidatePlanner):
         self.unknown_depth = int(unknown_depth)
         self._information_gain: Any = None
 
-    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
-        super().reset(env, seed)
+    def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
+        super().reset(env, seed, ground_truth)
         ig = self._information_gain
         if ig is None or ig.grid is not env.occupancy:
             self._information_gain = InformationGain(
@@ -326,12 +309,14 @@ class GreedyInformationGainPlanner(GreedyCandidatePlanner):
                 unknown_depth=self.unknown_depth,
             )
 
-    def gains(self, env: BatchedNBVEnv) -> np.ndarray:
+    def gains(self, env: PolicyEnv) -> np.ndarray:
         return self._information_gain.gains(self.candidates).astype(np.float64)
 
 
 class OracleGreedyPlanner(GreedyCandidatePlanner):
     """Privileged reference: the candidate with the largest TRUE coverage gain, from renders of the real mesh.
+
+    It reads the ground truth (the meshes and the GT voxels, :class:`nbvtai.policies.base.GroundTruth`).
 
     Each step renders every candidate against the scene's mesh at ``image_size`` x ``image_size`` (a second
     renderer on the env's scene bank) and counts the GT voxels each view would newly observe
@@ -349,24 +334,27 @@ class OracleGreedyPlanner(GreedyCandidatePlanner):
     """
 
     name = "oracle-greedy"
+    privileged = True
 
     def __init__(self, image_size: int = 96, **kwargs: Any):
         super().__init__(**kwargs)
         self.image_size = int(image_size)
         self._renderer: Any = None
 
-    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
-        super().reset(env, seed)
-        self._renderer = candidate_renderer(self._renderer, env, self.image_size, self.image_size)
+    def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
+        super().reset(env, seed, ground_truth)
+        bank = self.ground_truth.scene_bank
+        self._renderer = candidate_renderer(self._renderer, bank, env.config.camera, self.image_size, self.image_size)
 
-    def gains(self, env: BatchedNBVEnv) -> np.ndarray:
+    def gains(self, env: PolicyEnv) -> np.ndarray:
         frame = self._renderer.render(self.candidates, env.scene_ids)
-        return env.coverage.candidate_gain(frame, self.candidates).astype(np.float64)
+        return self.ground_truth.candidate_gain(frame, self.candidates).astype(np.float64)
 
 
 class OracleBeamPlanner(GreedyCandidatePlanner):
     """Privileged reference without myopia: the order of candidate views with the largest AUC that a beam
-    search over the true coverage finds, planned once per episode from renders of the real mesh.
+    search over the true coverage finds, planned once per episode from renders of the real mesh. It reads the
+    ground truth (the meshes and the GT voxels, :class:`nbvtai.policies.base.GroundTruth`).
 
     At reset every candidate is rendered with the env's own camera (so the plan's coverage is the one the env
     then measures) and the GT voxels each would newly observe after the fixed first view are taken as bitsets
@@ -384,6 +372,7 @@ class OracleBeamPlanner(GreedyCandidatePlanner):
     """
 
     name = "oracle-beam"
+    privileged = True
 
     def __init__(self, beam_width: int = 16, **kwargs: Any):
         super().__init__(**kwargs)
@@ -392,12 +381,13 @@ class OracleBeamPlanner(GreedyCandidatePlanner):
         self.beam_width = int(beam_width)
         self._renderer: Any = None
 
-    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
-        super().reset(env, seed)
+    def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
+        super().reset(env, seed, ground_truth)
         if env.num_drones != 1:
             raise ValueError(f"{self.name} plans the views of one drone per env, the env has {env.num_drones}")
         camera = env.config.camera
-        self._renderer = candidate_renderer(self._renderer, env, camera.depth_width, camera.depth_height)
+        bank = self.ground_truth.scene_bank
+        self._renderer = candidate_renderer(self._renderer, bank, camera, camera.depth_width, camera.depth_height)
         n, c = self.candidates.shape[:2]
         # Render the candidates a few at a time: (N, C, H, W) depth at the env's camera is large.
         per_view_bytes = 5 * n * camera.depth_width * camera.depth_height
@@ -406,7 +396,7 @@ class OracleBeamPlanner(GreedyCandidatePlanner):
         for first in range(0, c, chunk):
             poses = np.ascontiguousarray(self.candidates[:, first : first + chunk], dtype=np.float32)
             frame = self._renderer.render(poses, env.scene_ids)
-            sets.append(env.coverage.candidate_voxels(frame, poses))
+            sets.append(self.ground_truth.candidate_voxels(frame, poses))
         start = env.poses[:, 0].astype(np.float64)
         views_to_plan = env.max_steps - int(env.step_count.max())
 
@@ -416,11 +406,11 @@ class OracleBeamPlanner(GreedyCandidatePlanner):
             return _clear(env, begin.astype(np.float32), self.candidates[rows, nxt].astype(np.float32))
 
         self.plan, self.planned_voxels = beam_search_views(
-            np.concatenate(sets, axis=1), env.coverage.observed_voxels(), views_to_plan, self.beam_width, clear
+            np.concatenate(sets, axis=1), self.ground_truth.observed_voxels(), views_to_plan, self.beam_width, clear
         )
         self._view = 0
 
-    def next_poses(self, env: BatchedNBVEnv) -> np.ndarray:
+    def next_poses(self, env: PolicyEnv) -> np.ndarray:
         poses = env.poses.copy()
         if self._view < self.plan.shape[1]:
             chosen = self.plan[:, self._view]
@@ -515,19 +505,21 @@ def beam_search_views(
     return orders[np.arange(n), best], curves[np.arange(n), best]
 
 
-def candidate_renderer(renderer: Renderer | None, env: BatchedNBVEnv, width: int, height: int) -> Renderer:
-    """A depth-only renderer of the env's scene bank with the env's field of view and range at ``width`` x
-    ``height`` pixels, for the oracles' candidate views: ``renderer`` itself if it already is one."""
-    camera = env.config.camera
+def candidate_renderer(
+    renderer: Renderer | None, bank: SceneBank, camera: CameraConfig, width: int, height: int
+) -> Renderer:
+    """A depth-only renderer of the scene bank ``bank`` with the field of view and range of the env's
+    ``camera`` at ``width`` x ``height`` pixels, for the oracles' candidate views: ``renderer`` itself if it
+    already is one."""
     if (
         renderer is not None
-        and renderer.bank is env.scene_bank
+        and renderer.bank is bank
         and renderer.fov_deg == float(camera.fov_deg)
         and (renderer.width, renderer.height) == (int(width), int(height))
     ):
         return renderer
     return Renderer(
-        env.scene_bank,
+        bank,
         width=width,
         height=height,
         fov_deg=camera.fov_deg,
@@ -535,32 +527,3 @@ def candidate_renderer(renderer: Renderer | None, env: BatchedNBVEnv, width: int
         near=camera.near_m,
         far=camera.far_m,
     )
-
-
-PLANNERS = {
-    RandomPlanner.name: RandomPlanner,
-    RandomHemispherePlanner.name: RandomHemispherePlanner,
-    UniformHemispherePlanner.name: UniformHemispherePlanner,
-    GreedyInformationGainPlanner.name: GreedyInformationGainPlanner,
-    OracleGreedyPlanner.name: OracleGreedyPlanner,
-    OracleBeamPlanner.name: OracleBeamPlanner,
-}
-
-
-RADIANCE_PLANNERS = ("uncertainty-nerf", "activermap")
-"""The radiance-field planners of :mod:`nbvtai.policies.radiance` (built on this module, so imported on demand)."""
-
-
-def make_planner(name: str, **kwargs: Any) -> Planner:
-    """A baseline planner by name (``random``, ``random-hemisphere``, ``uniform-hemisphere``, ...)."""
-    if name in RADIANCE_PLANNERS:
-        from nbvtai.policies.radiance import ActiveRMapPlanner, UncertaintyGuidedPlanner
-
-        return {planner.name: planner for planner in (UncertaintyGuidedPlanner, ActiveRMapPlanner)}[name](**kwargs)
-    if name not in PLANNERS:
-        names = ", ".join(sorted([*PLANNERS, *RADIANCE_PLANNERS]))
-        raise ValueError(f"unknown policy {name!r}; choose one of {names}")
-    try:
-        return PLANNERS[name](**kwargs)
-    except TypeError as error:  # an option the planner does not take
-        raise ValueError(f"policy {name!r}: {error}") from error

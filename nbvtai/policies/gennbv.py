@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import typing
+from typing import Any
 
 import gymnasium
 import torch
@@ -21,6 +22,7 @@ from torch import nn
 
 from nbvtai.config import PolicyConfig
 from nbvtai.policies.precision import check_precision, extractor_autocast
+from nbvtai.policies.registry import network_extractor
 
 POSE_ENCODINGS: tuple[str, ...] = typing.get_args(typing.get_type_hints(PolicyConfig)["pose_encoding"])
 """The codes of the pose history, the choices of ``PolicyConfig.pose_encoding`` (see :func:`encode_poses`)."""
@@ -192,6 +194,35 @@ class GenNBVExtractor(BaseFeaturesExtractor):
         return self.mix(torch.cat(parts, dim=1))
 
 
+def gennbv_extractor(settings: PolicyConfig) -> tuple[type[GenNBVExtractor], dict[str, Any]]:
+    """The GenNBV extractor and its keywords for a run config's ``policy`` section (``network: gennbv``)."""
+    return GenNBVExtractor, {
+        "use_grid": settings.use_grid,
+        "use_gray": settings.use_gray,
+        "use_poses": settings.use_poses,
+        "embed_dim": settings.embed_dim,
+        "pose_encoding": settings.pose_encoding,
+        "precision": settings.extractor_precision,
+    }
+
+
+def network_kwargs(network: PolicyConfig, log_std_init: float = 0.0) -> dict:
+    """``policy_kwargs`` for SB3's ``PPO("MultiInputPolicy", ...)`` of a run config's ``policy`` section: the
+    features extractor its ``network`` names in :mod:`nbvtai.policies.registry` (GenNBV's, or Scan-RL's
+    encoder) and the heads.
+
+    ``head_layers`` is the paper's 3-layer MLP for the policy and the value heads (separate networks);
+    ``log_std_init`` the Gaussian policy's initial log standard deviation (ignored for discrete actions).
+    """
+    extractor, extractor_kwargs = network_extractor(network)
+    return {
+        "features_extractor_class": extractor,
+        "features_extractor_kwargs": extractor_kwargs,
+        "net_arch": {"pi": list(network.head_layers), "vf": list(network.head_layers)},
+        "log_std_init": log_std_init,
+    }
+
+
 def policy_kwargs(
     use_grid: bool = True,
     use_gray: bool = True,
@@ -202,42 +233,9 @@ def policy_kwargs(
     pose_encoding: str = "distinct",
     precision: str = "float32",
 ) -> dict:
-    """``policy_kwargs`` for SB3's ``PPO("MultiInputPolicy", ...)`` with the GenNBV extractor and heads.
-
-    ``head_layers`` is the paper's 3-layer MLP for the policy and the value heads (separate networks);
-    ``log_std_init`` the Gaussian policy's initial log standard deviation (ignored for discrete actions).
-    """
-    return {
-        "features_extractor_class": GenNBVExtractor,
-        "features_extractor_kwargs": {
-            "use_grid": use_grid,
-            "use_gray": use_gray,
-            "use_poses": use_poses,
-            "embed_dim": embed_dim,
-            "pose_encoding": pose_encoding,
-            "precision": precision,
-        },
-        "net_arch": {"pi": list(head_layers), "vf": list(head_layers)},
-        "log_std_init": log_std_init,
-    }
-
-
-def network_kwargs(network: PolicyConfig, log_std_init: float = 0.0) -> dict:
-    """``policy_kwargs`` of a run config's ``policy`` section (and PPO's initial log standard deviation): the
-    GenNBV extractor's (:func:`policy_kwargs`), or Scan-RL's encoder with the same heads (``network: scan-rl``)."""
-    kwargs = policy_kwargs(
-        use_grid=network.use_grid,
-        use_gray=network.use_gray,
-        use_poses=network.use_poses,
-        embed_dim=network.embed_dim,
-        head_layers=tuple(network.head_layers),
-        log_std_init=log_std_init,
-        pose_encoding=network.pose_encoding,
-        precision=network.extractor_precision,
-    )
-    if network.network == "scan-rl":
-        from nbvtai.policies.scan_rl import ScanRLExtractor
-
-        kwargs["features_extractor_class"] = ScanRLExtractor
-        kwargs["features_extractor_kwargs"] = {"embed_dim": network.embed_dim, "precision": network.extractor_precision}
-    return kwargs
+    """:func:`network_kwargs` of the GenNBV network with these settings (see :class:`PolicyConfig`)."""
+    settings = PolicyConfig(
+        network="gennbv", use_grid=use_grid, use_gray=use_gray, use_poses=use_poses, embed_dim=embed_dim,
+        head_layers=tuple(head_layers), pose_encoding=pose_encoding, extractor_precision=precision,
+    )  # fmt: skip
+    return network_kwargs(settings, log_std_init=log_std_init)

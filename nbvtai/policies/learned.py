@@ -26,7 +26,7 @@ from gymnasium import spaces
 
 from nbvtai.config import ConfigError, EnvConfig, PolicyConfig, TrainConfig, from_dict, load_config, merge, to_dict
 from nbvtai.files import write_atomically
-from nbvtai.policies.baselines import Planner
+from nbvtai.policies.base import GroundTruth, Planner
 
 POLICY_FORMAT = "nbvtai-policy/1"
 """The ``format`` entry of a policy file's header."""
@@ -58,7 +58,8 @@ def is_sb3_zip(path: str | Path) -> bool:
 
 
 class LearnedPolicy(Planner):
-    """A trained actor-critic as a planner: deterministic actions from the env's observations.
+    """A trained actor-critic as a planner: deterministic actions from the env's observations (neither
+    stochastic nor privileged; its network is one of :mod:`nbvtai.policies.registry`'s).
 
     Args:
         network: SB3's ``MultiInputActorCriticPolicy`` (or anything with its ``predict`` and
@@ -72,8 +73,8 @@ class LearnedPolicy(Planner):
         self.name = name
         self.num_timesteps = int(num_timesteps)
 
-    def reset(self, env: Any, seed: int = 0) -> None:
-        self.rng = np.random.default_rng(seed)
+    def reset(self, env: Any, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
+        super().reset(env, seed, ground_truth)
         self.check_env(env)
 
     def check_env(self, env: Any) -> None:

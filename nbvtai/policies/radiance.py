@@ -30,7 +30,7 @@ from nbvtai.policies.baselines import GreedyCandidatePlanner
 from nbvtai.policies.radiance_field import FIELD_MARGIN_M, RadianceField, RadianceFieldConfig
 
 if TYPE_CHECKING:
-    from nbvtai.envs.core import BatchedNBVEnv
+    from nbvtai.policies.base import GroundTruth, PolicyEnv
 
 ACTIVERMAP_TRAVEL_WEIGHT_PER_M = 0.02
 """Weight of ActiveRMap's travel term, nats of mean ray entropy per metre of the move. ActiveRMap adds the
@@ -40,7 +40,7 @@ the mean entropy of an unseen view (about 2 nats) and a seen one (about 0.5): tr
 of similar uncertainty and never makes a seen side win over an unseen one."""
 
 
-def field_bounds(env: BatchedNBVEnv) -> np.ndarray:
+def field_bounds(env: PolicyEnv) -> np.ndarray:
     """(N, 2, 3) box of each env's field, metres: its building's bounding box plus FIELD_MARGIN_M, from z = 0."""
     bounds = env.scene_bounds[env.scene_ids].copy()
     bounds[:, 0] -= FIELD_MARGIN_M
@@ -63,7 +63,8 @@ class UncertaintyGuidedPlanner(GreedyCandidatePlanner):
     Each step adds the views just taken (every drone's) to each env's field, fits it further
     (``first_iterations`` Adam steps after the first view of an episode, ``iterations_per_view`` after the
     others, warm-started) and scores every candidate by its mean ray termination entropy. Ray sampling
-    draws from a torch generator seeded by :meth:`reset`, so an evaluation with a seed is reproducible.
+    draws from a torch generator seeded by :meth:`reset`, so an evaluation with a seed is reproducible; the
+    planner is not ``stochastic`` (the supplement reports it from one seed, as the other non-random planners).
 
     Args:
         field: size and fitting schedule of the radiance field (:class:`RadianceFieldConfig`).
@@ -77,13 +78,13 @@ class UncertaintyGuidedPlanner(GreedyCandidatePlanner):
         self.field_config = field or RadianceFieldConfig()
         self.field: RadianceField | None = None
 
-    def reset(self, env: BatchedNBVEnv, seed: int = 0) -> None:
-        super().reset(env, seed)
+    def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
+        super().reset(env, seed, ground_truth)
         self.generator = torch.Generator().manual_seed(int(seed))
         self.field = RadianceField(field_bounds(env), self.field_config, self.generator)
         self.views_fitted = 0
 
-    def observe(self, env: BatchedNBVEnv) -> float:
+    def observe(self, env: PolicyEnv) -> float:
         """Add the env's latest views to the fields and fit them further; return the fit's last loss."""
         frame = env.last_frame
         channels = self.field_config.channels
@@ -101,14 +102,14 @@ class UncertaintyGuidedPlanner(GreedyCandidatePlanner):
         self.views_fitted += 1
         return loss
 
-    def uncertainty(self, env: BatchedNBVEnv) -> np.ndarray:
+    def uncertainty(self, env: PolicyEnv) -> np.ndarray:
         """(N, C) mean ray termination entropy (nats) of every candidate view of every env."""
         side = self.field_config.uncertainty_side
         origins, directions = view_rays(self.candidates, side, env.config.camera.fov_deg)
         entropy = self.field.render(origins, directions)["entropy"].numpy()
         return entropy.reshape(env.num_envs, self.num_candidates, side * side).mean(axis=-1).astype(np.float64)
 
-    def gains(self, env: BatchedNBVEnv) -> np.ndarray:
+    def gains(self, env: PolicyEnv) -> np.ndarray:
         self.observe(env)
         return self.uncertainty(env)
 

@@ -19,11 +19,14 @@ and the action space.
 
 from __future__ import annotations
 
+from typing import Any
+
 import gymnasium
 import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from torch import nn
 
+from nbvtai.config import PolicyConfig
 from nbvtai.policies.precision import check_precision, extractor_autocast
 
 SCAN_RL_BLOCKS: tuple[tuple[int, int], ...] = ((32, 8), (64, 4), (64, 3))
@@ -73,3 +76,9 @@ class ScanRLExtractor(BaseFeaturesExtractor):
         rgb = observations["rgb"].float().contiguous(memory_format=torch.channels_last)
         with extractor_autocast(self.precision, rgb.device):
             return self.rgb_head(self.rgb_net(rgb)).float()
+
+
+def scan_rl_extractor(settings: PolicyConfig) -> tuple[type[ScanRLExtractor], dict[str, Any]]:
+    """Scan-RL's encoder and its keywords for a run config's ``policy`` section (``network: scan-rl``; the
+    ``use_*`` and ``pose_encoding`` keys are not read)."""
+    return ScanRLExtractor, {"embed_dim": settings.embed_dim, "precision": settings.extractor_precision}

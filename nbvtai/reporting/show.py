@@ -18,7 +18,7 @@ import numpy as np
 
 from nbvtai.config import EnvConfig, from_dict, merge
 from nbvtai.data import Dataset
-from nbvtai.envs.core import BatchedNBVEnv
+from nbvtai.envs.registry import make_env
 from nbvtai.geometry.camera import camera_basis, focal_length_px
 from nbvtai.geometry.mesh import Mesh
 from nbvtai.reporting.plotting import save_figure
@@ -112,8 +112,8 @@ def replay_episode(report: dict[str, Any], episode: dict[str, Any], dataset: str
     config = merge(from_dict(EnvConfig, report["config"], source="the report's config"), {"arch": "auto"})
     scene = str(episode["scene"])
     data_path = Path(dataset if dataset is not None else report["dataset"])
-    env = BatchedNBVEnv(data_path, split=report["split"], num_envs=1, num_drones=poses.shape[1], config=config,
-                        scenes=[scene])  # fmt: skip
+    env = make_env(data_path, split=report["split"], num_envs=1, num_drones=poses.shape[1], config=config,
+                   scenes=[scene])  # fmt: skip
     # The views are taken where the report says they were, without the moves: the poses already are the
     # outcome of the policy's actions and the collision rule.
     env.coverage.reset([0], [0])
@@ -149,7 +149,7 @@ def check_replayed_curve(curve: np.ndarray, episode: dict[str, Any], report: dic
     if abs(curve[worst] - reported[worst]) <= REPLAY_TOLERANCE:
         return
     changed = ""
-    if report.get("dataset_manifest_sha256") not in (None, data.content_sha256()):
+    if report["dataset_content_sha256"] != data.content_sha256():
         changed = "; the dataset's content hash differs from the report's too"
     raise ValueError(
         f"replaying {episode['scene']} (seed {episode['seed']}) gives coverage {curve[worst]:.4f} at view "

@@ -113,7 +113,7 @@ class NBVTrainCallback(BaseCallback):
 
     def evaluate(self) -> dict[str, float]:
         from nbvtai.data import Dataset
-        from nbvtai.envs.core import BatchedNBVEnv
+        from nbvtai.envs.registry import make_env
 
         self.last_eval = self.num_timesteps
         data = Dataset(self.config.dataset)
@@ -121,7 +121,7 @@ class NBVTrainCallback(BaseCallback):
         if self.config.eval_scenes:
             names = names[: self.config.eval_scenes]
         if self.eval_env is None:
-            self.eval_env = BatchedNBVEnv(
+            self.eval_env = make_env(
                 data,
                 self.config.eval_split,
                 num_envs=min(len(names), self.config.num_envs),

@@ -1,11 +1,13 @@
 """The paper's evaluation protocol: T views per scene from the fixed first view, AUC / FCR / accuracy.
 
-A policy is a baseline planner (``nbvtai.policies.baselines``) or a trained policy
+A policy is a baseline planner (by name, ``nbvtai.policies.registry``) or a trained policy
 (``nbvtai.policies.learned``: a weights-only ``.safetensors`` file, or an SB3 zip the caller trusts).
-Every test scene is evaluated in batches on the batched environment; the random planners over several
-seeds. The report (JSON and CSV) records every episode's coverage curve, the poses of its views and its
-metrics, the summary (mean and standard deviation), the config, a hash of the dataset's content, the code
-version and the wall time.
+Every test scene is evaluated in batches on the batched environment (the env class of the config's
+``task``); the stochastic planners over several seeds. A policy acts on the env's view, and only a
+privileged one is given the ground truth (``nbvtai.policies.base.policy_inputs``). The report (JSON
+and CSV, ``nbvtai.reporting.reports``) records every episode's coverage curve, the poses of its views and
+its metrics, the summary (mean and standard deviation), the config, a hash of the dataset's content, its
+provenance (commit, command line, package versions) and the wall time.
 """
 
 from __future__ import annotations
@@ -18,14 +20,19 @@ from typing import Any
 
 import numpy as np
 
-import nbvtai
 from nbvtai.config import EnvConfig, merge, to_dict
 from nbvtai.data import Dataset
 from nbvtai.envs.core import BatchedNBVEnv, resolve_config
+from nbvtai.envs.registry import make_env
+from nbvtai.files import provenance
 from nbvtai.metrics import EpisodeMetrics, episode_metrics, summarize
-from nbvtai.policies.baselines import Planner, make_planner
+from nbvtai.policies.base import Planner, policy_inputs
 from nbvtai.policies.learned import LearnedPolicy, load_policy, observation_compatible
+from nbvtai.policies.registry import make_planner
 from nbvtai.reporting.reports import REPORT_VERSION
+
+STOCHASTIC_SEEDS = (0, 1, 2, 3, 4)
+"""The default seeds of a stochastic policy's evaluation (the supplement's protocol); the others run seed 0."""
 
 
 def evaluation_env(
@@ -43,7 +50,7 @@ def evaluation_env(
     # has the length it was trained with, so its episodes end there (the curve is padded).
     if cfg.episode.max_steps < views and not isinstance(policy, LearnedPolicy):
         cfg = merge(cfg, {"episode": {"max_steps": views}})
-    return BatchedNBVEnv(data, split, num_envs=min(num_envs, num_scenes), config=cfg, seed=0, keep_points=True)
+    return make_env(data, split, num_envs=min(num_envs, num_scenes), config=cfg, seed=0, keep_points=True)
 
 
 def evaluation_batches(seeds: Sequence[int], num_scenes: int, num_envs: int) -> list[tuple[int, int]]:
@@ -101,19 +108,20 @@ def run_episodes(
     episodes: list[EpisodeMetrics] = []
     facts: dict[str, Any] = {}
     n = env.num_envs
+    view, ground_truth = policy_inputs(policy, env)
     for seed, start in evaluation_batches(seeds, len(names), n) if batches is None else batches:
         batch = names[start : start + n]
         # A short last batch is padded with repeats of its first scene, whose episodes are dropped.
         ids = [index_of[name] for name in batch] + [index_of[batch[0]]] * (n - len(batch))
         obs, _ = env.reset(seed=int(seed) * 1_000_003 + start, scene_ids=ids)
-        policy.reset(env, seed=int(seed) * 1_000_003 + start)
+        policy.reset(view, seed=int(seed) * 1_000_003 + start, ground_truth=ground_truth)
         curves = np.zeros((n, views), np.float64)
         poses = np.zeros((views, n, env.num_drones, 5), np.float32)
         collided = np.zeros((views, n), bool)
         curves[:, 0] = env.coverage.ratio()
         poses[0] = env.poses
         for t in range(1, views):
-            actions = policy.act(env, obs)
+            actions = policy.act(view, obs)
             obs, _, _, _, infos = env.step(actions)
             curves[:, t] = env.coverage.ratio()
             poses[t] = env.poses
@@ -136,7 +144,7 @@ def run_episodes(
                     flown_m=float(env.flown_m[k].sum()),
                 )
             )
-        for key, value in policy.describe(env).items():
+        for key, value in policy.describe(view).items():
             per_scene = facts.setdefault(key, {})
             for k, name in enumerate(batch):
                 per_scene[name] = value[k]
@@ -206,7 +214,7 @@ def plan_evaluation(arguments: dict[str, Any]) -> EvaluationPlan:
         planner, name = make_planner(a["policy"], **options), policy_label(a["policy"], options)
     seeds = a["seeds"]
     if seeds is None:
-        seeds = (0, 1, 2, 3, 4) if name.startswith("random") else (0,)
+        seeds = STOCHASTIC_SEEDS if planner.stochastic else (0,)
     data = Dataset(a["dataset"])
     return EvaluationPlan(
         arguments=dict(a),
@@ -267,8 +275,8 @@ def evaluation_report(
         "policy_options": dict(a.get("policy_options") or {}),
         "checkpoint": None if a["checkpoint"] is None else str(a["checkpoint"]),
         "dataset": str(plan.data.path),
-        # The scenes' content and parameters (Dataset.content_sha256); the key keeps its name for old reports.
-        "dataset_manifest_sha256": plan.data.content_sha256(),
+        # The scenes' content and parameters (Dataset.content_sha256), not the manifest file's bytes.
+        "dataset_content_sha256": plan.data.content_sha256(),
         # The ground truth coverage and accuracy were scored against ('all' or 'visible'; see nbvtai.reporting.tables).
         "gt": plan.data.gt,
         "split": a["split"],
@@ -281,7 +289,7 @@ def evaluation_report(
         "episodes": [asdict(e) for e in episodes],
         "facts": facts,
         "config": to_dict(plan.env_config),
-        "code_version": nbvtai.__version__,
+        "provenance": provenance(),
         "wall_time_s": time.time() - started,
     }
 
@@ -303,7 +311,8 @@ def evaluate(
 ) -> dict[str, Any]:
     """Evaluate a baseline (by name) or a checkpoint on a dataset split; return the report dict.
 
-    Random baselines default to seeds 0 to 4 (the supplement's protocol), the others to seed 0.
+    Stochastic planners (``random``, ``random-hemisphere``) default to seeds 0 to 4 (the supplement's protocol,
+    :data:`STOCHASTIC_SEEDS`), the others to seed 0.
     ``checkpoint`` is a policy file (``.safetensors``); an SB3 zip loads only with ``trust`` (its loading
     unpickles, and so can run, whatever it holds), see :func:`nbvtai.policies.learned.load_policy`.
     ``runner`` runs the batches elsewhere (a Ray cluster: ``nbvtai.workflows.scale_out.RayBatches``); the report is

@@ -22,7 +22,8 @@ import numpy as np
 
 from nbvtai.config import EnvConfig, TrainConfig
 from nbvtai.files import write_json_atomically
-from nbvtai.policies.baselines import make_planner
+from nbvtai.policies.base import policy_inputs
+from nbvtai.policies.registry import make_planner
 
 IMITATION_LOG = "imitation.json"
 """The warm start's record in the run folder: teacher, samples, loss per epoch."""
@@ -44,6 +45,8 @@ def collect_demonstrations(vec_env: Any, teacher: str, episodes: int, gamma: flo
     """
     core = vec_env.core
     planner = make_planner(teacher)
+    # The teacher acts on the env's view; an oracle teacher (privileged) is given the ground truth too.
+    view, ground_truth = policy_inputs(planner, core)
     steps = core.max_steps - 1  # the first view is taken at reset
     n, a = core.num_envs, core.num_drones
     observations: dict[str, list[np.ndarray]] = {}
@@ -51,14 +54,14 @@ def collect_demonstrations(vec_env: Any, teacher: str, episodes: int, gamma: flo
     for episode in range(episodes):
         episode_seed = seed * 1_000_003 + episode
         obs, _ = core.reset(seed=episode_seed)
-        planner.reset(core, seed=episode_seed)
+        planner.reset(view, seed=episode_seed, ground_truth=ground_truth)
         rewards = np.zeros((steps, n * a), np.float64)
         alive = np.zeros((steps, n * a), bool)
         episode_obs: list[dict[str, np.ndarray]] = []
         episode_actions = []
         for t in range(steps):
             alive[t] = np.repeat(~core.episode_over, a)
-            act = planner.act(core, obs)
+            act = planner.act(view, obs)
             flat = vec_env.flatten_obs(obs)
             episode_obs.append(flat)
             episode_actions.append(np.asarray(act, np.float32).reshape(n * a, -1))

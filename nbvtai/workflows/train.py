@@ -17,8 +17,8 @@ from typing import Any
 import numpy as np
 
 from nbvtai.config import TrainConfig, load_config, to_dict
-from nbvtai.policies.baselines import PLANNERS
 from nbvtai.policies.learned import POLICY_SUFFIX, find_run_config, load_policy, read_policy_file, save_policy
+from nbvtai.policies.registry import policy_entry
 from nbvtai.workflows.run_state import (
     BEST_CHECKPOINT,
     EVAL_LOG,
@@ -159,8 +159,8 @@ def train(
     if total_timesteps is not None:
         config.total_timesteps = int(total_timesteps)
     teacher = config.imitation.teacher
-    if teacher is not None and teacher not in PLANNERS:
-        raise ValueError(f"imitation.teacher: unknown planner {teacher!r}; choose one of {', '.join(sorted(PLANNERS))}")
+    if teacher is not None:
+        policy_entry(teacher, "planner", key="imitation.teacher")
     last = out / "checkpoints" / LAST_CHECKPOINT
     earlier = last.with_suffix(".zip")
     if resume and not last.is_file():
