@@ -6,7 +6,7 @@ Run it as ``nbv`` once installed, or as ``python -m cli.main`` from a checkout.
 from __future__ import annotations
 
 # Importing a command module registers its commands on `app` (the order of the imports is that of --help).
-from . import evaluate, experiment, info, preprocess, render, show, table, train  # noqa: F401
+from . import docs, evaluate, experiment, info, preprocess, render, show, table, train  # noqa: F401
 from .app import app
 
 __all__ = ["app"]

@@ -49,6 +49,7 @@ BAD_INPUTS = {
     "plot-training": lambda tmp: ["plot-training", str(tmp / "no_run"), "--out", str(tmp / "t.png")],
     "export-policy": lambda tmp: ["export-policy", str(tmp / "missing.zip"), "--out", str(tmp / "p.zip")],
     "table": lambda tmp: ["table", _bad_report(tmp)],
+    "docs": lambda tmp: ["docs", "--check", "--root", str(tmp)],
 }  # fmt: skip
 
 

@@ -361,7 +361,7 @@ class BatchedNBVEnv:
         no_event = np.zeros((self.num_envs, self.num_drones), bool)
         return self.observations(), self._infos(np.zeros(self.num_envs), no_event, no_event)
 
-    def step(self, actions: np.ndarray | dict[str, np.ndarray]):
+    def step(self, actions: np.ndarray | dict[str, np.ndarray]) -> tuple[dict[str, Any], ...]:
         """Move every drone to its new absolute pose and take one view each.
 
         Args:
@@ -371,8 +371,8 @@ class BatchedNBVEnv:
 
         Returns:
             ``observations, rewards, terminations, truncations, infos``: dicts keyed by agent, every value
-            batched over the N envs. Envs whose episode has ended are frozen (zero reward, the same flags)
-            until they are reset.
+                batched over the N envs. Envs whose episode has ended are frozen (zero reward, the same flags)
+                until they are reset.
         """
         acts = self._parse_actions(actions)
         new_poses, clipped = self.pose_space.to_pose(acts, self.poses, self._orbit_radius())

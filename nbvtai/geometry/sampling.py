@@ -181,8 +181,8 @@ class DistanceField:
 def distance_field_grid(
     cell_m: float = 0.25,
     margin_m: float = 1.0,
-    lo_m=WORKSPACE_LO_M,
-    hi_m=WORKSPACE_HI_M,
+    lo_m: tuple[float, float, float] = WORKSPACE_LO_M,
+    hi_m: tuple[float, float, float] = WORKSPACE_HI_M,
 ) -> tuple[np.ndarray, tuple[int, int, int]]:
     """Origin and shape of a distance-field grid over the workspace plus ``margin_m`` on every side."""
     lo = np.asarray(lo_m, dtype=np.float64) - margin_m
@@ -191,7 +191,13 @@ def distance_field_grid(
     return lo.astype(np.float32), shape  # type: ignore[return-value]
 
 
-def distance_field(mesh: Mesh, cell_m: float = 0.25, margin_m: float = 1.0, lo_m=WORKSPACE_LO_M, hi_m=WORKSPACE_HI_M):
+def distance_field(
+    mesh: Mesh,
+    cell_m: float = 0.25,
+    margin_m: float = 1.0,
+    lo_m: tuple[float, float, float] = WORKSPACE_LO_M,
+    hi_m: tuple[float, float, float] = WORKSPACE_HI_M,
+) -> DistanceField:
     """Unsigned distance field of ``mesh`` over the workspace with Open3D's RaycastingScene.
 
     Args:

@@ -139,8 +139,8 @@ def seen_from_poses(
     points: np.ndarray,
     rays: int = VISIBILITY_RAYS,
     seed: int = 0,
-    pose_lo_m=POSE_LO_M,
-    pose_hi_m=POSE_HI_M,
+    pose_lo_m: tuple[float, float, float] = POSE_LO_M,
+    pose_hi_m: tuple[float, float, float] = POSE_HI_M,
     clearance_m: float = CLEARANCE_M,
 ) -> np.ndarray:
     """(N,) bool: which of the points (N, 3) metres, sampled on ``mesh``, a pose sees (see the module docstring).
