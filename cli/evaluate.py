@@ -8,7 +8,7 @@ import typer
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
-from nbvtai.policies.registry import planner_help, policy_entry
+from nbvtai.policies.registry import planner_help
 from nbvtai.workflows.scale_out import ADDRESS_HELP
 
 from .app import app, console, fail
@@ -100,6 +100,13 @@ def eval_command(
         help="Allow --checkpoint to be an SB3 zip: loading one unpickles it, which can run any code, so only "
         "for a file you trust.",
     ),
+    reuse: bool = typer.Option(
+        False,
+        "--reuse",
+        help="Keep the report at --out if it was made by this same evaluation (the same policy or checkpoint "
+        "content, dataset content, split, views, seeds, scenes, --num-envs, env config and nbvtai source) and "
+        "evaluate nothing; a script's rerun then redoes only what changed.",
+    ),
     ray: str | None = typer.Option(
         None, "--ray", help=ADDRESS_HELP + " Ray actors evaluate batches of scenes; the report is the local one."
     ),
@@ -108,24 +115,34 @@ def eval_command(
     ),
 ) -> None:
     """Evaluate a baseline or a checkpoint on a dataset split: CR curves, AUC, FCR, accuracy, path length."""
-    from nbvtai.data import DatasetError
-    from nbvtai.reporting.reports import write_report
-    from nbvtai.workflows.evaluate import STOCHASTIC_SEEDS, evaluate
+    from nbvtai.data import Dataset, DatasetError
+    from nbvtai.reporting.reports import read_report, write_report
+    from nbvtai.workflows.evaluate import EvalSpec, is_current, plan_evaluation, run_plan
 
     if (policy is None) == (checkpoint is None):
         raise fail("give exactly one of --policy NAME or --checkpoint PATH")
     seed_list = _seeds(seeds)
     options = _policy_options(policy_option or [])
     try:
-        from nbvtai.data import Dataset
-
-        scenes = Dataset(dataset).scenes(split)
+        scenes = None
         if scene_count is not None:
-            scenes = scenes[:scene_count]
-        stochastic = policy is not None and policy_entry(policy, "planner").stochastic
-        total = len(scenes) * (len(seed_list) if seed_list else (len(STOCHASTIC_SEEDS) if stochastic else 1))
+            scenes = tuple(Dataset(dataset).scenes(split)[:scene_count])
+        spec = EvalSpec(
+            dataset=dataset, split=split, views=views, policy=policy or "", checkpoint=checkpoint,
+            policy_options=options, seeds=None if seed_list is None else tuple(seed_list), config=config,
+            num_envs=num_envs, scenes=scenes, trust=trust_checkpoint,
+        )  # fmt: skip
+        plan = plan_evaluation(spec)
+        if reuse and out.is_file():
+            try:
+                kept = read_report(out)
+            except ValueError:
+                kept = None  # unreadable: evaluate again
+            if is_current(kept, plan):
+                console.print(f"{out}: up to date (made by this evaluation); nothing to evaluate")
+                return
         with Progress(
-            TextColumn(f"[bold]eval {policy or checkpoint.name}"),
+            TextColumn(f"[bold]eval {plan.name}"),
             BarColumn(),
             MofNCompleteColumn(),
             TimeElapsedColumn(),
@@ -133,7 +150,7 @@ def eval_command(
             console=console,
             transient=True,
         ) as bar:
-            task = bar.add_task("eval", total=total)
+            task = bar.add_task("eval", total=len(plan.scenes) * len(plan.seeds))
             runner = None
             if ray is not None:
                 from nbvtai.workflows.scale_out import RayBatches, connect
@@ -141,21 +158,11 @@ def eval_command(
                 connect(ray)
                 # Finished batches are kept beside the report until it is written: a rerun runs the rest.
                 runner = RayBatches(ray_workers, journal=out.with_suffix(".batches"))
-            report = evaluate(
-                policy or "",
-                dataset,
-                split=split,
-                views=views,
-                seeds=seed_list,
-                config=config,
-                num_envs=num_envs,
-                checkpoint=checkpoint,
-                scenes=scenes if scene_count is not None else None,
-                on_batch=lambda count: bar.update(task, completed=round(bar.tasks[0].completed + count, 6)),
-                trust=trust_checkpoint,
-                runner=runner,
-                policy_options=options,
-            )
+
+            def on_batch(count: float) -> None:
+                bar.update(task, completed=round(bar.tasks[0].completed + count, 6))
+
+            report = run_plan(plan, on_batch, runner)
     except (DatasetError, ValueError, FileNotFoundError) as error:
         raise fail(str(error)) from error
     json_path, csv_path = write_report(report, out)

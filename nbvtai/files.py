@@ -103,6 +103,18 @@ def provenance() -> dict[str, Any]:
 
 
 @functools.lru_cache(maxsize=1)
+def source_sha256() -> str:
+    """SHA-256 of nbvtai's Python source as imported (every ``.py`` file under the package, by relative path and
+    content), asked once per process: part of an evaluation's key (``EvaluationPlan.key``), so that a
+    report made by other code is made again, with or without a git checkout."""
+    package = Path(nbvtai.__file__).resolve().parent
+    digest = hashlib.sha256()
+    for path in sorted(package.rglob("*.py")):
+        digest.update(path.relative_to(package).as_posix().encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
 def source_commit() -> tuple[str | None, bool | None]:
     """(commit, dirty) of the git checkout the nbvtai package runs from, or (None, None) where there is none.
 

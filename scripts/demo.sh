@@ -10,9 +10,9 @@
 #     exits 1 when either table does not agree with the record.
 #   scripts/demo.sh --record (`make record`): the reports are written into the record itself, RESULTS and
 #     RESULTS_OBJECTS (the README's tables are generated from them); review with `git diff`, then commit.
-# A rerun reuses the dataset (complete scenes are skipped) and every report whose inputs (code, dataset
-# content, config, arguments and any file among them: a policy) are unchanged. Each report's key lies beside
-# it in OUT (demo), or in OUT/record (--record: the record holds reports only); delete a key to recompute.
+# A rerun reuses the dataset (complete scenes are skipped) and every report that records the key of the
+# evaluation it would make (`nbv eval --reuse`: the policy or checkpoint content, the dataset content, the
+# config, the arguments and nbvtai's source); delete a report to recompute it.
 # Settings, environment variables (default): NBV_DATA (data/default), NBV_RECIPE (datasets/default.yaml),
 # NBV_OUT (out/demo), NBV_RESULTS (results), NBV_RESULTS_OBJECTS (RESULTS/objects), NBV_EVAL_CONFIG
 # (configs/eval_cpu.yaml), NBV_POLICY (the shipped GenNBV policy), NBV_LEARNED_BASELINES (the shipped Scan-RL
@@ -56,29 +56,12 @@ preview=()
 [ -f "$OUT/dataset_preview.png" ] || preview=(--preview "$OUT/dataset_preview.png")
 $NBV preprocess --recipe "$RECIPE" --out "$DATA" --workers "$WORKERS" "${preview[@]}"
 
-code_hash="$(find pyproject.toml nbvtai -name "*.py" -o -name pyproject.toml | sort | xargs cat | sha256sum | cut -c1-16)"
-data_hash="$(.venv/bin/python -c 'import sys; from nbvtai.data import Dataset; print(Dataset(sys.argv[1]).content_sha256())' "$DATA")"
-# The evaluation config as loaded (its base files merged in), so that a change to a base is a change too.
-config_settings="$(.venv/bin/python -c 'import json, sys; from nbvtai.config import load_config, to_dict; print(json.dumps(to_dict(load_config(sys.argv[1]))))' "$CONFIG")"
-inputs_hash() {  # code, dataset content, eval config, arguments and any file among them (a checkpoint)
-    {
-        echo "$code_hash"; echo "$data_hash"; echo "$config_settings"; echo "$@"
-        for arg in "$@"; do if [ -f "$arg" ]; then sha256sum "$arg"; fi; done
-    } | sha256sum | cut -c1-16
-}
-evaluate() {  # evaluate DIR SPLIT VIEWS NAME ARGS...: one report, skipped when its inputs are unchanged
+evaluate() {  # evaluate DIR SPLIT VIEWS NAME ARGS...: one report, kept when it records this evaluation's key
     local dir="$1" split="$2" views="$3" name="$4"; shift 4
-    local key; key="$(inputs_hash "$split" "$views" "$@")"
-    local keyfile="$dir/$name.key"
-    [ "$RECORD_MODE" = 0 ] || keyfile="$OUT/record/$split.$name.key"
-    mkdir -p "$dir" "$(dirname "$keyfile")"
-    if [ -f "$dir/$name.json" ] && [ "$(cat "$keyfile" 2>/dev/null)" = "$key" ]; then
-        echo "$name on $split: report up to date ($dir/$name.json)"
-    else
-        $NBV eval "$@" --dataset "$DATA" --split "$split" --views "$views" --config "$CONFIG" --num-envs 25 \
-            --out "$dir/$name.json"
-        echo "$key" > "$keyfile"
-    fi
+    mkdir -p "$dir"
+    # --reuse: a report made by the same evaluation (policy, dataset content, config, nbvtai source...) is kept.
+    $NBV eval "$@" --dataset "$DATA" --split "$split" --views "$views" --config "$CONFIG" --num-envs 25 \
+        --out "$dir/$name.json" --reuse
     reports+=("$dir/$name.json")
 }
 evaluate_split() {  # evaluate_split DIR SPLIT VIEWS: every baseline and the shipped policy, plot, table

@@ -145,3 +145,36 @@ def test_plot_coverage_names_the_camera_of_each_report_when_they_differ(uniform_
     assert "depth 96x96, coverage voxel 0.3 m" in mixed[1] and "cameras differ" in figures[1].axes[0].get_title()
     depth = report["depth_resolution"]
     assert f"depth {depth[0]}x{depth[1]}" in mixed[0]
+
+
+def test_eval_reuse_keeps_a_report_of_the_same_evaluation_and_redoes_another(nbv_dataset, small_config, tmp_path):
+    out = tmp_path / "greedy.json"
+    args = ["eval", "--policy", "greedy-ig", "--dataset", str(nbv_dataset), "--views", "3", "--scenes", "1",
+            "--config", str(small_config), "--out", str(out), "--reuse"]  # fmt: skip
+    result = runner.invoke(app, args)
+    assert result.exit_code == 0, result.output
+    first = read_report(out)
+    assert len(first["evaluation_key_sha256"]) == 64
+    again = runner.invoke(app, args)
+    assert again.exit_code == 0 and "up to date" in again.output
+    assert read_report(out)["wall_time_s"] == first["wall_time_s"]  # the file was left as it was
+    # Another number of views is another evaluation: evaluated again, under another key.
+    other = runner.invoke(app, [*args[:6], "4", *args[7:]])
+    assert other.exit_code == 0 and "up to date" not in other.output, other.output
+    redone = read_report(out)
+    assert redone["views"] == 4 and redone["evaluation_key_sha256"] != first["evaluation_key_sha256"]
+
+
+def test_the_evaluation_key_names_what_the_episodes_depend_on(nbv_dataset, small_config):
+    from dataclasses import replace
+
+    from nbvtai.workflows.evaluate import EvalSpec, plan_evaluation
+
+    spec = EvalSpec(dataset=nbv_dataset, split="test", views=3, policy="greedy-ig", config=small_config, num_envs=2)
+    plan = plan_evaluation(spec)
+    assert plan.key["policy"] == "greedy-ig" and plan.key["views"] == 3 and plan.key["seeds"] == [0]
+    assert plan.key["scenes"] == plan.scenes and plan.key["config"]["camera"]["depth_width"] == 48
+    same = plan_evaluation(replace(spec))
+    assert same.key_sha256 == plan.key_sha256
+    for change in ({"views": 4}, {"seeds": (1,)}, {"num_envs": 1}, {"policy_options": {"azimuths": 8}}):
+        assert plan_evaluation(replace(spec, **change)).key_sha256 != plan.key_sha256, change

@@ -89,7 +89,7 @@ def test_listing_the_policies_imports_no_policy_and_the_cli_help_names_them_all(
 
 def test_the_seeds_of_an_evaluation_follow_stochastic_not_the_name(nbv_dataset):
     from nbvtai.policies.base import Planner
-    from nbvtai.workflows.evaluate import STOCHASTIC_SEEDS, plan_evaluation
+    from nbvtai.workflows.evaluate import STOCHASTIC_SEEDS, EvalSpec, plan_evaluation
 
     class Sampler(Planner):
         name, stochastic = "sampler", True
@@ -97,12 +97,13 @@ def test_the_seeds_of_an_evaluation_follow_stochastic_not_the_name(nbv_dataset):
     class RandomLooking(Planner):
         name = "random-looking"
 
-    arguments = {"dataset": nbv_dataset, "split": "test", "views": 4, "seeds": None, "config": None, "num_envs": 2,
-                 "checkpoint": None, "scenes": None, "trust": False}  # fmt: skip
-    assert plan_evaluation({**arguments, "policy": Sampler()}).seeds == STOCHASTIC_SEEDS == (0, 1, 2, 3, 4)
-    assert plan_evaluation({**arguments, "policy": RandomLooking()}).seeds == (0,)
-    assert plan_evaluation({**arguments, "policy": "random-hemisphere"}).seeds == STOCHASTIC_SEEDS
-    assert plan_evaluation({**arguments, "policy": "greedy-ig"}).seeds == (0,)
+    def seeds(policy):
+        return plan_evaluation(EvalSpec(dataset=nbv_dataset, views=4, policy=policy, num_envs=2)).seeds
+
+    assert seeds(Sampler()) == STOCHASTIC_SEEDS == (0, 1, 2, 3, 4)
+    assert seeds(RandomLooking()) == (0,)
+    assert seeds("random-hemisphere") == STOCHASTIC_SEEDS
+    assert seeds("greedy-ig") == (0,)
 
 
 # ------------------------------------------------------------------------------------ the ground truth

@@ -172,19 +172,18 @@ def test_evaluation_on_ray_actors_gives_the_local_report(built, tmp_path):
 
 
 def test_a_restarted_ray_evaluation_runs_only_its_missing_batches(built, tmp_path):
-    from dataclasses import asdict
+    from dataclasses import asdict, replace
 
     from nbvtai.config import EnvConfig, merge
-    from nbvtai.workflows.evaluate import plan_evaluation
+    from nbvtai.workflows.evaluate import EvalSpec, plan_evaluation
     from nbvtai.workflows.scale_out import RayBatches, ScaleOutError
 
     _, dataset = built
     config = merge(EnvConfig(), {"camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16}})
-    arguments = {
-        "policy": "random-hemisphere", "dataset": dataset, "split": "train", "views": 4, "seeds": [0, 1],
-        "config": config, "num_envs": 2, "checkpoint": None, "scenes": None, "trust": False,
-    }  # fmt: skip
-    plan = plan_evaluation(arguments)
+    spec = EvalSpec(
+        policy="random-hemisphere", dataset=dataset, split="train", views=4, seeds=(0, 1), config=config, num_envs=2
+    )
+    plan = plan_evaluation(spec)
     journal = tmp_path / "r.batches"
     episodes, facts = RayBatches(2, journal=journal)(plan, plan.batches, None)
     files = sorted(journal.glob("batch_*.json"))
@@ -199,7 +198,7 @@ def test_a_restarted_ray_evaluation_runs_only_its_missing_batches(built, tmp_pat
     assert sum(counted) == len(episodes) and again[0].auc == -1.0
     assert [asdict(e) for e in again[1:]] == [asdict(e) for e in episodes[1:]] and facts_again == facts
     # The journal of another evaluation (here: other views) is refused, not mixed in.
-    other = plan_evaluation({**arguments, "views": 5})
+    other = plan_evaluation(replace(spec, views=5))
     with pytest.raises(ScaleOutError, match="r.batches: holds the batches of another evaluation"):
         RayBatches(2, journal=journal)(other, other.batches, None)
 

@@ -40,6 +40,7 @@ def test_train_smoke_checkpoint_eval_and_resume(nbv_dataset, tmp_path, tiny_trai
         assert (run / name).is_file(), name
     summary = yaml.safe_load((run / "summary.yaml").read_text())
     assert summary["steps"] == 128 and summary["eval_split"] == "val"  # TrainConfig's default
+    assert summary["provenance"]["versions"]["stable_baselines3"] and "command" in summary["provenance"]
     assert len((run / "eval.csv").read_text().splitlines()) >= 2
     assert "val AUC" in result.output and "test AUC" not in result.output
     # The periodic evaluations ran on val, and best.safetensors is the checkpoint of the best of them: nbv eval

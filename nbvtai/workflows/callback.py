@@ -18,7 +18,7 @@ from stable_baselines3.common.callbacks import BaseCallback
 from nbvtai.config import TrainConfig
 from nbvtai.metrics import summarize
 from nbvtai.policies.learned import POLICY_SUFFIX, LearnedPolicy
-from nbvtai.workflows.evaluate import run_episodes
+from nbvtai.workflows.evaluate import EvalSpec, plan_env, plan_evaluation, run_plan_batches
 from nbvtai.workflows.run_state import (
     BEST_CHECKPOINT,
     EVAL_LOG,
@@ -27,6 +27,21 @@ from nbvtai.workflows.run_state import (
     save_checkpoint,
     save_training_state,
 )
+
+
+def periodic_evaluation(config: TrainConfig, policy: LearnedPolicy) -> EvalSpec:
+    """The evaluation a run makes every ``eval_every`` steps (and at its end) of the policy it trains: the
+    first ``eval_scenes`` scenes (0: all) of ``eval_split``, ``eval_views`` views, seed 0, with the training
+    env config; its best AUC picks the run's best checkpoint."""
+    scenes = None
+    if config.eval_scenes:
+        from nbvtai.data import Dataset
+
+        scenes = tuple(Dataset(config.dataset).scenes(config.eval_split)[: config.eval_scenes])
+    return EvalSpec(
+        dataset=config.dataset, split=config.eval_split, views=config.eval_views, policy=policy, seeds=(0,),
+        config=config.env, num_envs=config.num_envs, scenes=scenes,
+    )  # fmt: skip
 
 
 class NBVTrainCallback(BaseCallback):
@@ -112,27 +127,11 @@ class NBVTrainCallback(BaseCallback):
         save_checkpoint(self.model, self.config, checkpoints / LAST_CHECKPOINT)
 
     def evaluate(self) -> dict[str, float]:
-        from nbvtai.data import Dataset
-        from nbvtai.envs.registry import make_env
-
         self.last_eval = self.num_timesteps
-        data = Dataset(self.config.dataset)
-        names = data.scenes(self.config.eval_split)
-        if self.config.eval_scenes:
-            names = names[: self.config.eval_scenes]
+        plan = plan_evaluation(periodic_evaluation(self.config, LearnedPolicy(self.model.policy)))
         if self.eval_env is None:
-            self.eval_env = make_env(
-                data,
-                self.config.eval_split,
-                num_envs=min(len(names), self.config.num_envs),
-                config=self.config.env,
-                seed=0,
-                keep_points=True,
-            )
-        episodes, _ = run_episodes(
-            LearnedPolicy(self.model.policy), data, self.config.eval_split, self.config.eval_views, (0,), scenes=names,
-            env=self.eval_env,
-        )  # fmt: skip
+            self.eval_env = plan_env(plan)  # built once: its kernels compile at the first evaluation only
+        episodes, _ = run_plan_batches(plan, plan.batches, self.eval_env)
         summary = summarize(episodes)
         auc, fcr = summary["auc"]["mean"], summary["final_coverage"]["mean"]
         self.logger.record("eval/auc", auc)

@@ -12,9 +12,11 @@ provenance (commit, command line, package versions) and the wall time.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +26,7 @@ from nbvtai.config import EnvConfig, merge, to_dict
 from nbvtai.data import Dataset
 from nbvtai.envs.core import BatchedNBVEnv, resolve_config
 from nbvtai.envs.registry import make_env
-from nbvtai.files import provenance
+from nbvtai.files import file_sha256, provenance, source_sha256
 from nbvtai.metrics import EpisodeMetrics, episode_metrics, summarize
 from nbvtai.policies.base import Planner, policy_inputs
 from nbvtai.policies.learned import LearnedPolicy, load_policy, observation_compatible
@@ -159,12 +161,44 @@ def _episode_end(env: BatchedNBVEnv, k: int, views: int) -> int:
 
 
 @dataclass
-class EvaluationPlan:
-    """What :func:`evaluate` runs, resolved from its arguments; every process of a shared-out evaluation
-    resolves the same plan from the same arguments (``nbvtai.workflows.scale_out``)."""
+class EvalSpec:
+    """One evaluation: which policy, on which scenes, how. The one description every evaluation starts from:
+    ``nbv eval``, an experiment's variants (``nbvtai.workflows.experiment.eval_spec``), the periodic evaluation
+    of ``nbv train`` (``nbvtai.workflows.callback.periodic_evaluation``) and the Ray actors that share one out
+    (``nbvtai.workflows.scale_out``); :func:`plan_evaluation` resolves it."""
 
-    arguments: dict[str, Any]
-    """:func:`evaluate`'s arguments the plan was resolved from (:func:`plan_evaluation`)."""
+    dataset: str | Path
+    """The dataset folder (from ``nbv preprocess``)."""
+    split: str = "test"
+    """The split evaluated (the unseen test split by default)."""
+    views: int = 30
+    """T, views per episode including the fixed first one (30 for houses, 20 for objects)."""
+    policy: str | Planner = ""
+    """A baseline planner's registered name, or a planner object; unused with ``checkpoint``."""
+    checkpoint: str | Path | None = None
+    """A trained policy file (``.safetensors``; an SB3 zip only with ``trust``)."""
+    policy_options: dict[str, Any] = field(default_factory=dict)
+    """Keywords of the baseline planner (``{"beam_width": 64}``); the report's policy name carries them."""
+    seeds: tuple[int, ...] | None = None
+    """The seeds, one episode per scene each; None: :data:`STOCHASTIC_SEEDS` for a stochastic policy, else 0."""
+    config: str | Path | EnvConfig | None = None
+    """The env config of the evaluation (camera, grid, coverage voxel); None: a checkpoint's own, or the
+    default for a baseline."""
+    num_envs: int = 16
+    """Scenes evaluated at once (the batch size)."""
+    scenes: tuple[str, ...] | None = None
+    """A subset of the split's scene names, in the order of the report's episodes; None: all of the split."""
+    trust: bool = False
+    """Allow ``checkpoint`` to be an SB3 zip, whose loading unpickles (and so can run) whatever it holds."""
+
+
+@dataclass
+class EvaluationPlan:
+    """What an :class:`EvalSpec` resolves to: the policy loaded, its seeds, env config, dataset and scenes.
+    Every process of a shared-out evaluation resolves the same plan from the same spec
+    (``nbvtai.workflows.scale_out``)."""
+
+    spec: EvalSpec
     planner: Planner
     name: str
     """The policy's name in the report."""
@@ -177,53 +211,81 @@ class EvaluationPlan:
     @property
     def batches(self) -> list[tuple[int, int]]:
         """Every batch of the evaluation, in the order of its episodes (:func:`evaluation_batches`)."""
-        return evaluation_batches(self.seeds, len(self.scenes), self.arguments["num_envs"])
+        return evaluation_batches(self.seeds, len(self.scenes), self.spec.num_envs)
+
+    @property
+    def key(self) -> dict[str, Any]:
+        """The evaluation key: everything its episodes depend on (the policy, by a baseline's name and options or
+        a checkpoint file's SHA-256; the dataset's content; split, views, seeds, scenes, batch size; the env
+        config; nbvtai's source). A report records it (``evaluation_key_sha256``), ``nbv eval --reuse`` and
+        experiments keep a report of the same key, and a Ray journal refuses batches of another."""
+        checkpoint = self.spec.checkpoint
+        return {
+            "policy": self.name if checkpoint is None else None,
+            "policy_options": dict(self.spec.policy_options),
+            "checkpoint_sha256": None if checkpoint is None else file_sha256(checkpoint),
+            "dataset_content_sha256": self.data.content_sha256(),
+            "split": self.spec.split,
+            "views": int(self.spec.views),
+            "seeds": list(self.seeds),
+            "scenes": list(self.scenes),
+            "num_envs": int(self.spec.num_envs),
+            "config": to_dict(self.env_config),
+            "source_sha256": source_sha256(),
+        }
+
+    @property
+    def key_sha256(self) -> str:
+        """SHA-256 of :attr:`key` (its JSON with sorted keys)."""
+        return hashlib.sha256(json.dumps(self.key, sort_keys=True).encode()).hexdigest()
 
 
 BatchRunner = Callable[
     [EvaluationPlan, Sequence[tuple[int, int]], Callable[[int], None] | None], tuple[list[EpisodeMetrics], dict]
 ]
 """Runs a plan's batches (calling ``on_batch`` with each batch's episode count as it finishes) and returns their
-episodes and facts in the order of the batches: :func:`local_batches` here, ``nbvtai.workflows.scale_out.RayBatches`` on
-a Ray cluster."""
+episodes and facts in the order of the batches: :func:`local_batches` here, ``nbvtai.workflows.scale_out.RayBatches``
+on a Ray cluster."""
 
 
-def plan_evaluation(arguments: dict[str, Any]) -> EvaluationPlan:
-    """Load the policy, its env config and the dataset from :func:`evaluate`'s arguments (a dict by name:
-    ``policy, dataset, split, views, seeds, config, num_envs, checkpoint, scenes, trust``, and optionally
-    ``policy_options``, the keywords of a baseline planner)."""
-    a = arguments
-    env_config = resolve_config(a["config"])
-    options = dict(a.get("policy_options") or {})
-    if options and (a["checkpoint"] is not None or not isinstance(a["policy"], str)):
+def plan_evaluation(spec: EvalSpec) -> EvaluationPlan:
+    """Load the policy, its env config and the dataset an :class:`EvalSpec` names.
+
+    Raises:
+        ValueError: policy options for a checkpoint or a planner object, or an unknown planner or option.
+        FileNotFoundError: a checkpoint without the config of its run, and no env config given.
+    """
+    env_config = resolve_config(spec.config)
+    options = dict(spec.policy_options)
+    if options and (spec.checkpoint is not None or not isinstance(spec.policy, str)):
         raise ValueError("policy options are keywords of a baseline planner named by --policy")
-    if a["checkpoint"] is not None:
-        planner, saved = load_policy(a["checkpoint"], trust=a["trust"])
+    if spec.checkpoint is not None:
+        planner, saved = load_policy(spec.checkpoint, trust=spec.trust)
         if saved is not None:
-            env_config = saved if a["config"] is None else observation_compatible(env_config, saved)
-        elif a["config"] is None:
+            env_config = saved if spec.config is None else observation_compatible(env_config, saved)
+        elif spec.config is None:
             # The policy file does not say which action map (box or orbit) or camera the policy knows.
             raise FileNotFoundError(
-                f"{a['checkpoint']}: no config of its run beside it (<name>.yaml, or config.yaml beside it or one "
+                f"{spec.checkpoint}: no config of its run beside it (<name>.yaml, or config.yaml beside it or one "
                 "folder up); copy the run's config.yaml there, or pass the env config it was trained with"
             )
         name = planner.name
-    elif isinstance(a["policy"], Planner):
-        planner, name = a["policy"], a["policy"].name
+    elif isinstance(spec.policy, Planner):
+        planner, name = spec.policy, spec.policy.name
     else:
-        planner, name = make_planner(a["policy"], **options), policy_label(a["policy"], options)
-    seeds = a["seeds"]
+        planner, name = make_planner(spec.policy, **options), policy_label(spec.policy, options)
+    seeds = spec.seeds
     if seeds is None:
         seeds = STOCHASTIC_SEEDS if planner.stochastic else (0,)
-    data = Dataset(a["dataset"])
+    data = Dataset(spec.dataset)
     return EvaluationPlan(
-        arguments=dict(a),
+        spec=spec,
         planner=planner,
         name=name,
         seeds=tuple(int(s) for s in seeds),
         env_config=env_config,
         data=data,
-        scenes=list(a["scenes"]) if a["scenes"] is not None else data.scenes(a["split"]),
+        scenes=list(spec.scenes) if spec.scenes is not None else data.scenes(spec.split),
     )
 
 
@@ -236,9 +298,9 @@ def policy_label(name: str, options: dict[str, Any]) -> str:
 
 def plan_env(plan: EvaluationPlan, config: EnvConfig | None = None) -> BatchedNBVEnv:
     """The env a plan's batches run in (``config`` instead of the plan's, e.g. on another arch)."""
-    a = plan.arguments
+    spec = plan.spec
     return evaluation_env(
-        plan.planner, plan.data, a["split"], a["views"], config or plan.env_config, a["num_envs"], len(plan.scenes)
+        plan.planner, plan.data, spec.split, spec.views, config or plan.env_config, spec.num_envs, len(plan.scenes)
     )
 
 
@@ -249,9 +311,8 @@ def run_plan_batches(
     on_batch: Callable[[int], None] | None = None,
 ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
     """The episodes and facts of some of a plan's batches, in ``env`` (:func:`plan_env`)."""
-    a = plan.arguments
     return run_episodes(
-        plan.planner, plan.data, a["split"], a["views"], scenes=plan.scenes, on_batch=on_batch, env=env,
+        plan.planner, plan.data, plan.spec.split, plan.spec.views, scenes=plan.scenes, on_batch=on_batch, env=env,
         batches=batches,
     )  # fmt: skip
 
@@ -268,19 +329,19 @@ def evaluation_report(
 ) -> dict[str, Any]:
     """The report of a plan's episodes (in :func:`evaluation_batches` order); ``started`` is the ``time.time()``
     the evaluation began at."""
-    a = plan.arguments
+    spec = plan.spec
     return {
         "report_version": REPORT_VERSION,
         "policy": plan.name,
-        "policy_options": dict(a.get("policy_options") or {}),
-        "checkpoint": None if a["checkpoint"] is None else str(a["checkpoint"]),
+        "policy_options": dict(spec.policy_options),
+        "checkpoint": None if spec.checkpoint is None else str(spec.checkpoint),
         "dataset": str(plan.data.path),
         # The scenes' content and parameters (Dataset.content_sha256), not the manifest file's bytes.
         "dataset_content_sha256": plan.data.content_sha256(),
         # The ground truth coverage and accuracy were scored against ('all' or 'visible'; see nbvtai.reporting.tables).
         "gt": plan.data.gt,
-        "split": a["split"],
-        "views": int(a["views"]),
+        "split": spec.split,
+        "views": int(spec.views),
         "seeds": list(plan.seeds),
         "num_scenes": len(plan.scenes),
         "depth_resolution": [plan.env_config.camera.depth_width, plan.env_config.camera.depth_height],
@@ -289,9 +350,24 @@ def evaluation_report(
         "episodes": [asdict(e) for e in episodes],
         "facts": facts,
         "config": to_dict(plan.env_config),
+        "evaluation_key_sha256": plan.key_sha256,
         "provenance": provenance(),
         "wall_time_s": time.time() - started,
     }
+
+
+def run_plan(
+    plan: EvaluationPlan, on_batch: Callable[[int], None] | None = None, runner: BatchRunner | None = None
+) -> dict[str, Any]:
+    """Run every batch of a plan (here, or with ``runner``: a Ray cluster's ``RayBatches``) into its report."""
+    started = time.time()
+    episodes, facts = (runner or local_batches)(plan, plan.batches, on_batch)
+    return evaluation_report(plan, episodes, facts, started)
+
+
+def is_current(report: dict[str, Any] | None, plan: EvaluationPlan) -> bool:
+    """Whether ``report`` was made by the evaluation ``plan`` describes (its recorded key is the plan's)."""
+    return report is not None and report.get("evaluation_key_sha256") == plan.key_sha256
 
 
 def evaluate(
@@ -309,7 +385,8 @@ def evaluate(
     runner: BatchRunner | None = None,
     policy_options: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
-    """Evaluate a baseline (by name) or a checkpoint on a dataset split; return the report dict.
+    """Evaluate a baseline (by name) or a checkpoint on a dataset split; return the report dict (the arguments
+    are the fields of :class:`EvalSpec`; :func:`plan_evaluation` and :func:`run_plan` are its two steps).
 
     Stochastic planners (``random``, ``random-hemisphere``) default to seeds 0 to 4 (the supplement's protocol,
     :data:`STOCHASTIC_SEEDS`), the others to seed 0.
@@ -319,12 +396,9 @@ def evaluate(
     the same. ``policy_options`` are keywords of the baseline planner (``{"beam_width": 64}``); the report's
     policy name carries them (:func:`policy_label`).
     """
-    started = time.time()
-    arguments = {
-        "policy": policy, "dataset": dataset, "split": split, "views": views, "seeds": seeds, "config": config,
-        "num_envs": num_envs, "checkpoint": checkpoint, "scenes": scenes, "trust": trust,
-        "policy_options": dict(policy_options or {}),
-    }  # fmt: skip
-    plan = plan_evaluation(arguments)
-    episodes, facts = (runner or local_batches)(plan, plan.batches, on_batch)
-    return evaluation_report(plan, episodes, facts, started)
+    spec = EvalSpec(
+        dataset=dataset, split=split, views=views, policy=policy, checkpoint=checkpoint,
+        policy_options=dict(policy_options or {}), seeds=None if seeds is None else tuple(seeds), config=config,
+        num_envs=num_envs, scenes=None if scenes is None else tuple(scenes), trust=trust,
+    )  # fmt: skip
+    return run_plan(plan_evaluation(spec), on_batch, runner)

@@ -10,12 +10,11 @@ import shutil
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import yaml
 
-from nbvtai.config import to_dict
-from nbvtai.files import file_sha256, provenance, write_json_atomically, write_text_atomically
+from nbvtai.files import provenance, write_json_atomically, write_text_atomically
 from nbvtai.workflows.experiment_spec import (
     BUDGET_KEYS,
     PLAN_FILE,
@@ -24,9 +23,11 @@ from nbvtai.workflows.experiment_spec import (
     Experiment,
     ExperimentError,
     Variant,
-    plain_data,
     select,
 )
+
+if TYPE_CHECKING:
+    from nbvtai.workflows.evaluate import EvalSpec
 
 
 def check_data(variants: Sequence[Variant], settings: EvalSettings) -> None:
@@ -162,70 +163,51 @@ def report_path(run: Path, split: str) -> Path:
     return run / f"eval_{split}.json"
 
 
-def _report_key(variant: Variant, run: Path, settings: EvalSettings, split: str) -> dict[str, Any] | None:
-    """What a variant's report on ``split`` is made from; a report recording another key is redone.
-    None while the run has no checkpoint to evaluate."""
-    checkpoint = _checkpoint(run, settings)
-    if not checkpoint.is_file():
-        return None
-    chosen = asdict(settings)
-    chosen.pop("config")
-    return plain_data({
-        "variant": variant.name,
-        "split": split,
-        "checkpoint": checkpoint.name,
-        "checkpoint_sha256": file_sha256(checkpoint),
-        "budget": variant.config.total_timesteps,
-        "trained_steps": trained_steps(run),
-        "eval": chosen,
-        "eval_config": None if variant.eval_config is None else to_dict(variant.eval_config),
-    })  # fmt: skip
+def eval_spec(variant: Variant, run: Path, settings: EvalSettings, split: str) -> EvalSpec:
+    """The evaluation of a variant's checkpoint on ``split`` that the experiment's ``eval:`` settings describe."""
+    from nbvtai.data import Dataset
+    from nbvtai.workflows.evaluate import EvalSpec
+
+    scenes = Dataset(variant.config.dataset).scenes(split)
+    if settings.scenes:
+        scenes = scenes[: settings.scenes]
+    return EvalSpec(
+        dataset=variant.config.dataset, split=split, views=settings.views, checkpoint=_checkpoint(run, settings),
+        seeds=tuple(settings.seeds), config=variant.eval_config, num_envs=settings.num_envs, scenes=tuple(scenes),
+    )  # fmt: skip
 
 
 def current_report(variant: Variant, run: Path, settings: EvalSettings, split: str) -> dict[str, Any] | None:
-    """The variant's report on ``split`` if one exists and was made from its present checkpoint and settings."""
+    """The variant's report on ``split`` if one exists and records the key of the evaluation the settings give
+    now (its checkpoint's content among it: :attr:`nbvtai.workflows.evaluate.EvaluationPlan.key`)."""
     from nbvtai.reporting.reports import read_report
+    from nbvtai.workflows.evaluate import is_current, plan_evaluation
 
     path = report_path(run, split)
-    key = _report_key(variant, run, settings, split)
-    if key is None or not path.is_file():
+    if not _checkpoint(run, settings).is_file() or not path.is_file():
         return None
     try:
         report = read_report(path)
     except ValueError:
         return None  # unreadable: redo it
-    return report if report.get("experiment") == key else None
+    if report.get("policy") != variant.name:
+        return None
+    return report if is_current(report, plan_evaluation(eval_spec(variant, run, settings, split))) else None
 
 
 def evaluate_variant(variant: Variant, run: Path, settings: EvalSettings, split: str) -> tuple[dict[str, Any], bool]:
     """The variant's report on ``split``: the one on disk when current, else a new one (written atomically).
     Returns the report and whether it was made now."""
-    from nbvtai.data import Dataset
     from nbvtai.reporting.reports import write_report
-    from nbvtai.workflows.evaluate import evaluate
+    from nbvtai.workflows.evaluate import plan_evaluation, run_plan
 
     report = current_report(variant, run, settings, split)
     if report is not None:
         return report, False
-    key = _report_key(variant, run, settings, split)
-    if key is None:
+    if not _checkpoint(run, settings).is_file():
         raise FileNotFoundError(f"{_checkpoint(run, settings)}: the variant's run has no such checkpoint")
-    scenes = Dataset(variant.config.dataset).scenes(split)
-    if settings.scenes:
-        scenes = scenes[: settings.scenes]
-    report = evaluate(
-        "",
-        variant.config.dataset,
-        split=split,
-        views=settings.views,
-        seeds=settings.seeds,
-        config=variant.eval_config,
-        num_envs=settings.num_envs,
-        checkpoint=_checkpoint(run, settings),
-        scenes=scenes,
-    )
+    report = run_plan(plan_evaluation(eval_spec(variant, run, settings, split)))
     report["policy"] = variant.name
-    report["experiment"] = key
     write_report(report, report_path(run, split))
     return report, True
 

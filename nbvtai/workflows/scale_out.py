@@ -25,6 +25,7 @@ its batch retried); a scene that fails for its own reasons is listed as failed, 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
@@ -34,10 +35,10 @@ from typing import TYPE_CHECKING, Any
 from nbvtai.data.inputs import SceneJob
 from nbvtai.data.params import ARRAY_FILES, SCENE_FILES, PreprocessParams
 from nbvtai.data.scene import SceneResult, process_scene, remove_leftovers, skip_or_hash
-from nbvtai.files import file_sha256, write_atomically, write_json_atomically, write_text_atomically
+from nbvtai.files import write_atomically, write_json_atomically, write_text_atomically
 
 if TYPE_CHECKING:
-    from nbvtai.workflows.evaluate import EvaluationPlan
+    from nbvtai.workflows.evaluate import EvalSpec, EvaluationPlan
     from nbvtai.workflows.experiment_spec import EvalSettings, Experiment, Variant
 
 ADDRESS_HELP = (
@@ -188,7 +189,7 @@ class RayScenes:
 class EvaluationWorker:
     """A Ray actor's state: its own Taichi runtime, the evaluation's plan and one env, built once."""
 
-    def __init__(self, arguments: dict[str, Any]) -> None:
+    def __init__(self, spec: EvalSpec) -> None:
         import ray
 
         from nbvtai import backend
@@ -197,7 +198,7 @@ class EvaluationWorker:
 
         arch = "cuda" if ray.get_gpu_ids() else "cpu"
         backend.init(arch)
-        self.plan = plan_evaluation(arguments)
+        self.plan = plan_evaluation(spec)
         self.env = plan_env(self.plan, merge(self.plan.env_config, {"arch": arch}))
 
     def run(self, batch: tuple[int, int]) -> tuple[list, dict[str, Any]]:
@@ -209,26 +210,6 @@ class EvaluationWorker:
 
 JOURNAL_PLAN = "plan.json"
 """The file of an evaluation journal that says which evaluation its batches belong to."""
-
-
-def evaluation_key(plan: EvaluationPlan) -> dict[str, Any]:
-    """What an evaluation's batches depend on: the policy (a baseline's name and options, or the checkpoint
-    file's SHA-256), the dataset's content, split, views, seeds, scenes, batch size and the env config."""
-    from nbvtai.config import to_dict
-
-    a = plan.arguments
-    return {
-        "policy": a["policy"] if a["checkpoint"] is None else None,
-        "policy_options": dict(a.get("policy_options") or {}),
-        "checkpoint_sha256": None if a["checkpoint"] is None else file_sha256(a["checkpoint"]),
-        "dataset_sha256": plan.data.content_sha256(),
-        "split": a["split"],
-        "views": int(a["views"]),
-        "seeds": list(plan.seeds),
-        "scenes": list(plan.scenes),
-        "num_envs": int(a["num_envs"]),
-        "config": to_dict(plan.env_config),
-    }
 
 
 class EvaluationJournal:
@@ -299,17 +280,17 @@ class RayBatches:
 
         from nbvtai.config import resolve_config
 
-        a = plan.arguments
-        if not isinstance(a["policy"], str):
+        spec = plan.spec
+        if not isinstance(spec.policy, str):
             raise ValueError("an evaluation on Ray names its policy (a baseline's name or a checkpoint)")
         # The actors open the paths themselves; a config file is read here once and travels as its dataclass.
-        arguments = {
-            **a,
-            "dataset": str(Path(a["dataset"]).resolve()),
-            "config": None if a["config"] is None else resolve_config(a["config"]),
-            "checkpoint": None if a["checkpoint"] is None else str(Path(a["checkpoint"]).resolve()),
-        }
-        journal = None if self.journal is None else EvaluationJournal(self.journal, evaluation_key(plan))
+        shared = dataclasses.replace(
+            spec,
+            dataset=str(Path(spec.dataset).resolve()),
+            config=None if spec.config is None else resolve_config(spec.config),
+            checkpoint=None if spec.checkpoint is None else str(Path(spec.checkpoint).resolve()),
+        )
+        journal = None if self.journal is None else EvaluationJournal(self.journal, plan.key)
         results: dict[int, tuple[list, dict[str, Any]]] = {}
         for k, batch in enumerate(batches):
             stored = None if journal is None else journal.load(batch)
@@ -326,7 +307,7 @@ class RayBatches:
             max_restarts=TASK_RETRIES,
             max_task_retries=TASK_RETRIES,
         )(EvaluationWorker)
-        actors = [actor.remote(arguments) for _ in range(count)] if queue else []
+        actors = [actor.remote(shared) for _ in range(count)] if queue else []
         running: dict[Any, tuple[int, Any]] = {}
 
         def give(worker: Any) -> None:

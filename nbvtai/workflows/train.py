@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from nbvtai.config import TrainConfig, load_config, to_dict
+from nbvtai.files import provenance
 from nbvtai.policies.learned import POLICY_SUFFIX, find_run_config, load_policy, read_policy_file, save_policy
 from nbvtai.policies.registry import policy_entry
 from nbvtai.workflows.run_state import (
@@ -245,7 +246,8 @@ def train(
         "final_eval": final,
         "best_auc": float(callback.best_auc),
     }
-    write_yaml(out / "summary.yaml", summary)
+    # The returned summary is the run's; the file also says how it was made (commit, command, versions).
+    write_yaml(out / "summary.yaml", summary | {"provenance": provenance()})
     return summary
 
 
