@@ -8,15 +8,15 @@ import typer
 
 from .app import EXIT_FAILED, app, console, fail
 
+CHECK_HELP = (
+    "Render into memory only and compare: exit 1 listing every page that differs from its file (with a diff "
+    "excerpt), 0 when all match."
+)
+
 
 @app.command("docs")
 def docs_command(
-    check: bool = typer.Option(
-        False,
-        "--check",
-        help="Render into memory only and compare: exit 1 listing every page that differs from its file (with a "
-        "diff excerpt), 0 when all match.",
-    ),
+    check: bool = typer.Option(False, "--check", help=CHECK_HELP),
     root: Path = typer.Option(
         Path("."), "--root", help="The repository root: templates in results/pages/, pages in docs/studies/."
     ),

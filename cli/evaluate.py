@@ -61,6 +61,13 @@ def summary_table(reports: list[dict], title: str) -> Table:
     return table
 
 
+REUSE_HELP = (
+    "Keep the report at --out if it was made by this same evaluation (the same policy or checkpoint content, "
+    "dataset content, split, views, seeds, scenes, --num-envs, env config and nbvtai source) and evaluate "
+    "nothing; a script's rerun then redoes only what changed."
+)
+
+
 @app.command("eval")
 def eval_command(
     policy: str = typer.Option(
@@ -100,13 +107,7 @@ def eval_command(
         help="Allow --checkpoint to be an SB3 zip: loading one unpickles it, which can run any code, so only "
         "for a file you trust.",
     ),
-    reuse: bool = typer.Option(
-        False,
-        "--reuse",
-        help="Keep the report at --out if it was made by this same evaluation (the same policy or checkpoint "
-        "content, dataset content, split, views, seeds, scenes, --num-envs, env config and nbvtai source) and "
-        "evaluate nothing; a script's rerun then redoes only what changed.",
-    ),
+    reuse: bool = typer.Option(False, "--reuse", help=REUSE_HELP),
     ray: str | None = typer.Option(
         None, "--ray", help=ADDRESS_HELP + " Ray actors evaluate batches of scenes; the report is the local one."
     ),

@@ -86,6 +86,37 @@ def tiny_train_config():
 
 
 @pytest.fixture(scope="session")
+def small_config(tmp_path_factory) -> Path:
+    """An evaluation env config whose camera (48 x 48 depth) and coverage voxel (0.4 m) suit the tiny scenes."""
+    path = tmp_path_factory.mktemp("cfg") / "eval.yaml"
+    path.write_text("camera: {depth_width: 48, depth_height: 48, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n")
+    return path
+
+
+@pytest.fixture(scope="session")
+def uniform_report_of(nbv_dataset, small_config, tmp_path_factory):
+    """``make(views)``: the report path of ``nbv eval --policy uniform-hemisphere`` on the tiny dataset's test
+    split at ``views`` views with :func:`small_config`, run through the CLI once per ``views``."""
+    from typer.testing import CliRunner
+
+    from cli.main import app
+
+    made: dict[int, Path] = {}
+
+    def make(views: int) -> Path:
+        if views not in made:
+            out = tmp_path_factory.mktemp("eval") / "uniform.json"
+            args = ["eval", "--policy", "uniform-hemisphere", "--dataset", str(nbv_dataset), "--views", str(views),
+                    "--out", str(out), "--config", str(small_config)]  # fmt: skip
+            result = CliRunner().invoke(app, args)
+            assert result.exit_code == 0, result.output
+            made[views] = out
+        return made[views]
+
+    return make
+
+
+@pytest.fixture(scope="session")
 def back_face_hits():
     """``hits(mesh, min_found)``: the share of rays from far outside (towards random points of the mesh's box)
     that first hit a triangle from behind, which a closed, outward-wound surface without exposed interior

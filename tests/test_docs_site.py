@@ -94,24 +94,17 @@ def test_grouped_arguments_become_one_item_each():
             "Text after the sections, x, y: kept.",
         ]
     )
-    assert dialect.split_grouped_arguments(docstring).split("\n") == [
-        "Render views.",
-        "",
-        "Args:",
-        "    bank: the scenes.",
-        "    width: image size in pixels.",
-        "    height: image size in pixels.",
-        "    near: z-depth range in metres; hits outside it",
-        "        read as no hit.",
-        "    far: z-depth range in metres; hits outside it",
-        "        read as no hit.",
-        "    rgb: colour too.",
-        "",
-        "Returns:",
-        "    a, b: not arguments, kept as written.",
-        "",
-        "Text after the sections, x, y: kept.",
-    ]
+    # Each grouped line becomes one line per name with the group's text (and its continuation); the rest stays.
+    expected = docstring.replace(
+        "    width, height: image size in pixels.",
+        "    width: image size in pixels.\n    height: image size in pixels.",
+    ).replace(
+        "    near, far: z-depth range in metres; hits outside it\n        read as no hit.",
+        "    near: z-depth range in metres; hits outside it\n        read as no hit.\n"
+        "    far: z-depth range in metres; hits outside it\n        read as no hit.",
+    )
+    assert expected.count("\n") == docstring.count("\n") + 3
+    assert dialect.split_grouped_arguments(docstring) == expected
 
 
 def test_overrides_group_with_stars_and_sphinx_roles_become_code():

@@ -16,22 +16,8 @@ runner = CliRunner()
 
 
 @pytest.fixture(scope="module")
-def small_config(tmp_path_factory):
-    path = tmp_path_factory.mktemp("cfg") / "eval.yaml"
-    path.write_text("camera: {depth_width: 48, depth_height: 48, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n")
-    return path
-
-
-@pytest.fixture(scope="module")
-def uniform_report(nbv_dataset, small_config, tmp_path_factory):
-    out = tmp_path_factory.mktemp("eval") / "uniform.json"
-    result = runner.invoke(
-        app,
-        ["eval", "--policy", "uniform-hemisphere", "--dataset", str(nbv_dataset), "--views", "8",
-         "--out", str(out), "--config", str(small_config)],
-    )  # fmt: skip
-    assert result.exit_code == 0, result.output
-    return out
+def uniform_report(uniform_report_of):
+    return uniform_report_of(8)
 
 
 def test_eval_report_numbers_match_metrics_of_its_curves(uniform_report):

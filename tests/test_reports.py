@@ -161,14 +161,14 @@ def test_provenance_has_no_commit_outside_a_checkout_or_without_git(monkeypatch,
 def test_an_evaluation_report_records_its_provenance_and_the_datasets_content(tmp_path, monkeypatch):
     from nbvtai.config import EnvConfig
     from nbvtai.data import Dataset, preprocess
-    from nbvtai.workflows.evaluate import EvaluationPlan, evaluation_report
+    from nbvtai.workflows.evaluate import EvalSpec, EvaluationPlan, evaluation_report
 
     preprocess([], tmp_path / "data", procedural_count=1, points=600, sampler="blue-noise", sdf_cell=1.0,
                progress=False)  # fmt: skip
     data = Dataset(tmp_path / "data")
     plan = EvaluationPlan(
-        {"checkpoint": None, "split": "train", "views": VIEWS, "num_envs": 1}, None, "uniform-hemisphere", (0,),
-        EnvConfig(), data, data.scenes(),
+        EvalSpec(data.path, split="train", views=VIEWS, num_envs=1), None, "uniform-hemisphere", (0,), EnvConfig(),
+        data, data.scenes(),
     )  # fmt: skip
     poses = np.zeros((VIEWS, 1, 5), np.float32)
     episode = episode_metrics([0.2, 0.4, 0.6], VIEWS, poses, scene=data.scenes()[0], seed=0)
@@ -176,7 +176,8 @@ def test_an_evaluation_report_records_its_provenance_and_the_datasets_content(tm
     report = evaluation_report(plan, [episode], {}, time.time())
     assert report["provenance"]["command"] == "nbv eval --policy uniform-hemisphere"
     assert report["provenance"]["versions"]["nbvtai"] == nbvtai.__version__ and "code_version" not in report
-    assert report["dataset_content_sha256"] == data.content_sha256()
+    assert report["dataset_content_sha256"] == data.content_sha256() == plan.key["dataset_content_sha256"]
+    assert report["evaluation_key_sha256"] == plan.key_sha256
     json_path, _ = write_report(report, tmp_path / "uniform-hemisphere.json")
     back = read_report(json_path)
     assert back["provenance"] == report["provenance"] and back["episodes"][0]["coverage_curve"] == [0.2, 0.4, 0.6]

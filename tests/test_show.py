@@ -19,18 +19,8 @@ VIEWS = 6
 
 
 @pytest.fixture(scope="module")
-def uniform_report(nbv_dataset, tmp_path_factory):
-    folder = tmp_path_factory.mktemp("show")
-    config = folder / "eval.yaml"
-    config.write_text("camera: {depth_width: 48, depth_height: 48, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n")
-    out = folder / "uniform.json"
-    result = runner.invoke(
-        app,
-        ["eval", "--policy", "uniform-hemisphere", "--dataset", str(nbv_dataset), "--views", str(VIEWS),
-         "--out", str(out), "--config", str(config)],
-    )  # fmt: skip
-    assert result.exit_code == 0, result.output
-    return out
+def uniform_report(uniform_report_of):
+    return uniform_report_of(VIEWS)
 
 
 def test_report_records_the_poses_the_env_flew(uniform_report):

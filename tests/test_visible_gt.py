@@ -175,7 +175,7 @@ def test_a_dataset_built_before_the_gt_key_reads_as_all_and_is_not_stale(tmp_pat
 def test_the_evaluation_report_records_the_datasets_gt(tmp_path):
     from nbvtai.config import EnvConfig
     from nbvtai.metrics import EpisodeMetrics
-    from nbvtai.workflows.evaluate import EvaluationPlan, evaluation_report
+    from nbvtai.workflows.evaluate import EvalSpec, EvaluationPlan, evaluation_report
 
     preprocess([], tmp_path / "visible", procedural_count=1, gt="visible", **FAST)
     for kind in ("visible", "all"):
@@ -183,8 +183,8 @@ def test_the_evaluation_report_records_the_datasets_gt(tmp_path):
             preprocess([], tmp_path / "all", procedural_count=1, **FAST)
         data = Dataset(tmp_path / kind)
         plan = EvaluationPlan(
-            {"checkpoint": None, "split": "train", "views": 2, "num_envs": 1}, None, "uniform-hemisphere", (0,),
-            EnvConfig(), data, data.scenes(),
+            EvalSpec(data.path, split="train", views=2, num_envs=1), None, "uniform-hemisphere", (0,), EnvConfig(),
+            data, data.scenes(),
         )  # fmt: skip
         episode = EpisodeMetrics(0.5, 0.6, 0.1, 0.01, 10.0, 0, 2, data.scenes()[0], 0, [0.4, 0.6])
         assert evaluation_report(plan, [episode], {}, 0.0)["gt"] == kind

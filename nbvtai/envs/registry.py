@@ -14,12 +14,11 @@ another ending); registered under a name, it is chosen by an env config's ``task
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Callable
-from pathlib import Path
 from typing import Any, TypeVar
 
 from nbvtai.config import EnvConfig, resolve_config
-from nbvtai.data import Dataset
 from nbvtai.envs.core import BatchedNBVEnv
 
 EnvClass = TypeVar("EnvClass", bound=type[BatchedNBVEnv])
@@ -61,17 +60,12 @@ def task_class(name: str) -> type[BatchedNBVEnv]:
     return _TASKS[name]
 
 
-def make_env(
-    dataset: str | Path | Dataset,
-    split: str = "train",
-    num_envs: int = 16,
-    num_drones: int = 1,
-    config: str | Path | EnvConfig | None = None,
-    seed: int | None = 0,
-    **kwargs: Any,
-) -> BatchedNBVEnv:
-    """The env of the config's task (``config.task``), built with these arguments (as for :class:`BatchedNBVEnv`:
-    ``scenes``, ``keep_points`` and keyword overrides such as ``depth_size=64`` go in ``kwargs``)."""
-    scenes, keep_points = kwargs.pop("scenes", None), kwargs.pop("keep_points", False)
-    cfg = resolve_config(config, **kwargs)
-    return task_class(cfg.task)(dataset, split, num_envs, num_drones, cfg, seed, scenes=scenes, keep_points=keep_points)
+def make_env(*args: Any, **kwargs: Any) -> BatchedNBVEnv:
+    """The env of its config's task (``config.task``), built from :class:`BatchedNBVEnv`'s arguments (dataset,
+    split, num_envs, num_drones, config, seed, scenes, keep_points and keyword overrides such as
+    ``depth_size=64``), which every task class takes."""
+    bound = inspect.signature(BatchedNBVEnv).bind(*args, **kwargs)
+    # The overrides are folded into the config once, so the task is read from the config the env will have.
+    config = resolve_config(bound.arguments.get("config"), **bound.arguments.pop("overrides", {}))
+    bound.arguments["config"] = config
+    return task_class(config.task)(*bound.args, **bound.kwargs)

@@ -78,6 +78,18 @@ class GroundTruth:
         return self._coverage.observed_voxels()
 
 
+class _EnvAttribute:
+    """A read-only attribute of :class:`PolicyEnv` that reads the env's attribute of the same name, live."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+
+    def __get__(self, view: PolicyEnv | None, owner: type | None = None) -> Any:
+        if view is None:
+            return self
+        return getattr(view._PolicyEnv__env, self.name)
+
+
 class PolicyEnv:
     """The env as a policy sees it: a live view of a :class:`nbvtai.envs.BatchedNBVEnv` with what a drone
     and its own map know, and nothing of the ground truth.
@@ -104,65 +116,30 @@ class PolicyEnv:
             "planners only, at reset (ground_truth=)"
         )
 
-    @property
-    def num_envs(self) -> int:
-        """N, envs stepped together."""
-        return self.__env.num_envs
-
-    @property
-    def num_drones(self) -> int:
-        """A, drones per env."""
-        return self.__env.num_drones
-
-    @property
-    def possible_agents(self) -> list[str]:
-        """The drones' agent names."""
-        return self.__env.possible_agents
-
-    @property
-    def config(self) -> EnvConfig:
-        """The env's settings (camera, grid, action map...)."""
-        return self.__env.config
-
-    @property
-    def max_steps(self) -> int:
-        """Views per episode."""
-        return self.__env.max_steps
-
-    @property
-    def poses(self) -> np.ndarray:
-        """(N, A, 5) the drones' current poses, radians."""
-        return self.__env.poses
-
-    @property
-    def scene_ids(self) -> np.ndarray:
-        """(N,) the scene of each env (index into the env's scenes)."""
-        return self.__env.scene_ids
-
-    @property
-    def step_count(self) -> np.ndarray:
-        """(N,) views taken in each env's episode."""
-        return self.__env.step_count
-
-    @property
-    def pose_space(self) -> PoseSpace:
-        """The action map and its pose bounds."""
-        return self.__env.pose_space
-
-    @property
-    def occupancy(self) -> OccupancyGrid:
-        """The envs' occupancy grids, built from the views taken so far."""
-        return self.__env.occupancy
-
-    @property
-    def last_frame(self) -> dict[str, Any] | None:
-        """The renderer's output of the latest views (depth, hit kind, gray...)."""
-        return self.__env.last_frame
-
-    @property
-    def scene_bounds(self) -> np.ndarray:
-        """(K, 2, 3) bounding box of every scene's building, metres."""
-        return self.__env.scene_bounds
+    num_envs: int = _EnvAttribute()
+    """N, envs stepped together."""
+    num_drones: int = _EnvAttribute()
+    """A, drones per env."""
+    possible_agents: list[str] = _EnvAttribute()
+    """The drones' agent names."""
+    config: EnvConfig = _EnvAttribute()
+    """The env's settings (camera, grid, action map...)."""
+    max_steps: int = _EnvAttribute()
+    """Views per episode."""
+    poses: np.ndarray = _EnvAttribute()
+    """(N, A, 5) the drones' current poses, radians."""
+    scene_ids: np.ndarray = _EnvAttribute()
+    """(N,) the scene of each env (index into the env's scenes)."""
+    step_count: np.ndarray = _EnvAttribute()
+    """(N,) views taken in each env's episode."""
+    pose_space: PoseSpace = _EnvAttribute()
+    """The action map and its pose bounds."""
+    occupancy: OccupancyGrid = _EnvAttribute()
+    """The envs' occupancy grids, built from the views taken so far."""
+    last_frame: dict[str, Any] | None = _EnvAttribute()
+    """The renderer's output of the latest views (depth, hit kind, gray...)."""
+    scene_bounds: np.ndarray = _EnvAttribute()
+    """(K, 2, 3) bounding box of every scene's building, metres."""
 
     def observation_space(self, agent: str | None = None) -> spaces.Dict:
         """The observation space of one drone (unbatched)."""
