@@ -1,10 +1,11 @@
-"""``nbv preprocess``: mesh files, procedural houses or a recipe -> a dataset folder (see nbvtai.data)."""
+"""``nbv preprocess``: mesh files, procedural scenes or a recipe -> a dataset folder (see nbvtai.data)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 from rich.table import Table
 
 from nbvtai.data.params import PreprocessParams
@@ -27,20 +28,28 @@ def _size(text: str) -> tuple[float, float, float]:
     return parts[0], parts[1], parts[2]
 
 
+def _printable(text: str) -> str:
+    """``text`` with the bytes of a file name that is not UTF-8 (surrogate escapes) written as ``\\xNN``: the
+    console cannot encode them, and the name must still be recognisable."""
+    return text.encode("utf-8", "backslashreplace").decode("utf-8")
+
+
 def _summary(report) -> None:
-    table = Table(title=f"preprocess: {report.out_dir}")
+    table = Table(title=_printable(f"preprocess: {report.out_dir}"))
     for column in ("done", "skipped", "failed", "time"):
         table.add_column(column, justify="right")
     table.add_row(
         str(report.count("done")), str(report.count("skipped")), str(report.count("failed")), f"{report.seconds:.1f} s"
     )
     console.print(table)
+    for warning in report.warnings:  # one line each, never wrapped, printed as it is (paths may hold brackets)
+        console.print(f"[yellow]warning:[/yellow] {escape(_printable(warning))}", soft_wrap=True, highlight=False)
     if report.failed:
         failed = Table(title="failed inputs", show_lines=False)
         failed.add_column("scene")
         failed.add_column("reason")
         for result in report.failed:
-            failed.add_row(result.name, result.reason)
+            failed.add_row(result.name, _printable(result.reason))
         console.print(failed)
 
 
@@ -53,7 +62,9 @@ def preprocess(
         None, help="With --recipe: the folder of your download of the recipe's dataset (datasets/houses3k.yaml)."
     ),
     procedural: str | None = typer.Option(
-        None, help="Add procedural scenes: 'houses', or 'objects' (towers, arches, shelving, blobs, rings, ...)."
+        None,
+        help="Add procedural scenes: 'houses', 'objects' (towers, arches, shelving, blobs, rings, ...), or 'shapes' "
+        "(random unions and differences of primitives, for training only: train and val, the test share to train).",
     ),
     count: int = typer.Option(
         0, help="Number of procedural scenes (the --split test share from unseen families/categories, val from seen)."
@@ -124,9 +135,9 @@ def preprocess(
                 procedural_kind=procedural or "houses",
             )
     except data.PreprocessError as error:
-        raise fail(str(error), EXIT_FAILED) from error
+        raise fail(_printable(str(error)), EXIT_FAILED) from error
     except (data.DatasetError, ValueError) as error:
-        raise fail(str(error)) from error
+        raise fail(_printable(str(error))) from error
     _summary(report)
     if preview is not None:
         from nbvtai.reporting.preview import write_preview

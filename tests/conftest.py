@@ -116,6 +116,29 @@ def uniform_report_of(nbv_dataset, small_config, tmp_path_factory):
     return make
 
 
+PROCEDURAL_CLI_ARGS = [
+    "--count", "3", "--points", "1000", "--sampler", "blue-noise", "--sdf-cell", "1.0", "--no-progress",
+]  # fmt: skip
+"""``nbv preprocess`` options of a quick procedural build: 3 scenes, 1000 GT points, 1 m distance-field cells."""
+
+
+@pytest.fixture(scope="session")
+def procedural_cli():
+    """``build(kind, out)``: ``nbv preprocess --procedural KIND`` with :data:`PROCEDURAL_CLI_ARGS` through the
+    CLI into ``out``; asserts it succeeded and returns the CLI's result (a rerun is another call)."""
+    from typer.testing import CliRunner
+
+    from cli.main import app
+
+    def build(kind: str, out: Path):
+        args = ["preprocess", "--procedural", kind, "--out", str(out), *PROCEDURAL_CLI_ARGS]
+        result = CliRunner().invoke(app, args)
+        assert result.exit_code == 0, result.output
+        return result
+
+    return build
+
+
 @pytest.fixture(scope="session")
 def back_face_hits():
     """``hits(mesh, min_found)``: the share of rays from far outside (towards random points of the mesh's box)

@@ -232,17 +232,12 @@ def test_preprocess_file_jobs_names_and_globs(mesh_folder):
         file_jobs([str(mesh_folder / "nothing_here.obj")])
 
 
-def test_cli_preprocess_procedural_smoke(tmp_path):
+def test_cli_preprocess_procedural_smoke(tmp_path, procedural_cli):
     out = tmp_path / "houses"
-    args = ["preprocess", "--procedural", "houses", "--count", "3", "--out", str(out), "--points", "1000"]
-    args += ["--sampler", "blue-noise", "--sdf-cell", "1.0", "--no-progress"]
-    result = CliRunner().invoke(app, args)
-    assert result.exit_code == 0, result.output
-    assert "done" in result.output
+    assert "done" in procedural_cli("houses", out).output
     data = Dataset(out)
     assert len(data.scenes()) == 3 and set(data.splits) == {"train", "test"}
-    result = CliRunner().invoke(app, args)
-    assert result.exit_code == 0 and "3 │" in result.output  # three skipped
+    assert "3 │" in procedural_cli("houses", out).output  # three skipped
 
 
 def test_cli_preprocess_bad_input_exit_code(tmp_path):

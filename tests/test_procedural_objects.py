@@ -183,12 +183,9 @@ def test_recipe_objects_test_split_must_be_a_name(tmp_path):
         recipe_jobs(load_recipe(recipe), recipe)
 
 
-def test_cli_preprocess_procedural_objects(tmp_path):
+def test_cli_preprocess_procedural_objects(tmp_path, procedural_cli):
     out = tmp_path / "objects"
-    args = ["preprocess", "--procedural", "objects", "--count", "3", "--out", str(out), "--points", "1000"]
-    args += ["--sampler", "blue-noise", "--sdf-cell", "1.0", "--no-progress"]
-    result = CliRunner().invoke(app, args)
-    assert result.exit_code == 0, result.output
+    procedural_cli("objects", out)
     data = Dataset(out)
     assert len(data.scenes()) == 3 and set(data.splits) == {"train", "test"}
     assert all(name.startswith("object_") for name in data.scenes())

@@ -2,7 +2,7 @@
 
 - :mod:`~nbvtai.data.params`: the folder format, the errors and :class:`PreprocessParams` (every default);
 - :mod:`~nbvtai.data.splits`: split fractions and the hash split of a scene;
-- :mod:`~nbvtai.data.inputs`: mesh files, procedural houses and procedural objects as scene jobs;
+- :mod:`~nbvtai.data.inputs`: mesh files, procedural houses, objects and random shapes as scene jobs;
 - :mod:`~nbvtai.data.downloads`: the files of a downloaded dataset (Houses3K, OmniObject3D) by split;
 - :mod:`~nbvtai.data.scene`: one scene's folder, written atomically;
 - :mod:`~nbvtai.data.pipeline`: all scenes in parallel, the manifest, :func:`preprocess`;
@@ -23,7 +23,15 @@ from nbvtai.data.params import (
     PreprocessParams,
 )
 from nbvtai.data.pipeline import PreprocessReport, SceneRunner, local_scenes, preprocess, run_jobs, write_manifest
-from nbvtai.data.recipes import ObjectsRecipe, ProceduralRecipe, Recipe, build_recipe, load_recipe, recipe_jobs
+from nbvtai.data.recipes import (
+    ObjectsRecipe,
+    ProceduralRecipe,
+    Recipe,
+    ShapesRecipe,
+    build_recipe,
+    load_recipe,
+    recipe_jobs,
+)
 from nbvtai.data.scene import SceneResult, array_file_sha256, process_scene, scene_is_complete
 from nbvtai.data.splits import DEFAULT_SPLIT, hash_split, parse_split
 
@@ -44,6 +52,7 @@ __all__ = [
     "ProceduralRecipe",
     "Recipe",
     "SceneJob",
+    "ShapesRecipe",
     "SceneResult",
     "SceneRunner",
     "array_file_sha256",

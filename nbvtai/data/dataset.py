@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import hashlib
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
+from nbvtai.data.inputs import is_scene_name
 from nbvtai.data.params import (
     ARRAY_FILES,
     FORMAT_VERSION,
@@ -21,6 +23,10 @@ from nbvtai.data.scene import recorded_sha256
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M
 from nbvtai.geometry.mesh import Mesh, load_mesh
 from nbvtai.geometry.sampling import voxelize
+
+_Read = TypeVar("_Read")
+REBUILD_HINT = "rerun nbv preprocess to rebuild the scene"
+"""What a message about a scene's missing or broken file tells the user to do (a rerun rebuilds such a scene)."""
 
 
 class Dataset:
@@ -39,14 +45,19 @@ class Dataset:
         self.path = Path(path)
         if not self.path.is_dir():
             raise DatasetError(f"{self.path}: no such dataset folder (build one with `nbv preprocess`)")
-        manifest = read_json(self.path / "manifest.json")
+        manifest_path = self.path / "manifest.json"
+        if not manifest_path.is_file():
+            raise DatasetError(f"{manifest_path}: missing (is preprocessing finished? rerun nbv preprocess)")
+        manifest = read_json(manifest_path)
         if not isinstance(manifest, dict):
-            raise DatasetError(f"{self.path}: no readable manifest.json (is preprocessing finished? rerun it)")
+            raise DatasetError(f"{manifest_path}: unreadable or not JSON (rerun nbv preprocess to rewrite it)")
         if manifest.get("format_version") != FORMAT_VERSION:
             raise DatasetError(
                 f"{self.path}: dataset format {manifest.get('format_version')} is not {FORMAT_VERSION}; rerun it"
             )
+        _check_scene_names(manifest_path, manifest)
         self.manifest: dict[str, Any] = manifest
+        self._root = self.path.resolve()
         self._content_sha256: str | None = None
 
     @property
@@ -79,22 +90,51 @@ class Dataset:
             raise DatasetError(f"{self.path}: no scene {name!r} in the manifest")
         return self.path / name
 
+    def _scene_file(self, name: str, file: str) -> Path:
+        """The path of a scene's file, refused when it is missing or (through a symlink of the file or of the
+        scene's folder) lies outside the dataset folder: a dataset from elsewhere must not read other files."""
+        path = self._scene_dir(name) / file
+        try:
+            target = path.resolve()
+        except (OSError, RuntimeError) as error:  # a symlink loop
+            raise DatasetError(f"{path}: cannot be resolved ({error}); refused") from error
+        if not target.is_relative_to(self._root):
+            raise DatasetError(f"{path}: a symlink to {target}, outside the dataset {self._root}; refused")
+        if not path.is_file():
+            raise DatasetError(f"{path}: missing (scene {name!r}); {REBUILD_HINT}")
+        return path
+
+    def _read(self, name: str, file: str, read: Callable[[Path], _Read]) -> _Read:
+        """``read(path)`` of a scene's file, any failure as one DatasetError naming the file and the scene."""
+        path = self._scene_file(name, file)
+        try:
+            return read(path)
+        except DatasetError:
+            raise
+        except Exception as error:  # numpy, zipfile and the mesh reader raise many kinds on a damaged file
+            text = str(error).strip().splitlines()[0] if str(error).strip() else ""
+            reason = f"{type(error).__name__}: {text}" if text else type(error).__name__
+            raise DatasetError(f"{path}: unreadable (scene {name!r}, {reason}); {REBUILD_HINT}") from error
+
     def meta(self, name: str) -> dict[str, Any]:
         """The scene's meta.json."""
-        meta = read_json(self._scene_dir(name) / "meta.json")
+        path = self._scene_file(name, "meta.json")
+        meta = read_json(path)
         if not isinstance(meta, dict):
-            raise DatasetError(f"{self.path / name}: missing or unreadable meta.json (rerun preprocess)")
+            raise DatasetError(f"{path}: unreadable or not JSON (scene {name!r}); {REBUILD_HINT}")
+        if "name" in meta and not is_scene_name(meta["name"]):
+            raise DatasetError(f"{path}: scene name {meta['name']!r} is not a plain folder name; refused")
         return meta
 
     def load_mesh(self, name: str) -> Mesh:
         """The cleaned, rescaled mesh (metres, base on z = 0)."""
-        mesh = load_mesh(self._scene_dir(name) / "mesh.npz", normalize=False)
+        mesh = self._read(name, "mesh.npz", lambda path: load_mesh(path, normalize=False))
         mesh.name = name
         return mesh
 
     def gt_points(self, name: str) -> np.ndarray:
         """(N, 3) float32 ground-truth surface points in metres."""
-        return np.load(self._scene_dir(name) / "gt_points.npy", allow_pickle=False)
+        return self._read(name, "gt_points.npy", lambda path: np.load(path, allow_pickle=False))
 
     def gt_voxels(self, name: str) -> tuple[np.ndarray, np.ndarray, float]:
         """Ground-truth voxel keys (K, 3) int32, the lattice origin (3,) metres, and the voxel size in metres.
@@ -107,14 +147,20 @@ class Dataset:
 
     def sdf(self, name: str) -> tuple[np.ndarray, np.ndarray, float]:
         """Distance field: values (X, Y, Z) float32 metres at cell centres, origin (3,) metres, cell size metres."""
-        with np.load(self._scene_dir(name) / "sdf.npz", allow_pickle=False) as data:
-            return data["distance"].astype(np.float32), data["origin"].astype(np.float32), float(data["cell_m"])
+
+        def read(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
+            with np.load(path, allow_pickle=False) as data:
+                return data["distance"].astype(np.float32), data["origin"].astype(np.float32), float(data["cell_m"])
+
+        return self._read(name, "sdf.npz", read)
 
     def array_sha256(self, name: str) -> dict[str, str]:
         """Content hash of each of the scene's array files (see :func:`nbvtai.data.scene.array_file_sha256`)."""
-        scene_dir = self._scene_dir(name)
         records = self.meta(name).get("arrays") or {}
-        return {file: recorded_sha256(scene_dir / file, records.get(file)) for file in ARRAY_FILES}
+        return {
+            file: self._read(name, file, lambda path, file=file: recorded_sha256(path, records.get(file)))
+            for file in ARRAY_FILES
+        }
 
     def content_sha256(self) -> str:
         """SHA-256 of what the dataset holds: format, parameters, splits and every scene's array hashes.
@@ -138,3 +184,21 @@ class Dataset:
     def __repr__(self) -> str:
         counts = ", ".join(f"{k}: {len(v)}" for k, v in self.manifest["splits"].items())
         return f"Dataset({str(self.path)!r}, {counts})"
+
+
+def _check_scene_names(manifest_path: Path, manifest: dict[str, Any]) -> None:
+    """Refuse a manifest whose scenes or splits are not what :func:`nbvtai.data.preprocess` writes, or name a scene
+    by anything but a plain folder name: scene names are joined to the dataset's path, so '..' or '/' would
+    reach files outside it."""
+    scenes, splits = manifest.get("scenes"), manifest.get("splits")
+    if not isinstance(scenes, dict) or not isinstance(splits, dict):
+        raise DatasetError(f"{manifest_path}: no 'scenes' and 'splits' tables (rerun nbv preprocess to rewrite it)")
+    for split, names in splits.items():
+        if not isinstance(names, list):
+            raise DatasetError(f"{manifest_path}: split {split!r} is not a list of scene names")
+    for name in [*scenes, *(name for names in splits.values() for name in names)]:
+        if not is_scene_name(name):
+            raise DatasetError(
+                f"{manifest_path}: scene name {name!r} is not a plain folder name (letters, digits, '-', '_', '.'); "
+                "refused"
+            )

@@ -1,4 +1,5 @@
-"""Inputs of a preprocessing run: mesh files found on disk, procedural houses and objects, each a :class:`SceneJob`."""
+"""Inputs of a preprocessing run: mesh files found on disk, procedural houses, objects and random shapes, each a
+:class:`SceneJob`."""
 
 from __future__ import annotations
 
@@ -22,7 +23,7 @@ class SceneJob:
     name: str
     split: str
     path: str | None = None
-    spec: procedural.BuildingSpec | procedural.ObjectSpec | None = None
+    spec: procedural.BuildingSpec | procedural.ObjectSpec | procedural.ShapeSpec | None = None
 
     @property
     def source(self) -> str:
@@ -40,6 +41,12 @@ class SceneJob:
 def scene_name(text: str) -> str:
     """A scene (folder) name from a file's name: letters, digits, '-', '_' and '.'; anything else becomes '_'."""
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in text)
+
+
+def is_scene_name(text: str) -> bool:
+    """Whether ``text`` is a scene name :func:`scene_name` could give, other than '.' or '..': a plain folder name
+    (no path separator), so that a dataset's folder joined with it stays inside the dataset."""
+    return isinstance(text, str) and bool(text) and scene_name(text) == text and set(text) != {"."}
 
 
 def find_mesh_files(inputs: Iterable[str | Path]) -> list[tuple[Path, Path]]:
@@ -85,8 +92,9 @@ def file_jobs(inputs: Iterable[str | Path], split: str | None = DEFAULT_SPLIT, s
     return jobs
 
 
-PROCEDURAL_KINDS = ("houses", "objects")
-"""The procedural generators: houses (families of buildings) and objects (categories of other shapes)."""
+PROCEDURAL_KINDS = ("houses", "objects", "shapes")
+"""The procedural generators: houses (families of buildings), objects (categories of other shapes) and random
+shapes (unions and differences of primitives, for training only)."""
 
 
 def procedural_jobs(
@@ -100,7 +108,15 @@ def procedural_jobs(
     seeds) are the same whatever ``val`` is: adding a validation split to a dataset leaves its training
     and test scenes as they were. Houses and objects have names (``house_...``, ``object_...``) and seed
     streams of their own, so adding objects leaves every house as it was.
+
+    Random shapes (``shape_random_...``) are for training only: ``train`` and ``val`` of them, never a test
+    split (a shape has no family or category to hold out).
     """
+    if kind == "shapes":
+        if test:
+            raise DatasetError(f"procedural shapes are for train and val only, not a test split (asked for {test})")
+        drawn = procedural.shape_specs(train + val, seed)
+        return [SceneJob(s.name, "train" if i < train else "val", spec=s) for i, s in enumerate(drawn)]
     if kind == "houses":
         specs, seen, unseen = procedural.house_specs, procedural.TRAIN_FAMILIES, procedural.TEST_FAMILIES
     elif kind == "objects":

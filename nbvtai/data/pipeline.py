@@ -58,6 +58,11 @@ class PreprocessReport:
         """The failed scenes, with their reasons."""
         return [r for r in self.results if r.status == "failed"]
 
+    @property
+    def warnings(self) -> list[str]:
+        """What loading the inputs of the scenes built left out, one line each naming the file."""
+        return [warning for r in self.results for warning in r.warnings]
+
 
 SceneRunner = Callable[[Sequence[SceneJob], Path, PreprocessParams], Iterator[SceneResult]]
 """Runs scene jobs into a dataset folder and yields each result as its scene is complete on disk, in any order;
@@ -244,9 +249,10 @@ def preprocess(
         gt: the ground truth, 'all' (every sampled point) or 'visible' (only those a pose of the workspace sees).
         visibility_rays: directions tried from each point by the visibility test of ``gt='visible'``.
         progress: show a progress bar.
-        procedural_count: number of procedural houses (or objects) to add.
+        procedural_count: number of procedural houses (objects, shapes) to add.
         scenes: where the scenes run (default: ``workers`` local processes; see :func:`run_jobs`).
-        procedural_kind: 'houses' or 'objects' (see :func:`procedural_jobs`).
+        procedural_kind: 'houses', 'objects' or 'shapes' (see :func:`procedural_jobs`; shapes are for training
+            only, the split's test share goes to train).
     """
     params = PreprocessParams(
         up_axis=up_axis,
@@ -263,6 +269,8 @@ def preprocess(
     if procedural_count:
         fractions = parse_split(split or DEFAULT_SPLIT)
         test = int(round(procedural_count * fractions.get("test", 0.0)))
+        if procedural_kind == "shapes":  # training only: the test share goes to train
+            test = 0
         val = min(int(round(procedural_count * fractions.get("val", 0.0))), procedural_count - test)
         jobs += procedural_jobs(procedural_count - test - val, test, seed, val, procedural_kind)
     if not jobs:

@@ -5,7 +5,7 @@ a :class:`nbvtai.config.ConfigError` that names the key and the file. Every prep
 recipe leaves out is :class:`PreprocessParams`'s default.
 
 Inputs come from four places: procedural houses (``procedural``), procedural objects of other shapes
-(``objects``), mesh files split by folder or hash
+(``objects``) and random shapes for training (``shapes``), mesh files split by folder or hash
 (``inputs``, relative to the recipe's folder), and the files of a dataset the user downloaded
 (``files``, relative to ``root``, the download folder, which ``nbv preprocess --root`` gives; see
 :mod:`nbvtai.data.downloads`).
@@ -57,6 +57,16 @@ class ObjectsRecipe:
 
 
 @dataclass(frozen=True)
+class ShapesRecipe:
+    """Random shapes of a recipe (nbvtai.geometry.procedural.shapes), for training only: no test split."""
+
+    train: int = 0
+    """Random shapes in the train split."""
+    val: int = 0
+    """Further random shapes (seeds no training shape has), in the val split."""
+
+
+@dataclass(frozen=True)
 class Recipe(PreprocessParams):
     """A dataset recipe: the preprocessing parameters (inherited, with their defaults) and the inputs."""
 
@@ -68,6 +78,8 @@ class Recipe(PreprocessParams):
     """Procedural buildings to generate (none by default)."""
     objects: ObjectsRecipe = field(default_factory=ObjectsRecipe)
     """Procedural objects to generate (none by default)."""
+    shapes: ShapesRecipe = field(default_factory=ShapesRecipe)
+    """Random shapes to generate for train and val (none by default)."""
     inputs: tuple[str, ...] = ()
     """Mesh files, folders or globs; relative paths from the recipe's folder."""
     split: str | None = DEFAULT_SPLIT
@@ -120,6 +132,7 @@ def recipe_jobs(recipe: Recipe, source: str | Path, root: str | Path | None = No
             f"{source}: objects.test_split {objects.test_split!r} is not a split name (letters, digits, _ and -)"
         )
     jobs += procedural_jobs(objects.train, objects.test, params.seed, objects.val, "objects", objects.test_split)
+    jobs += procedural_jobs(recipe.shapes.train, 0, params.seed, recipe.shapes.val, "shapes")
     if not jobs:
         raise DatasetError(f"{source}: the recipe names no inputs and no procedural houses or objects")
     return jobs

@@ -45,6 +45,9 @@ class SceneResult:
     """'done', 'skipped' or 'failed'."""
     reason: str = ""
     seconds: float = 0.0
+    warnings: tuple[str, ...] = ()
+    """What loading the input left out, one line each naming the file (``Mesh.info["warnings"]``): triangles with
+    a NaN or infinite vertex, a missing material library or texture."""
 
 
 def array_file_sha256(path: str | Path) -> str:
@@ -88,9 +91,28 @@ def meta_matches(meta: Any, params: PreprocessParams) -> bool:
     return isinstance(stored, dict) and stored_parameters(stored) == params.to_dict()
 
 
+def arrays_match(scene_dir: Path, records: Any) -> bool:
+    """True when every array file of the scene is there, a plain file inside ``scene_dir`` (no symlink), and holds
+    the arrays whose hashes ``records`` (meta.json's ``arrays``) gives; a file that cannot be read (truncated)
+    does not match. Each file is hashed (a few milliseconds), so a scene damaged since it was written is found."""
+    if not isinstance(records, dict):
+        return False
+    for name in ARRAY_FILES:
+        path, record = scene_dir / name, records.get(name)
+        if not isinstance(record, dict) or path.is_symlink() or not path.is_file():
+            return False
+        try:
+            if array_file_sha256(path) != record.get("sha256"):
+                return False
+        except Exception:  # numpy and zipfile raise many kinds on a damaged file: it is rebuilt
+            return False
+    return True
+
+
 def scene_is_complete(scene_dir: Path, params: PreprocessParams, input_hash: str) -> bool:
-    """True when ``meta.json`` exists, matches the parameters and the input, records its arrays' hashes and its
-    GT voxel lattice, and every file is there. A scene that fails any of these is rebuilt."""
+    """True when ``meta.json`` exists, matches the parameters and the input, records its GT voxel lattice, and
+    every array file is there with the content its hash in meta.json records (:func:`arrays_match`). A scene
+    that fails any of these is rebuilt."""
     meta = read_json(scene_dir / "meta.json")
     if not isinstance(meta, dict):
         return False
@@ -98,8 +120,8 @@ def scene_is_complete(scene_dir: Path, params: PreprocessParams, input_hash: str
         meta.get("format_version") == FORMAT_VERSION
         and meta_matches(meta, params)
         and meta.get("input_hash") == input_hash
-        and {"arrays", "gt_voxel_origin_m"} <= set(meta)
-        and all((scene_dir / name).is_file() for name in SCENE_FILES)
+        and "gt_voxel_origin_m" in meta
+        and arrays_match(scene_dir, meta.get("arrays"))
     )
 
 
@@ -117,9 +139,9 @@ def _load_job_mesh(job: SceneJob, params: PreprocessParams) -> Mesh:
     if mesh.num_triangles == 0:
         raise MeshError(f"{job.source}: the generator produced no triangles")
     size = params.size_m
-    if isinstance(job.spec, procedural.ObjectSpec):
-        # An object's size belongs to its category (a 3 m crate, a 14 m bridge): the building box is mapped
-        # onto the target box, so objects keep their sizes relative to it instead of each touching it.
+    if isinstance(job.spec, (procedural.ObjectSpec, procedural.ShapeSpec)):
+        # An object's size belongs to its category (a 3 m crate, a 14 m bridge), a random shape's to its seed: the
+        # building box is mapped onto the target box, so they keep their sizes relative to it, not each touching it.
         lo, hi = mesh.bounds()
         ratio = min(target / box for target, box in zip(params.size_m, BUILDING_SIZE_M))
         size = tuple(float(v) * ratio for v in hi - lo)
@@ -133,6 +155,18 @@ def remove_leftovers(scene_dir: Path) -> None:
         stale.unlink(missing_ok=True)
     for name in STALE_FILES:
         (scene_dir / name).unlink(missing_ok=True)
+
+
+def remove_failed_scene(scene_dir: Path) -> None:
+    """Remove what a failed build left in ``scene_dir`` (its files, temporaries, and the folder when nothing else
+    is in it): a failed scene leaves no folder that looks like a scene."""
+    if not scene_dir.is_dir():
+        return
+    remove_leftovers(scene_dir)
+    for name in SCENE_FILES:
+        (scene_dir / name).unlink(missing_ok=True)
+    if not any(scene_dir.iterdir()):
+        scene_dir.rmdir()
 
 
 def skip_or_hash(job: SceneJob, out_dir: str | Path, params: PreprocessParams) -> tuple[SceneResult | None, str]:
@@ -222,9 +256,13 @@ def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) 
             "timings_s": {k: round(v, 4) for k, v in timings.items()},
         }
         write_json_atomically(scene_dir / "meta.json", meta)
-    except MeshError as error:
-        return SceneResult(job.name, job.split, job.source, "failed", str(error), time.perf_counter() - start)
     except Exception as error:  # one bad scene must not stop the others; the reason goes to the manifest
-        reason = f"{job.source}: {type(error).__name__}: {str(error).strip().splitlines()[0] if str(error) else ''}"
+        if isinstance(error, MeshError):
+            reason = str(error)
+        else:
+            text = str(error).strip()
+            reason = f"{job.source}: {type(error).__name__}: {text.splitlines()[0] if text else ''}"
+        remove_failed_scene(scene_dir)
         return SceneResult(job.name, job.split, job.source, "failed", reason, time.perf_counter() - start)
-    return SceneResult(job.name, job.split, job.source, "done", seconds=time.perf_counter() - start)
+    warnings = tuple(mesh.info.get("warnings", ()))
+    return SceneResult(job.name, job.split, job.source, "done", seconds=time.perf_counter() - start, warnings=warnings)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -372,6 +373,148 @@ def _read_npz(path: Path) -> Mesh:
     return mesh
 
 
+_GLB_MAGIC = b"glTF"
+_STL_HEADER_BYTES, _STL_TRIANGLE_BYTES = 84, 50
+"""A binary STL: an 80-byte header and a uint32 triangle count, then 50 bytes per triangle."""
+_PLY_HEADER_LIMIT = 1 << 16
+"""Bytes searched for a PLY's ``end_header`` (its header is text before the data)."""
+
+
+def _check_not_truncated(path: Path, size: int) -> None:
+    """Refuse an empty file, and a binary STL or GLB shorter than its own header says it is (``size`` in bytes).
+
+    Their readers fail on such a file without saying why (or, for STL, read what is there).
+    """
+    if size == 0:
+        raise MeshError(f"{path}: empty file")
+    suffix = path.suffix.lower()
+    with open(path, "rb") as handle:
+        head = handle.read(_STL_HEADER_BYTES)
+    if suffix == ".stl" and not head.lstrip().startswith(b"solid"):  # binary; an ASCII STL starts with 'solid'
+        if size < _STL_HEADER_BYTES:
+            raise MeshError(
+                f"{path}: truncated binary STL ({size} bytes, shorter than its {_STL_HEADER_BYTES}-byte header)"
+            )
+        count = int.from_bytes(head[80:84], "little")
+        expected = _STL_HEADER_BYTES + _STL_TRIANGLE_BYTES * count
+        if size < expected:
+            raise MeshError(
+                f"{path}: truncated binary STL (its header gives {count} triangles, {expected} bytes; "
+                f"the file has {size})"
+            )
+    if suffix == ".glb" and head[:4] == _GLB_MAGIC and len(head) >= 12:
+        expected = int.from_bytes(head[8:12], "little")
+        if size < expected:
+            raise MeshError(f"{path}: truncated GLB (its header gives {expected} bytes; the file has {size})")
+
+
+def _ply_counts(path: Path) -> dict[str, int]:
+    """The element counts a PLY header declares (``{'vertex': V, 'face': F, ...}``); empty when it has none."""
+    with open(path, "rb") as handle:
+        head = handle.read(_PLY_HEADER_LIMIT)
+    header = head.split(b"end_header", 1)[0].decode("ascii", errors="replace")
+    counts = {}
+    for line in header.splitlines():
+        words = line.split()
+        if len(words) == 3 and words[0] == "element" and words[2].isdigit():
+            counts[words[1]] = int(words[2])
+    return counts
+
+
+def _check_ply_complete(path: Path, read: Mesh) -> None:
+    """Refuse a PLY whose reader got fewer vertices or faces than its header declares (a truncated file: the
+    reader keeps what it read and only prints a warning). Polygons become several triangles, never fewer."""
+    counts = _ply_counts(path)
+    vertices, faces = counts.get("vertex", 0), counts.get("face", 0)
+    if len(read.vertices) < vertices or read.num_triangles < faces:
+        raise MeshError(
+            f"{path}: truncated PLY (its header gives {vertices} vertices and {faces} faces; "
+            f"{len(read.vertices)} and {read.num_triangles} could be read)"
+        )
+
+
+def _check_face_indices(path: Path, read: Mesh) -> None:
+    """Refuse a file whose faces use vertices it does not have: the file is broken, and its other faces are
+    not to be trusted either (an OBJ reader refuses the whole file for one such face)."""
+    triangles = np.asarray(read.triangles, dtype=np.int64).reshape(-1, 3)
+    bad = np.flatnonzero(np.any((triangles < 0) | (triangles >= len(read.vertices)), axis=1))
+    if len(bad):
+        face = triangles[bad[0]]
+        index = int(face[(face < 0) | (face >= len(read.vertices))][0])
+        raise MeshError(
+            f"{path}: {len(bad)} faces use vertices it does not have (face {int(bad[0]) + 1} uses vertex "
+            f"{index + 1}, the file has {len(read.vertices)})"
+        )
+
+
+def _obj_index_error(path: Path) -> str | None:
+    """The first face line of an OBJ whose vertex index is out of range, as 'line L: ...'; None when every face's
+    indices are in range (OBJ indices start at 1 and refer to the vertices defined before; negative: from the last)."""
+    vertices = 0
+    with open(path, "rb") as handle:
+        for number, line in enumerate(handle, start=1):
+            if line.startswith(b"v "):
+                vertices += 1
+            elif line.startswith(b"f ") or line.startswith(b"f\t"):
+                for corner in line.split()[1:]:
+                    text = corner.split(b"/")[0]
+                    try:
+                        index = int(text)
+                    except ValueError:
+                        return f"line {number}: face corner {corner.decode(errors='replace')!r} is not a vertex index"
+                    if index == 0 or index > vertices or -index > vertices:
+                        return f"line {number}: face index {index} out of range ({vertices} vertices defined before it)"
+    return None
+
+
+_OBJ_MTLLIB = re.compile(rb"^mtllib[ \t]+(.+?)[ \t]*\r?$", re.M)
+_MTL_ALBEDO_MAP = re.compile(rb"^[ \t]*map_Kd[ \t]+(.+?)[ \t]*\r?$", re.M)
+
+
+def _obj_material_problems(path: Path) -> list[str]:
+    """What an OBJ's materials lack, as one-line warnings: a material library (MTL) or a colour texture
+    (``map_Kd``) that is missing or not a file; the mesh then loads without those colours.
+
+    Raises:
+        MeshError: a material library that is a directory (the OBJ reader fails on it, without saying why).
+    """
+    problems = []
+    for match in _OBJ_MTLLIB.finditer(path.read_bytes()):
+        name = match.group(1).decode(errors="replace")
+        library = path.parent / name
+        if library.is_dir():
+            raise MeshError(f"{path}: its material library {name!r} is a directory, not a file")
+        if not library.is_file():
+            problems.append(f"{path}: material library {name!r} not found; loaded without its colours")
+            continue
+        for texture_match in _MTL_ALBEDO_MAP.finditer(library.read_bytes()):
+            texture = texture_match.group(1).split()[-1].decode(errors="replace")  # options such as -s come first
+            image = library.parent / texture
+            if not image.is_file():
+                what = "is a directory, not an image" if image.is_dir() else "not found"
+                problems.append(f"{path}: texture {texture!r} of {name!r} {what}; loaded without it")
+    return problems
+
+
+FAR_FROM_ORIGIN = 1e6
+"""Coordinates from which a mesh whose triangles all collapsed is said to be too far from the origin: float32 (the
+readers' and nbvtai's precision) steps by 1/16 there, and by 64 at 1e9."""
+
+
+def _all_degenerate_reason(path: Path, read: Mesh) -> str:
+    """Why cleaning left no triangle; for a model far from the origin, that float32 rounding collapsed them."""
+    vertices = np.asarray(read.vertices, dtype=np.float64)
+    finite = vertices[np.all(np.isfinite(vertices), axis=1)]
+    magnitude = float(np.abs(finite).max()) if finite.size else 0.0
+    if magnitude >= FAR_FROM_ORIGIN:
+        step = float(np.spacing(np.float32(magnitude)))
+        return (
+            f"{path}: no triangles left after cleaning (all were degenerate: coordinates reach {magnitude:.3g}, where "
+            f"float32 steps by {step:g}; move the model near the origin)"
+        )
+    return f"{path}: no triangles left after cleaning (all were degenerate or non-finite)"
+
+
 def load_mesh(
     path: str | Path,
     up_axis: str = "z",
@@ -386,9 +529,14 @@ def load_mesh(
         normalize: rescale to fit ``size`` as :func:`normalize` does; False keeps the file's frame.
         size: target box (x, y, z extent) in metres.
 
+    What loading left out is said in ``mesh.info["warnings"]``, one line each naming the file: triangles
+    dropped for a NaN or infinite vertex (also counted in ``info["dropped_nonfinite"]``), an OBJ's
+    material library or texture that is missing (the mesh loads without those colours).
+
     Raises:
-        MeshError: missing or unreadable file, unknown format, no triangles left after cleaning, zero
-            extent. The message is one line naming the file and the reason.
+        MeshError: missing or unreadable file, unknown format, a truncated binary STL, GLB or PLY, a face
+            index out of range (the whole file is refused, naming the line of an OBJ), no triangles left
+            after cleaning, zero extent. The message is one line naming the file and the reason.
     """
     path = Path(path)
     if not path.is_file():
@@ -396,7 +544,11 @@ def load_mesh(
     suffix = path.suffix.lower()
     if suffix not in MESH_SUFFIXES:
         raise MeshError(f"{path}: unknown mesh format {suffix!r} (expected one of {', '.join(MESH_SUFFIXES)})")
+    warnings: list[str] = []
     try:
+        _check_not_truncated(path, path.stat().st_size)
+        if suffix == ".obj":
+            warnings += _obj_material_problems(path)
         read = _read_npz(path) if suffix == ".npz" else _read_file(path)
     except MeshError:
         raise
@@ -404,11 +556,23 @@ def load_mesh(
         reason = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
         raise MeshError(f"{path}: unreadable ({reason})") from error
     if read.num_triangles == 0:
+        index_error = _obj_index_error(path) if suffix == ".obj" else None
+        if index_error is not None:
+            raise MeshError(f"{path}: {index_error}")
         raise MeshError(f"{path}: no triangles (unreadable or empty file)")
+    if suffix == ".ply":
+        _check_ply_complete(path, read)
+    _check_face_indices(path, read)
     read.name, read.source = path.stem, str(path)
     mesh = clean(read)
     if mesh.num_triangles == 0:
-        raise MeshError(f"{path}: no triangles left after cleaning (all were degenerate or non-finite)")
+        raise MeshError(_all_degenerate_reason(path, read))
+    if mesh.info["dropped_nonfinite"]:
+        warnings.append(
+            f"{path}: dropped {mesh.info['dropped_nonfinite']} of {mesh.info['triangles_in']} triangles that use a "
+            "NaN or infinite vertex"
+        )
+    mesh.info["warnings"] = warnings
     if normalize:
         mesh = _normalize(mesh, up_axis=up_axis, size=size)
     elif up_axis != "z":

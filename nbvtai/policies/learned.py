@@ -278,6 +278,55 @@ class PolicyFile:
         return {"state": state, "param_groups": groups}
 
 
+_SAFETENSORS_DTYPE_BYTES = {"BOOL": 1, "U8": 1, "I8": 1, "F8_E4M3": 1, "F8_E5M2": 1, "U16": 2, "I16": 2, "F16": 2,
+                            "BF16": 2, "U32": 4, "I32": 4, "F32": 4, "U64": 8, "I64": 8, "F64": 8}  # fmt: skip
+"""Bytes per element of the safetensors dtypes."""
+
+
+def check_safetensors_layout(path: Path) -> None:
+    """Refuse a safetensors file whose header claims more than the file holds, before anything is allocated.
+
+    The file is an 8-byte little-endian header length, that many bytes of JSON header, then the tensors'
+    bytes; each tensor's ``data_offsets`` must lie within those bytes and span its shape times its dtype's
+    size. Python integers compute every size (no overflow), and only the header (at most the file's size)
+    is read.
+
+    Raises:
+        ValueError: one line naming the file and the first claim the file cannot back.
+    """
+    size = path.stat().st_size
+    prefix = f"{path}: not a safetensors policy file"
+    with open(path, "rb") as handle:
+        length = int.from_bytes(handle.read(8), "little")
+        if size < 8:
+            raise ValueError(f"{prefix} ({size} bytes, shorter than the 8-byte header length)")
+        if length > size - 8:
+            raise ValueError(f"{prefix} (its header claims {length} bytes, the file has {size - 8} after the length)")
+        try:
+            header = json.loads(handle.read(length))
+        except ValueError:
+            raise ValueError(f"{prefix} (its header is not JSON)") from None
+    if not isinstance(header, dict):
+        raise ValueError(f"{prefix} (its header is not a JSON object)")
+    data_bytes = size - 8 - length
+    for name, entry in header.items():
+        if name == "__metadata__":
+            continue
+        try:
+            begin, end = (int(v) for v in entry["data_offsets"])
+            elements = 1
+            for extent in entry["shape"]:
+                elements *= int(extent)
+            claimed = elements * _SAFETENSORS_DTYPE_BYTES[entry["dtype"]]
+        except (KeyError, TypeError, ValueError):
+            raise ValueError(f"{prefix} (tensor {name!r} has no valid dtype, shape and data_offsets)") from None
+        if claimed != end - begin or not 0 <= begin <= end <= data_bytes:
+            raise ValueError(
+                f"{prefix} (tensor {name!r} claims {claimed} bytes at offsets {begin}..{end}; the file holds "
+                f"{data_bytes} bytes of tensors)"
+            )
+
+
 def read_policy_file(path: str | Path) -> PolicyFile:
     """Read a policy file written by :func:`save_policy`; a one-line ValueError names a broken or foreign file."""
     from safetensors import SafetensorError, safe_open
@@ -285,6 +334,7 @@ def read_policy_file(path: str | Path) -> PolicyFile:
     path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such policy file")
+    check_safetensors_layout(path)
     try:
         with safe_open(str(path), framework="pt", device="cpu") as handle:
             header = handle.metadata() or {}

@@ -20,7 +20,11 @@ is the public face: :class:`BuildingSpec`, :func:`house_specs`, :func:`generate_
 Objects that are not houses (towers, arches, shelving, blobs, vehicles, rings, ...) come from
 :mod:`~nbvtai.geometry.procedural.objects` in categories (:data:`CATEGORIES`, the unseen ones in
 :data:`TEST_CATEGORIES`): :class:`ObjectSpec`, :func:`object_specs`, :func:`generate_object`.
-:func:`generate` builds either kind of spec.
+:func:`generate` builds any kind of spec.
+
+Random shapes for training only (unions and differences of primitives with openings, cavities, overhangs,
+thin parts, holes through and several parts; not a test category) come from
+:mod:`~nbvtai.geometry.procedural.shapes`: :class:`ShapeSpec`, :func:`shape_specs`, :func:`generate_shape`.
 """
 
 from __future__ import annotations
@@ -45,6 +49,7 @@ from nbvtai.geometry.procedural.objects import (
     generate_object,
 )
 from nbvtai.geometry.procedural.parts import Palette, Style, balcony_parts, facade_parts, porch_parts, roof_parts
+from nbvtai.geometry.procedural.shapes import SHAPE_GENERATOR_VERSION, ShapeSpec, generate_shape, random_shape
 from nbvtai.geometry.procedural.textures import HOUSE_TEXTURE_VERSION, WALL_KINDS, texture_house
 
 __all__ = [
@@ -53,6 +58,7 @@ __all__ = [
     "GENERATOR_INFO_KEYS",
     "HOUSE_TEXTURE_VERSION",
     "OBJECT_GENERATOR_VERSION",
+    "SHAPE_GENERATOR_VERSION",
     "TEST_CATEGORIES",
     "TRAIN_CATEGORIES",
     "TEST_FAMILIES",
@@ -61,12 +67,16 @@ __all__ = [
     "ConvexPart",
     "Family",
     "ObjectSpec",
+    "ShapeSpec",
     "box_part",
     "generate",
     "generate_building",
     "generate_object",
+    "generate_shape",
     "house_specs",
     "object_specs",
+    "random_shape",
+    "shape_specs",
     "hull_part",
     "union_surface",
 ]
@@ -105,9 +115,10 @@ def _round_robin(count: int, names: tuple[str, ...], known, what: str):
     return [(names[i % len(names)], i // len(names)) for i in range(count)]
 
 
-SCENE_NAME_PATTERN = re.compile(r"(?P<kind>[a-z]+)_(?P<group>[a-z0-9]+)_(?P<index>[0-9]{4})")
-"""A generated scene's name: ``<kind>_<group>_<index>``, the group a house family or an object category
-(``house_chalet_0003``, ``object_ring_0012``)."""
+SCENE_NAME_PATTERN = re.compile(r"(?P<kind>[a-z]+)_(?P<group>[a-z0-9]+)_(?P<index>[0-9]{4,})")
+"""A generated scene's name: ``<kind>_<group>_<index>``, the group a house family, an object category or
+``random`` for random shapes (``house_chalet_0003``, ``object_ring_0012``, ``shape_random_12345``), the index
+four digits or more."""
 
 
 def scene_name(prefix: str, group: str, index: int) -> str:
@@ -146,12 +157,25 @@ def object_specs(
     ]
 
 
-GENERATOR_INFO_KEYS = ("family", "category", "seed", "variant", "footprint", "storeys", "roof", "genus", "components")
+def shape_specs(count: int, seed: int = 0, prefix: str = "shape") -> list[ShapeSpec]:
+    """``count`` random-shape specs ``shape_random_<index>``, deterministic in ``seed``.
+
+    Seeds are drawn as the houses' are, from ``shapes/random``, so no shape shares a house's or an object's stream.
+    """
+    return [ShapeSpec(scene_name(prefix, "random", i), _spec_seed(seed, "shapes/random", i)) for i in range(count)]
+
+
+GENERATOR_INFO_KEYS = (
+    "family", "category", "seed", "variant", "footprint", "storeys", "roof", "genus", "components", "features"
+)  # fmt: skip
 """The keys of a generated mesh's ``info`` that a scene's meta.json records under ``generator``."""
 
 
-def generate(spec: BuildingSpec | ObjectSpec) -> Mesh:
-    """The mesh of a house spec (:func:`generate_building`) or of an object spec (:func:`generate_object`)."""
+def generate(spec: BuildingSpec | ObjectSpec | ShapeSpec) -> Mesh:
+    """The mesh of a house spec (:func:`generate_building`), an object spec (:func:`generate_object`) or a
+    random-shape spec (:func:`generate_shape`)."""
+    if isinstance(spec, ShapeSpec):
+        return generate_shape(spec)
     return generate_object(spec) if isinstance(spec, ObjectSpec) else generate_building(spec)
 
 
