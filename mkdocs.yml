@@ -65,6 +65,7 @@ nav:
       - Datasets: guide/datasets.md
       - Training: guide/training.md
       - Evaluation: guide/evaluation.md
+      - The 3-D viewer: guide/viewer.md
       - Experiments: guide/experiments.md
       - Scaling out on Ray: guide/scale-out.md
       - The library: guide/library.md

@@ -11,7 +11,7 @@ from rich.table import Table
 from nbvtai.policies.registry import planner_help
 from nbvtai.workflows.scale_out import ADDRESS_HELP
 
-from .app import app, console, fail
+from .app import app, console, error_console, fail
 
 
 def _seeds(text: str | None) -> list[int] | None:
@@ -114,65 +114,95 @@ def eval_command(
     ray_workers: int = typer.Option(
         None, "--ray-workers", help="With --ray: actors (default: one per GPU of the cluster, else one per CPU)."
     ),
+    export: Path = typer.Option(
+        None,
+        "--export",
+        help="Also write each episode's reconstruction to DIR/<scene>_seed<seed>/: points.ply (every depth point, "
+        "with its view, drone and hit kind), trajectory.csv (view, drone, pose, coverage after the view) and "
+        "occupancy.npz (the final grid). Not with --ray or --reuse; every batch runs again.",
+    ),
 ) -> None:
     """Evaluate a baseline or a checkpoint on a dataset split: CR curves, AUC, FCR, accuracy, path length."""
     from nbvtai.data import Dataset, DatasetError
     from nbvtai.reporting.reports import read_report, write_report
-    from nbvtai.workflows.evaluate import EvalSpec, is_current, plan_evaluation, run_plan
+    from nbvtai.workflows.evaluate import EvalSpec, LocalBatches, is_current, plan_evaluation, run_plan
+    from nbvtai.workflows.journal import EvaluationJournal, interrupt_exit_code, terminate_as_interrupt
 
     if (policy is None) == (checkpoint is None):
         raise fail("give exactly one of --policy NAME or --checkpoint PATH")
     seed_list = _seeds(seeds)
     options = _policy_options(policy_option or [])
+    exporter = None
+    if export is not None:
+        if ray is not None or reuse:
+            raise fail("--export writes the episodes' files here as they run: give it without --ray and --reuse")
+        try:
+            export.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise fail(f"{export}: cannot create the export folder ({error.strerror or error})") from error
+        from nbvtai.workflows.evaluate import ExportingBatches
+
+        exporter = ExportingBatches(export)
+    # Finished batches are kept beside the report until it is written: a rerun after a crash, Ctrl-C or SIGTERM
+    # runs only the rest, here as on Ray.
+    journal = out.with_suffix(".batches")
     try:
-        scenes = None
-        if scene_count is not None:
-            scenes = tuple(Dataset(dataset).scenes(split)[:scene_count])
-        spec = EvalSpec(
-            dataset=dataset, split=split, views=views, policy=policy or "", checkpoint=checkpoint,
-            policy_options=options, seeds=None if seed_list is None else tuple(seed_list), config=config,
-            num_envs=num_envs, scenes=scenes, trust=trust_checkpoint,
-        )  # fmt: skip
-        plan = plan_evaluation(spec)
-        if reuse and out.is_file():
+        with terminate_as_interrupt():
             try:
-                kept = read_report(out)
-            except ValueError:
-                kept = None  # unreadable: evaluate again
-            if is_current(kept, plan):
-                console.print(f"{out}: up to date (made by this evaluation); nothing to evaluate")
-                return
-        with Progress(
-            TextColumn(f"[bold]eval {plan.name}"),
-            BarColumn(),
-            MofNCompleteColumn(),
-            TimeElapsedColumn(),
-            TimeRemainingColumn(),
-            console=console,
-            transient=True,
-        ) as bar:
-            task = bar.add_task("eval", total=len(plan.scenes) * len(plan.seeds))
-            runner = None
-            if ray is not None:
-                from nbvtai.workflows.scale_out import RayBatches, connect
+                scenes = None
+                if scene_count is not None:
+                    scenes = tuple(Dataset(dataset).scenes(split)[:scene_count])
+                spec = EvalSpec(
+                    dataset=dataset, split=split, views=views, policy=policy or "", checkpoint=checkpoint,
+                    policy_options=options, seeds=None if seed_list is None else tuple(seed_list), config=config,
+                    num_envs=num_envs, scenes=scenes, trust=trust_checkpoint,
+                )  # fmt: skip
+                plan = plan_evaluation(spec)
+                if reuse and out.is_file():
+                    try:
+                        kept = read_report(out)
+                    except ValueError:
+                        kept = None  # unreadable: evaluate again
+                    if is_current(kept, plan):
+                        console.print(f"{out}: up to date (made by this evaluation); nothing to evaluate")
+                        return
+                with Progress(
+                    TextColumn(f"[bold]eval {plan.name}"),
+                    BarColumn(),
+                    MofNCompleteColumn(),
+                    TimeElapsedColumn(),
+                    TimeRemainingColumn(),
+                    console=console,
+                    transient=True,
+                ) as bar:
+                    task = bar.add_task("eval", total=len(plan.scenes) * len(plan.seeds))
+                    runner = LocalBatches(journal) if exporter is None else exporter
+                    if ray is not None:
+                        from nbvtai.workflows.scale_out import RayBatches, connect
 
-                connect(ray)
-                # Finished batches are kept beside the report until it is written: a rerun runs the rest.
-                runner = RayBatches(ray_workers, journal=out.with_suffix(".batches"))
+                        connect(ray)
+                        runner = RayBatches(ray_workers, journal=journal)
 
-            def on_batch(count: float) -> None:
-                bar.update(task, completed=round(bar.tasks[0].completed + count, 6))
+                    def on_batch(count: float) -> None:
+                        bar.update(task, completed=round(bar.tasks[0].completed + count, 6))
 
-            report = run_plan(plan, on_batch, runner)
-    except (DatasetError, ValueError, FileNotFoundError) as error:
-        raise fail(str(error)) from error
-    json_path, csv_path = write_report(report, out)
-    if runner is not None and runner.journal.is_dir():
-        from nbvtai.workflows.scale_out import EvaluationJournal
-
-        EvaluationJournal.remove_folder(runner.journal)
+                    report = run_plan(plan, on_batch, runner)
+            except (DatasetError, ValueError, FileNotFoundError) as error:
+                raise fail(str(error)) from error
+            json_path, csv_path = write_report(report, out)
+    except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM (terminate_as_interrupt)
+        error_console.print(
+            f"interrupted: {EvaluationJournal.count_in(journal)} finished batches kept in {journal}; the same "
+            "nbv eval again runs only the rest",
+            soft_wrap=True, highlight=False, markup=False,
+        )  # fmt: skip
+        raise typer.Exit(interrupt_exit_code(interrupt)) from None
+    if journal.is_dir():
+        EvaluationJournal.remove_folder(journal)
     console.print(summary_table([report], f"{report['policy']} on {dataset.name}/{split}, T = {views}"))
     console.print(f"wrote {json_path} and {csv_path} ({report['wall_time_s']:.0f} s)")
+    if export is not None:
+        console.print(f"wrote the reconstructions of {len(report['episodes'])} episodes into {export}")
 
 
 @app.command("plot-coverage")

@@ -8,6 +8,16 @@ import typer
 
 from .app import EXIT_FAILED, app, console, fail
 
+AT_VIEWS_HELP = (
+    "Instead: coverage (%) and Chamfer L1 (m) after these numbers of views, comma-separated (Hestia's budgets: "
+    "5,10,20); n/a beyond a report's T, and for the Chamfer of reports made before it was measured."
+)
+AGAINST_HELP = (
+    "Also compare with a record folder of reports (e.g. results/): print its table of the same policies, each "
+    "mean AUC and FCR beside the record's, and the largest difference in points; exit 1 unless every report has "
+    "a counterpart measured the same way and every difference lies within the tolerance."
+)
+
 
 @app.command("table")
 def table_command(
@@ -38,37 +48,40 @@ def table_command(
         "scenes (from their names: house_chalet_0003 is a chalet; any other scene a column of its own), then all "
         "scenes; the reports must cover the same scenes.",
     ),
-    against: Path = typer.Option(
-        None,
-        "--against",
-        help="Also compare with a record folder of reports (e.g. results/): print its table of the same policies, "
-        "each mean AUC and FCR beside the record's, and the largest difference in points; exit 1 unless every "
-        "report has a counterpart measured the same way and every difference lies within the tolerance.",
-    ),
+    at_views: str = typer.Option(None, "--at-views", help=AT_VIEWS_HELP),
+    against: Path = typer.Option(None, "--against", help=AGAINST_HELP),
 ) -> None:
     """Print a markdown table of reports: policy, AUC %, FCR %, Chamfer L1 (m), path (m); sorted by AUC.
 
     Given an experiment's table.json instead, print that experiment's table (variants in the file's order).
     With --by-category, print one metric per family or category instead (generalization to unseen ones).
+    With --at-views, print coverage and Chamfer after those numbers of views instead.
     With --against, compare with a record's reports (nbvtai.reporting.compare)."""
     from nbvtai.files import write_text_atomically
     from nbvtai.reporting.reports import read_report
-    from nbvtai.reporting.tables import category_table, replace_readme_table, results_table
+    from nbvtai.reporting.tables import budget_table, category_table, replace_readme_table, results_table
 
     if against is not None:
-        if readme is not None or by_category is not None:
-            raise fail("--against compares the results table; it takes neither --readme nor --by-category")
+        if readme is not None or by_category is not None or at_views is not None:
+            raise fail("--against compares the results table; it takes neither --readme, --by-category nor --at-views")
         _compare_command(reports, against, mixed_gt)
         return
+    if by_category is not None and at_views is not None:
+        raise fail("give one of --by-category or --at-views")
+    budgets = _budgets(at_views)
     try:
         experiment = _experiment_table(reports)
         if experiment is not None:
+            if budgets is not None:
+                raise ValueError(f"{reports[0]}: --at-views takes reports of nbv eval, not an experiment's table")
             from nbvtai.workflows.experiment import readme_section
 
             table = readme_section(experiment)
         else:
             loaded, sources = [read_report(path) for path in reports], [str(path) for path in reports]
-            if by_category is not None:
+            if budgets is not None:
+                table = budget_table(loaded, budgets, sources=sources, mixed_gt=mixed_gt)
+            elif by_category is not None:
                 table = category_table(loaded, sources=sources, mixed_gt=mixed_gt, metric=by_category)
             else:
                 table = results_table(loaded, sources=sources, mixed_gt=mixed_gt)
@@ -88,6 +101,19 @@ def table_command(
         except OSError as error:
             raise fail(f"{readme}: cannot write ({error.strerror or error})", EXIT_FAILED) from error
         console.print(f"wrote the table into {readme}")
+
+
+def _budgets(text: str | None) -> list[int] | None:
+    """The view counts of ``--at-views`` (None without it)."""
+    if text is None:
+        return None
+    try:
+        budgets = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        budgets = []
+    if not budgets or min(budgets) < 1:
+        raise fail(f"--at-views takes view counts of at least 1 separated by commas (5,10,20), got {text!r}")
+    return budgets
 
 
 def _compare_command(reports: list[Path], record_folder: Path, mixed_gt: bool) -> None:

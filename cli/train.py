@@ -6,7 +6,7 @@ from pathlib import Path
 
 import typer
 
-from .app import app, console, fail
+from .app import app, console, error_console, fail
 
 
 @app.command("train")
@@ -31,15 +31,26 @@ def train_command(
     """
     from nbvtai.config import ConfigError, TrainConfig, load_config
     from nbvtai.data import DatasetError
+    from nbvtai.workflows.journal import interrupt_exit_code, terminate_as_interrupt
+    from nbvtai.workflows.run_state import LAST_CHECKPOINT
     from nbvtai.workflows.train import train
 
     try:
-        train_config = load_config(config, TrainConfig)
-        if dataset is not None:
-            train_config.dataset = str(dataset)
-        summary = train(train_config, out, resume=resume, total_timesteps=steps)
+        # A SIGTERM unwinds as Ctrl-C does: a checkpoint being written is finished first (interrupts_deferred).
+        with terminate_as_interrupt():
+            train_config = load_config(config, TrainConfig)
+            if dataset is not None:
+                train_config.dataset = str(dataset)
+            summary = train(train_config, out, resume=resume, total_timesteps=steps)
     except (ConfigError, DatasetError, ValueError, FileNotFoundError, FileExistsError) as error:
         raise fail(str(error)) from error
+    except KeyboardInterrupt as interrupt:  # Ctrl-C, or SIGTERM
+        last = out / "checkpoints" / LAST_CHECKPOINT
+        kept = f"{last} and its resume state are kept; --resume continues from them"
+        if not last.is_file():
+            kept = "no checkpoint was written yet; a rerun starts afresh"
+        error_console.print(f"interrupted: {kept}", soft_wrap=True, highlight=False, markup=False)
+        raise typer.Exit(interrupt_exit_code(interrupt)) from None
     final = summary["final_eval"]
     console.print(
         f"at {summary['steps']} steps ({summary['steps_this_run']} in this run, "

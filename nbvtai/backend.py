@@ -72,6 +72,7 @@ def init(
     offline_cache_path: str | None = None,
     debug: bool = False,
     verbose: bool = False,
+    cpu_threads: int | None = None,
 ) -> str:
     """Initialise Taichi once for this process and return the arch in use (``"cpu"``, ``"cuda"``...).
 
@@ -81,6 +82,8 @@ def init(
             home folder); compiled kernels are reused across processes from there.
         debug: Taichi's debug mode (bounds checks in kernels; slow).
         verbose: print which arch was chosen.
+        cpu_threads: threads of Taichi's CPU kernels (``cpu_max_num_threads``; default: one per core of the
+            machine). A process given some of the machine's cores (a Ray actor's CPUs) passes their count.
 
     A second call that resolves to the arch already in use returns at once; one that resolves to a
     different arch raises :class:`BackendError`, because re-initialising would destroy every field.
@@ -100,6 +103,10 @@ def init(
         _short_source_positions()
     if offline_cache_path is not None:
         kwargs["offline_cache_file_path"] = str(offline_cache_path)
+    if cpu_threads is not None:
+        if cpu_threads < 1:
+            raise BackendError(f"cpu_threads must be at least 1, got {cpu_threads}")
+        kwargs["cpu_max_num_threads"] = int(cpu_threads)
     if wanted != "cpu" and not _supported(wanted):
         raise BackendError(f"Taichi arch {wanted!r} is not available on this machine")
     ti.init(arch=_ARCHS[wanted], **kwargs)

@@ -10,13 +10,27 @@ what they are:
 - ``chamfer_squared_m2``: mean_r min_g |r - g|^2 + mean_g min_r |g - r|^2, in square metres: the sum of
   both directions of squared distances, which is what PyTorch3D's ``chamfer_distance`` returns with its
   defaults and what the paper's code reports.
+
+Beside them, the quality scores of the reconstruction that the NBV planners after GenNBV report (VIN-NBV, the
+Gaussian-splatting planners) and the budgets Hestia reports at:
+
+- precision, recall and F-score at a distance threshold tau (Knapitsch et al. 2017, "Tanks and Temples",
+  Sec. 4): precision is the share of reconstructed points closer than tau to a GT point, recall the share of GT
+  points closer than tau to a reconstructed point, F = 2PR / (P + R); at 5 cm and 10 cm
+  (:data:`FSCORE_THRESHOLDS_M`);
+- ``completeness_m``: mean_g min_r |g - r|, in metres, the completeness of the DTU benchmark (Aanaes et al.
+  2016, "Large-Scale Data for Multiple-View Stereopsis", Sec. 5); its ratio form, the share of GT points
+  within a threshold of the reconstruction, is the recall above;
+- coverage and Chamfer L1 after 5, 10 and 20 views (:data:`BUDGET_VIEWS`, Hestia's budgets), where T reaches.
+
+All of them come from the same nearest-neighbour distances, on the same query subsets, as the Chamfer means.
 """
 
 from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -90,29 +104,108 @@ def _query_subset(points: np.ndarray, limit: int | None, seed: int) -> np.ndarra
     return points[np.random.default_rng(seed).choice(points.shape[0], size=limit, replace=False)]
 
 
-def chamfer(
+def directional_distances(
     reconstructed: np.ndarray, gt_points: np.ndarray, max_query_points: int | None = CHAMFER_QUERY_POINTS, seed: int = 0
-) -> Chamfer:
-    """Chamfer distances between reconstructed points and GT points, both (P, 3) metres.
+) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest-neighbour distances (metres) every score of a reconstruction is taken from.
 
-    Each directional mean is taken over at most ``max_query_points`` query points (seeded; None: all),
-    against the full other set. An empty reconstruction gives NaN everywhere, with a warning, not an error.
+    Returns ``(forward, backward)``: from each of at most ``max_query_points`` reconstructed points (a subset
+    drawn with ``seed``; None: all) to its nearest GT point, and from each of at most as many GT points (drawn
+    with ``seed + 1``) to its nearest reconstructed point; each against the full other set (both (P, 3) metres).
+    An empty reconstruction gives an empty ``forward`` and an empty ``backward``.
     """
     reconstructed = np.asarray(reconstructed, dtype=np.float64).reshape(-1, 3)
     gt_points = np.asarray(gt_points, dtype=np.float64).reshape(-1, 3)
     if gt_points.shape[0] == 0:
-        raise ValueError("chamfer needs at least one ground-truth point")
+        raise ValueError("scoring a reconstruction needs at least one ground-truth point")
     if reconstructed.shape[0] == 0:
-        warnings.warn("empty reconstruction: accuracy is NaN", RuntimeWarning, stacklevel=2)
-        return Chamfer(math.nan, math.nan, math.nan, math.nan)
+        return np.empty(0, dtype=np.float64), np.empty(0, dtype=np.float64)
     forward = nearest_distances(_query_subset(reconstructed, max_query_points, seed), gt_points)
     backward = nearest_distances(_query_subset(gt_points, max_query_points, seed + 1), reconstructed)
+    return forward, backward
+
+
+def _chamfer_of(forward: np.ndarray, backward: np.ndarray) -> Chamfer:
+    """The Chamfer distances of :func:`directional_distances`' output (NaN, with a warning, for no points)."""
+    if forward.size == 0:
+        warnings.warn("empty reconstruction: accuracy is NaN", RuntimeWarning, stacklevel=3)
+        return Chamfer(math.nan, math.nan, math.nan, math.nan)
     return Chamfer(
         accuracy_m=float(forward.mean()),
         completeness_m=float(backward.mean()),
         chamfer_l1_m=float((forward.mean() + backward.mean()) / 2.0),
         chamfer_squared_m2=float(np.mean(forward**2) + np.mean(backward**2)),
     )
+
+
+def chamfer(
+    reconstructed: np.ndarray, gt_points: np.ndarray, max_query_points: int | None = CHAMFER_QUERY_POINTS, seed: int = 0
+) -> Chamfer:
+    """Chamfer distances between reconstructed points and GT points, both (P, 3) metres.
+
+    Each directional mean is taken over at most ``max_query_points`` query points (seeded; None: all),
+    against the full other set (:func:`directional_distances`). An empty reconstruction gives NaN everywhere,
+    with a warning, not an error.
+    """
+    return _chamfer_of(*directional_distances(reconstructed, gt_points, max_query_points, seed))
+
+
+FSCORE_THRESHOLDS_M = (0.05, 0.10)
+"""The distance thresholds tau (metres) of precision, recall and F-score: 5 cm and 10 cm."""
+BUDGET_VIEWS = (5, 10, 20)
+"""The view budgets coverage and Chamfer are also given at (Hestia's); a budget beyond T is absent."""
+
+
+@dataclass
+class PrecisionRecall:
+    """Precision, recall and F-score of a reconstruction at one distance threshold (Tanks and Temples)."""
+
+    threshold_m: float
+    """tau, metres."""
+    precision: float
+    """Share of reconstructed points closer than tau to a GT point, in [0, 1]; NaN for an empty reconstruction."""
+    recall: float
+    """Share of GT points closer than tau to a reconstructed point, in [0, 1] (0 for an empty reconstruction)."""
+    fscore: float
+    """2 * precision * recall / (precision + recall), in [0, 1]; 0 when both are 0 or the reconstruction is empty
+    (the limit of the harmonic mean as recall goes to 0)."""
+
+
+def _precision_recall_of(forward: np.ndarray, backward: np.ndarray, threshold_m: float) -> PrecisionRecall:
+    """:class:`PrecisionRecall` at ``threshold_m`` from :func:`directional_distances`' output."""
+    if not threshold_m > 0.0:
+        raise ValueError(f"the distance threshold must be positive metres, got {threshold_m}")
+    if forward.size == 0:
+        return PrecisionRecall(float(threshold_m), math.nan, 0.0, 0.0)
+    precision = float(np.mean(forward < threshold_m))
+    recall = float(np.mean(backward < threshold_m))
+    total = precision + recall
+    return PrecisionRecall(float(threshold_m), precision, recall, 2.0 * precision * recall / total if total else 0.0)
+
+
+def precision_recall(
+    reconstructed: np.ndarray,
+    gt_points: np.ndarray,
+    threshold_m: float,
+    max_query_points: int | None = CHAMFER_QUERY_POINTS,
+    seed: int = 0,
+) -> PrecisionRecall:
+    """Precision, recall and F-score at ``threshold_m`` metres between reconstructed and GT points, (P, 3) metres.
+
+    Taken over the query subsets of :func:`directional_distances` (those of :func:`chamfer` for the same
+    ``max_query_points`` and ``seed``); a distance of exactly ``threshold_m`` does not count (strictly closer).
+    """
+    return _precision_recall_of(*directional_distances(reconstructed, gt_points, max_query_points, seed), threshold_m)
+
+
+def threshold_field(score: str, threshold_m: float) -> str:
+    """The name of a score at a threshold: ``fscore_5cm`` for ``("fscore", 0.05)``."""
+    return f"{score}_{round(threshold_m * 100)}cm"
+
+
+def budget_field(metric: str, views: int) -> str:
+    """The name of a metric after a budget of views: ``chamfer_l1_m_at_10_views`` for ``("chamfer_l1_m", 10)``."""
+    return f"{metric}_at_{views}_views"
 
 
 def path_length(poses: np.ndarray) -> float:
@@ -162,6 +255,34 @@ class EpisodeMetrics:
     shaped like the ``poses`` given to :func:`episode_metrics`, (views, drones, 5) in an evaluation, each pose
     (x, y, z in metres, pitch, yaw in radians) as in docs/design.md, float32 values written as their shortest
     decimals. Empty in reports older than it."""
+    # The reconstruction's quality (:data:`QUALITY_FIELDS`) and the budgets (:data:`BUDGET_FIELDS`): None where
+    # not measured (no reconstruction given, a budget beyond T, a report older than them), NaN where undefined.
+    precision_5cm: float | None = None
+    """Share of reconstructed points within 5 cm of the GT points."""
+    recall_5cm: float | None = None
+    """Share of GT points within 5 cm of the reconstruction."""
+    fscore_5cm: float | None = None
+    """F-score at 5 cm, the harmonic mean of precision and recall."""
+    precision_10cm: float | None = None
+    """Share of reconstructed points within 10 cm of the GT points."""
+    recall_10cm: float | None = None
+    """Share of GT points within 10 cm of the reconstruction."""
+    fscore_10cm: float | None = None
+    """F-score at 10 cm."""
+    completeness_m: float | None = None
+    """Mean distance from the GT points to the reconstruction in metres (DTU's completeness)."""
+    coverage_at_5_views: float | None = None
+    """CR after 5 views (the curve padded with its last value, as for FCR)."""
+    coverage_at_10_views: float | None = None
+    """CR after 10 views."""
+    coverage_at_20_views: float | None = None
+    """CR after 20 views."""
+    chamfer_l1_m_at_5_views: float | None = None
+    """Chamfer L1 of the reconstruction after 5 views, metres."""
+    chamfer_l1_m_at_10_views: float | None = None
+    """Chamfer L1 after 10 views, metres."""
+    chamfer_l1_m_at_20_views: float | None = None
+    """Chamfer L1 after 20 views, metres."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -178,6 +299,7 @@ def episode_metrics(
     scene: str = "",
     seed: int | None = None,
     flown_m: float | None = None,
+    reconstructed_at_views: Mapping[int, np.ndarray] | None = None,
 ) -> EpisodeMetrics:
     """All metrics of one episode.
 
@@ -187,14 +309,32 @@ def episode_metrics(
         poses: the poses flown, (T, 5) or (T, A, 5) (metres, radians); kept as ``poses_m_rad``.
         collided: per-step collision flags.
         reconstructed: (K, 3) reconstructed points (e.g. ``CoverageTracker.reconstructed_points``);
-            with ``gt_points``, gives the Chamfer distances (NaN when either is missing).
+            with ``gt_points``, gives the Chamfer distances (NaN when either is missing) and the quality
+            scores (None when either is missing).
         gt_points: (P, 3) ground-truth points of the scene.
         flown_m: the distance flown (metres) where the moves were not straight segments (the orbit
             action flies arcs); default: the straight segments between the poses.
+        reconstructed_at_views: the reconstruction after each budget of :data:`BUDGET_VIEWS` up to T, by its
+            number of views, for the Chamfer L1 at that budget (with ``gt_points``; a budget left out is None).
     """
     distances = Chamfer(math.nan, math.nan, math.nan, math.nan)
+    quality: dict[str, float | None] = dict.fromkeys(QUALITY_FIELDS)
     if reconstructed is not None and gt_points is not None:
-        distances = chamfer(reconstructed, gt_points)
+        forward, backward = directional_distances(reconstructed, gt_points)
+        distances = _chamfer_of(forward, backward)
+        for threshold_m in FSCORE_THRESHOLDS_M:
+            scores = _precision_recall_of(forward, backward, threshold_m)
+            for score in ("precision", "recall", "fscore"):
+                quality[threshold_field(score, threshold_m)] = getattr(scores, score)
+        quality["completeness_m"] = distances.completeness_m
+    budgets: dict[str, float | None] = dict.fromkeys(BUDGET_FIELDS)
+    for views in BUDGET_VIEWS:
+        if views > num_views:
+            continue  # Hestia's budgets beyond T: absent
+        budgets[budget_field("coverage", views)] = final_coverage(coverage_curve, views)
+        if gt_points is not None and views in (reconstructed_at_views or {}):
+            distance = chamfer(reconstructed_at_views[views], gt_points)
+            budgets[budget_field("chamfer_l1_m", views)] = distance.chamfer_l1_m
     return EpisodeMetrics(
         auc=coverage_auc(coverage_curve, num_views),
         final_coverage=final_coverage(coverage_curve, num_views),
@@ -209,11 +349,23 @@ def episode_metrics(
         # The env's poses are float32: each as the shortest decimal that reads back as the same float32
         # (10.1, not 10.100000381469727), so a replay renders the same views from half the digits.
         poses_m_rad=np.asarray(poses, dtype=np.float32).astype(str).astype(np.float64).tolist(),
+        **quality,
+        **budgets,
     )
 
 
 SUMMARY_FIELDS = ("auc", "final_coverage", "chamfer_l1_m", "chamfer_squared_m2", "path_length_m", "collisions")
-"""The per-episode numbers that :func:`summarize` aggregates."""
+"""The per-episode numbers that :func:`summarize` aggregates, and every report's summary holds."""
+QUALITY_FIELDS = (
+    *(threshold_field(score, t) for t in FSCORE_THRESHOLDS_M for score in ("precision", "recall", "fscore")),
+    "completeness_m",
+)
+"""The quality scores of an episode's reconstruction (:class:`EpisodeMetrics`), at :data:`FSCORE_THRESHOLDS_M`."""
+BUDGET_FIELDS = tuple(budget_field(metric, v) for metric in ("coverage", "chamfer_l1_m") for v in BUDGET_VIEWS)
+"""Coverage and Chamfer L1 after each of :data:`BUDGET_VIEWS` views (:class:`EpisodeMetrics`)."""
+OPTIONAL_FIELDS = (*QUALITY_FIELDS, *BUDGET_FIELDS)
+"""The per-episode numbers a report may lack (reports made before they were measured, budgets beyond T):
+:func:`summarize` aggregates each that some episode has."""
 
 
 def summarize(episodes: Sequence[EpisodeMetrics]) -> dict[str, dict[str, float]]:
@@ -221,15 +373,17 @@ def summarize(episodes: Sequence[EpisodeMetrics]) -> dict[str, dict[str, float]]
 
     Returns ``{metric: {"mean", "std", "count", "seed_std"}}``: ``std`` is the population standard
     deviation over episodes; ``seed_std`` the standard deviation over seeds of the per-seed means (NaN
-    with fewer than two seeds); NaN values (empty reconstructions) are left out and ``count`` says how
-    many episodes each number rests on.
+    with fewer than two seeds); NaN values (empty reconstructions) and None (not measured) are left out and
+    ``count`` says how many episodes each number rests on. Every metric of :data:`SUMMARY_FIELDS` has an
+    entry, each of :data:`OPTIONAL_FIELDS` one where some episode has it.
     """
     if len(episodes) == 0:
         raise ValueError("summarize needs at least one episode")
     seeds = np.array([-1 if e.seed is None else e.seed for e in episodes])
     summary: dict[str, dict[str, float]] = {}
-    for name in SUMMARY_FIELDS:
-        values = np.array([float(getattr(e, name)) for e in episodes])
+    measured = [name for name in OPTIONAL_FIELDS if any(getattr(e, name) is not None for e in episodes)]
+    for name in (*SUMMARY_FIELDS, *measured):
+        values = np.array([math.nan if getattr(e, name) is None else float(getattr(e, name)) for e in episodes])
         valid = ~np.isnan(values)
         entry = {"mean": math.nan, "std": math.nan, "count": float(valid.sum()), "seed_std": math.nan}
         if valid.any():

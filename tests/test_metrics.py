@@ -87,3 +87,131 @@ def test_episode_metrics_and_summary():
     assert summary["chamfer_l1_m"]["count"] == 1 and summary["chamfer_l1_m"]["mean"] == pytest.approx(0.0)
     assert summary["collisions"]["mean"] == pytest.approx(0.5)
     assert first.to_dict()["scene"] == "a"
+
+
+def test_precision_recall_and_fscore_on_hand_built_point_sets():
+    from nbvtai.metrics import precision_recall
+
+    gt = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]])
+    # Four reconstructed points, 2 cm, 7 cm, 58 cm (|(0.5, 0.3)|) and 12 cm from their nearest GT point; the GT
+    # points lie 2 cm, 7 cm, 58 cm and 12 cm from theirs.
+    reconstructed = np.array([[0.0, 0.02, 0], [1.0, 0, 0.07], [1.5, 0.3, 0], [3.12, 0, 0]])
+    at_5cm = precision_recall(reconstructed, gt, 0.05)
+    assert (at_5cm.precision, at_5cm.recall) == (1 / 4, 1 / 4)  # only the 2 cm pair
+    assert at_5cm.fscore == pytest.approx(2 * 0.25 * 0.25 / 0.5)
+    at_10cm = precision_recall(reconstructed, gt, 0.10)
+    assert (at_10cm.precision, at_10cm.recall) == (pytest.approx(2 / 4), pytest.approx(2 / 4))
+    at_20cm = precision_recall(reconstructed, gt, 0.20)
+    precision, recall = 3 / 4, 3 / 4  # the 58 cm point and the GT point (2, 0, 0) stay out
+    assert (at_20cm.precision, at_20cm.recall) == (pytest.approx(precision), pytest.approx(recall))
+    assert at_20cm.fscore == pytest.approx(2 * precision * recall / (precision + recall))
+    # Unequal precision and recall: one reconstructed point on the first of four GT points.
+    single = precision_recall(gt[:1], gt, 0.05)
+    assert (single.precision, single.recall, single.fscore) == (1.0, 0.25, pytest.approx(2 * 0.25 / 1.25))
+
+
+def test_precision_recall_of_an_empty_or_distant_reconstruction():
+    from nbvtai.metrics import precision_recall
+
+    gt = np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    empty = precision_recall(np.zeros((0, 3)), gt, 0.05)
+    assert math.isnan(empty.precision) and empty.recall == 0.0 and empty.fscore == 0.0
+    far = precision_recall(gt + [0, 0, 5.0], gt, 0.05)
+    assert (far.precision, far.recall, far.fscore) == (0.0, 0.0, 0.0)
+    with pytest.raises(ValueError, match="positive metres"):
+        precision_recall(gt, gt, 0.0)
+    with pytest.raises(ValueError, match="at least one ground-truth point"):
+        precision_recall(gt, np.zeros((0, 3)), 0.05)
+
+
+def test_scores_use_the_chamfer_query_subsets():
+    from nbvtai.metrics import directional_distances, precision_recall
+
+    rng = np.random.default_rng(3)
+    gt = rng.uniform(0, 1, (400, 3))
+    reconstructed = gt[:300] + rng.normal(0, 0.03, (300, 3))
+    # With 50 query points of 300 and 400, the scores are those of the seeded subsets, the Chamfer's.
+    forward, backward = directional_distances(reconstructed, gt, max_query_points=50, seed=7)
+    assert forward.shape == backward.shape == (50,)
+    assert chamfer(reconstructed, gt, 50, 7).chamfer_l1_m == pytest.approx((forward.mean() + backward.mean()) / 2)
+    scores = precision_recall(reconstructed, gt, 0.05, max_query_points=50, seed=7)
+    assert scores.precision == np.mean(forward < 0.05) and scores.recall == np.mean(backward < 0.05)
+    # An independent reference for the full sets: the brute-force distance matrix.
+    full = np.linalg.norm(reconstructed[:, None] - gt[None], axis=-1)
+    everything = precision_recall(reconstructed, gt, 0.05, max_query_points=None)
+    assert everything.precision == pytest.approx(np.mean(full.min(axis=1) < 0.05))
+    assert everything.recall == pytest.approx(np.mean(full.min(axis=0) < 0.05))
+
+
+def test_episode_quality_and_budgets_by_hand():
+    from nbvtai.metrics import BUDGET_FIELDS, OPTIONAL_FIELDS, QUALITY_FIELDS
+
+    gt = np.array([[0.0, 0, 0], [1.0, 0, 0], [2.0, 0, 0], [3.0, 0, 0]])
+    reconstructed = np.array([[0.0, 0, 0.03], [1.0, 0, 0.08]])  # 3 cm and 8 cm above the first two GT points
+    curve = [0.1 * v for v in range(1, 9)]  # CR after views 1..8, an episode that ended after 8 of 12 views
+    poses = np.zeros((8, 1, 5), np.float32)
+    episode = episode_metrics(
+        curve, 12, poses, reconstructed=reconstructed, gt_points=gt, reconstructed_at_views={5: reconstructed[:1]}
+    )
+    assert (episode.precision_5cm, episode.recall_5cm) == (0.5, 0.25)
+    assert episode.fscore_5cm == pytest.approx(2 * 0.5 * 0.25 / 0.75)
+    assert (episode.precision_10cm, episode.recall_10cm, episode.fscore_10cm) == (1.0, 0.5, pytest.approx(2 / 3))
+    # DTU's completeness: the mean GT -> R distance, 0.03, 0.08, then 1 m and 2 m from (1, 0, 0.08).
+    assert episode.completeness_m == pytest.approx((0.03 + 0.08 + math.hypot(1, 0.08) + math.hypot(2, 0.08)) / 4)
+    assert episode.coverage_at_5_views == pytest.approx(0.5)
+    assert episode.coverage_at_10_views == pytest.approx(0.8)  # past its end: its last value, as for FCR
+    assert episode.coverage_at_20_views is None  # beyond T = 12
+    # After 5 views the reconstruction held only its first point: (0.03 + (0.03 + 1.0x + 2.0x + 3.0x) / 4) / 2.
+    after_five = (0.03 + (0.03 + math.hypot(1, 0.03) + math.hypot(2, 0.03) + math.hypot(3, 0.03)) / 4) / 2
+    assert episode.chamfer_l1_m_at_5_views == pytest.approx(after_five)
+    assert episode.chamfer_l1_m_at_10_views is None  # no snapshot given
+    # No reconstruction: nothing measured.
+    bare = episode_metrics(curve, 4, poses[:4])
+    assert all(getattr(bare, name) is None for name in OPTIONAL_FIELDS)
+    # The dataclass's fields after the poses are exactly the named optional fields, in their order.
+    names = list(EpisodeMetrics.__dataclass_fields__)
+    assert names[names.index("poses_m_rad") + 1 :] == [*QUALITY_FIELDS, *BUDGET_FIELDS]
+    assert QUALITY_FIELDS[:3] == ("precision_5cm", "recall_5cm", "fscore_5cm")
+    assert BUDGET_FIELDS[-1] == "chamfer_l1_m_at_20_views"
+
+
+def test_summary_has_the_optional_metrics_that_some_episode_has():
+    gt = np.array([[0.0, 0, 0], [1.0, 0, 0]])
+    poses = np.zeros((6, 1, 5), np.float32)
+    measured = episode_metrics([0.5] * 6, 6, poses, reconstructed=gt[:1], gt_points=gt, seed=0)
+    bare = episode_metrics([0.3] * 6, 6, poses, seed=1)
+    summary = summarize([measured, bare])
+    assert summary["recall_5cm"] == {"mean": 0.5, "std": 0.0, "count": 1.0, "seed_std": pytest.approx(math.nan,
+                                     nan_ok=True)}  # fmt: skip
+    assert summary["coverage_at_5_views"]["mean"] == pytest.approx(0.4) and summary["coverage_at_5_views"]["count"] == 2
+    assert "coverage_at_10_views" not in summary and "chamfer_l1_m_at_5_views" not in summary  # T = 6; no snapshot
+    assert "fscore_5cm" not in summarize([bare])
+
+
+def test_budget_table_by_hand():
+    from nbvtai.reporting.tables import budget_table
+
+    def report(policy: str, curves: list[list[float]], chamfer_at_5: float | None, views: int = 12) -> dict:
+        gt = np.array([[0.0, 0, 0]])
+        episodes = [
+            episode_metrics(curve, views, np.zeros((len(curve), 1, 5), np.float32), gt_points=gt, seed=0,
+                            reconstructed_at_views=None if chamfer_at_5 is None else {5: gt + [0, 0, chamfer_at_5]})
+            for curve in curves
+        ]  # fmt: skip
+        return {"policy": policy, "seeds": [0], "split": "test", "views": views, "num_scenes": len(curves),
+                "depth_resolution": [48, 48], "coverage_voxel_m": 0.4, "gt": "all",
+                "config": {"collision": {"check": "path"}}, "summary": summarize(episodes),
+                "episodes": [e.to_dict() for e in episodes]}  # fmt: skip
+
+    strong = report("strong", [[0.5, 0.6, 0.7, 0.8, 0.9, 0.95], [0.1] * 12], chamfer_at_5=0.2)
+    weak = report("weak", [[0.1] * 12, [0.1, 0.3]], chamfer_at_5=None)
+    lines = budget_table([strong, weak], [5, 10, 20]).splitlines()
+    assert lines[0] == (
+        "| policy | CR@5 % | CR@10 % | CR@20 % | Chamfer L1@5 (m) | Chamfer L1@10 (m) | Chamfer L1@20 (m) |"
+    )
+    # The weak report first (lower AUC); a report without Chamfer snapshots, and budgets beyond T = 12, read n/a.
+    assert lines[2] == "| weak | 20.00 | 20.00 | n/a | n/a | n/a | n/a |"
+    # CR@5: (0.9 + 0.1) / 2; CR@10: (0.95 padded + 0.1) / 2; Chamfer L1 after 5 views: (0.2 + 0.2) / 2 = 0.2.
+    assert lines[3] == "| strong | 50.00 | 52.50 | n/a | 0.200 | n/a | n/a |"
+    with pytest.raises(ValueError, match="at least 1"):
+        budget_table([strong], [0])

@@ -176,7 +176,8 @@ def test_a_restarted_ray_evaluation_runs_only_its_missing_batches(built, tmp_pat
 
     from nbvtai.config import EnvConfig, merge
     from nbvtai.workflows.evaluate import EvalSpec, plan_evaluation
-    from nbvtai.workflows.scale_out import RayBatches, ScaleOutError
+    from nbvtai.workflows.journal import JournalError
+    from nbvtai.workflows.scale_out import RayBatches
 
     _, dataset = built
     config = merge(EnvConfig(), {"camera": {"depth_width": 32, "depth_height": 32, "gray_size": 16}})
@@ -199,8 +200,27 @@ def test_a_restarted_ray_evaluation_runs_only_its_missing_batches(built, tmp_pat
     assert [asdict(e) for e in again[1:]] == [asdict(e) for e in episodes[1:]] and facts_again == facts
     # The journal of another evaluation (here: other views) is refused, not mixed in.
     other = plan_evaluation(replace(spec, views=5))
-    with pytest.raises(ScaleOutError, match="r.batches: holds the batches of another evaluation"):
+    with pytest.raises(JournalError, match="r.batches: holds the batches of another evaluation"):
         RayBatches(2, journal=journal)(other, other.batches, None)
+
+
+def test_a_cpu_worker_runs_taichi_and_torch_on_the_cpus_ray_gives_it(ray_cluster):
+    """One CPU of the cluster's two: Taichi's kernels and torch get one thread, not one per core of the node."""
+
+    def threads() -> tuple[int | None, int, int]:
+        import taichi as ti
+        import torch
+
+        from nbvtai import backend
+        from nbvtai.workflows.scale_out import use_assigned_cpus
+
+        cpus = use_assigned_cpus()
+        backend.init("cpu", cpu_threads=cpus)  # as an evaluation actor does
+        return cpus, torch.get_num_threads(), ti.lang.impl.current_cfg().cpu_max_num_threads
+
+    # max_calls=1: the worker ends with the task, so no later task finds its Taichi runtime.
+    task = ray_cluster.remote(num_cpus=1, max_calls=1)(threads)
+    assert ray_cluster.get(task.remote()) == (1, 1, 1)
 
 
 def test_cli_preprocess_on_ray_is_resumable(ray_cluster, tmp_path):

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 from cli.main import app
 from nbvtai.data import Dataset
 from nbvtai.geometry.cells import voxel_cells
-from nbvtai.reporting.reports import REPORT_VERSION, episodes_path, read_report, write_report
+from nbvtai.reporting.reports import OPTIONAL_COLUMNS, REPORT_VERSION, episodes_path, read_report, write_report
 from nbvtai.reporting.show import check_replayed_curve, replay_episode, select_episode
 
 runner = CliRunner()
@@ -44,10 +44,12 @@ def test_report_records_the_poses_the_env_flew(uniform_report):
         expected = [radius * math.cos(low) * math.cos(azimuth), radius * math.cos(low) * math.sin(azimuth)]
         np.testing.assert_allclose([x[0], y[0], z[0]], expected + [radius * math.sin(low)], atol=1e-4)
         assert abs(math.remainder(azimuth, math.pi / 3)) < 1e-5
-    # The CSV's columns: the metrics, the curve, then the five numbers of each view's pose.
+    # The CSV's columns: the metrics, the curve, the five numbers of each view's pose, then the quality scores.
     header = gzip.decompress(episodes_path(uniform_report).read_bytes()).decode().splitlines()[0].split(",")
     assert header[:9] == ["policy", "scene", "seed", "auc", "final_coverage", "chamfer_l1_m", "chamfer_squared_m2",
-                          "path_length_m", "collisions"] and len(header) == 9 + VIEWS + 5 * VIEWS  # fmt: skip
+                          "path_length_m", "collisions"]  # fmt: skip
+    assert header[9 : 9 + VIEWS] == [f"cr_{t}" for t in range(1, VIEWS + 1)]
+    assert len(header) == 9 + VIEWS + 5 * VIEWS + len(OPTIONAL_COLUMNS)
 
 
 def test_replay_gives_the_reports_curve_and_the_covered_points(uniform_report, nbv_dataset):

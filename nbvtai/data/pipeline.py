@@ -33,7 +33,7 @@ from nbvtai.data.params import (
     PreprocessParams,
     read_json,
 )
-from nbvtai.data.scene import SceneResult, meta_matches, process_scene
+from nbvtai.data.scene import SceneResult, disk_full_error, meta_matches, process_scene
 from nbvtai.data.splits import DEFAULT_SPLIT, parse_split
 from nbvtai.files import write_json_atomically
 from nbvtai.geometry.sampling import SAMPLERS
@@ -114,6 +114,8 @@ def run_jobs(
 
     Raises:
         PreprocessError: every job failed, or one failed while ``strict`` (the manifest is written first).
+        DiskFullError: a file could not be written for want of space (``nbvtai.data.scene.disk_full_error``); the
+            scene being written is removed, the scenes complete before stay, and the manifest is not rewritten.
     """
     if params.sampler not in SAMPLERS:
         raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}, got {params.sampler!r}")
@@ -162,7 +164,13 @@ def run_jobs(
         finally:
             results.close()
     report.seconds = time.perf_counter() - start
-    write_manifest(out, jobs, report, params, extra_manifest or {})
+    try:
+        write_manifest(out, jobs, report, params, extra_manifest or {})
+    except OSError as error:
+        full = disk_full_error(out / "manifest.json", error)
+        if full is None:
+            raise
+        raise full from error
     if stop_reason is not None:
         raise PreprocessError(f"stopped at the first failure (strict): {stop_reason}")
     if jobs and report.count("failed") == len(jobs):

@@ -6,6 +6,7 @@ scene is complete exactly when its ``meta.json`` exists and records the current 
 
 from __future__ import annotations
 
+import errno
 import hashlib
 import time
 from dataclasses import dataclass
@@ -19,6 +20,7 @@ from nbvtai.data.params import (
     ARRAY_FILES,
     FORMAT_VERSION,
     SCENE_FILES,
+    PreprocessError,
     PreprocessParams,
     read_json,
     stored_parameters,
@@ -30,8 +32,25 @@ from nbvtai.geometry.mesh import BUILDING_SIZE_M, Mesh, MeshError, clean, load_m
 from nbvtai.geometry.sampling import distance_field, sample_points, visible_surface, voxelize
 from nbvtai.geometry.visibility import seen_from_poses
 
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT, errno.EFBIG})
+"""The errors of a write that the disk refuses (no space left, quota exceeded, file larger than allowed): they stop
+the run, since every scene after would fail alike."""
 STALE_FILES = ("gt_voxels.npz",)
 """Files that earlier versions wrote into a scene and that a rebuilt scene no longer has (nothing reads them)."""
+
+
+class DiskFullError(PreprocessError):
+    """A file of the dataset could not be written for want of space (:data:`DISK_FULL_ERRNOS`)."""
+
+
+def disk_full_error(path: Path, error: BaseException) -> DiskFullError | None:
+    """The one-line error of a write of ``path`` that the disk refused, or None for any other error."""
+    if not isinstance(error, OSError) or error.errno not in DISK_FULL_ERRNOS:
+        return None
+    return DiskFullError(
+        f"{path}: no space to write it ({error.strerror}: disk full or file too large); the scenes written before "
+        "are kept, and nbv preprocess run again once there is space goes on from there"
+    )
 
 
 @dataclass
@@ -191,6 +210,7 @@ def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) 
     finished, input_hash = skip_or_hash(job, out_dir, params)
     if finished is not None:
         return finished
+    writing = scene_dir  # the file being written, named by a disk-full error
     try:
         scene_dir.mkdir(parents=True, exist_ok=True)
         remove_leftovers(scene_dir)
@@ -219,11 +239,14 @@ def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) 
         field_ = distance_field(mesh, params.sdf_cell_m, params.sdf_margin_m)
         timings["sdf_s"] = time.perf_counter() - t
         t = time.perf_counter()
-        mesh.save(scene_dir / "mesh.npz")
-        write_atomically(scene_dir / "gt_points.npy", lambda tmp: np.save(tmp, points.astype(np.float32)))
+        writing = scene_dir / "mesh.npz"
+        mesh.save(writing)
+        writing = scene_dir / "gt_points.npy"
+        write_atomically(writing, lambda tmp: np.save(tmp, points.astype(np.float32)))
         distance = field_.values.astype(np.float16)
+        writing = scene_dir / "sdf.npz"
         write_npz_atomically(
-            scene_dir / "sdf.npz", {"distance": distance, "origin": field_.origin, "cell_m": np.float32(field_.cell_m)}
+            writing, {"distance": distance, "origin": field_.origin, "cell_m": np.float32(field_.cell_m)}
         )
         timings["write_s"] = time.perf_counter() - t
         bounds = mesh.bounds()
@@ -255,8 +278,13 @@ def process_scene(job: SceneJob, out_dir: str | Path, params: PreprocessParams) 
             "parameters": params.to_dict(),
             "timings_s": {k: round(v, 4) for k, v in timings.items()},
         }
-        write_json_atomically(scene_dir / "meta.json", meta)
+        writing = scene_dir / "meta.json"
+        write_json_atomically(writing, meta)
     except Exception as error:  # one bad scene must not stop the others; the reason goes to the manifest
+        full = disk_full_error(writing, error)
+        if full is not None:  # nor would a full disk let the others be written: the run stops here
+            remove_failed_scene(scene_dir)
+            raise full from error
         if isinstance(error, MeshError):
             reason = str(error)
         else:

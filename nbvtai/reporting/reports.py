@@ -4,9 +4,14 @@ A report (see :func:`nbvtai.workflows.evaluate.evaluate`) is written as two file
 settings it was measured with, the summary, where its data came from, its provenance (the commit, the command
 and the package versions that made it) and the env config; ``NAME.csv.gz`` holds one row per episode: its
 metrics, its coverage curve and the pose of each of its views (:data:`EPISODE_COLUMNS`, then
-:func:`episode_columns`). Every number is written as the shortest decimal that reads back as the same float,
+:func:`episode_columns`), then the quality of its reconstruction and the budgets (:data:`OPTIONAL_COLUMNS`).
+Every number is written as the shortest decimal that reads back as the same float,
 so a report read back is the report written, value for value. The JSON records the CSV's row count and
 SHA-256, so that a CSV cut short or left from another report is refused.
+
+The optional columns extend version 3 forward: a CSV without them (the committed record, made before they were
+measured) reads None for each, and a report none of whose episodes has one is written without them, so that
+such a report is read and written back byte for byte.
 
 Reading and writing one needs neither Taichi nor torch, so that tables and plots of reports start at once.
 """
@@ -25,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from nbvtai.files import write_atomically, write_json_atomically
-from nbvtai.metrics import SUMMARY_FIELDS
+from nbvtai.metrics import OPTIONAL_FIELDS, SUMMARY_FIELDS
 
 REPORT_VERSION = 3
 """Version of the report layout; a reader that changes what it expects raises it. 3: the episodes in a CSV
@@ -38,6 +43,10 @@ EPISODE_COLUMNS = (
 )  # fmt: skip
 """The first columns of the episodes' CSV: the report's policy, the episode's scene and seed and its metrics
 (:class:`nbvtai.metrics.EpisodeMetrics`); an empty cell is a missing value (no seed, no Chamfer distance)."""
+OPTIONAL_COLUMNS = OPTIONAL_FIELDS
+"""The last columns of the episodes' CSV where its report has them: precision, recall and F-score at 5 and 10 cm,
+completeness, and coverage and Chamfer L1 after 5, 10 and 20 views (:data:`nbvtai.metrics.OPTIONAL_FIELDS`);
+an empty cell is a value not measured (a budget beyond T) or undefined (no reconstruction)."""
 POSE_FIELDS = ("x_m", "y_m", "z_m", "pitch_rad", "yaw_rad")
 """The five numbers of a pose (docs/design.md), in the order of ``poses_m_rad``."""
 SETTINGS = ("policy", "split", "views", "seeds", "num_scenes", "depth_resolution", "coverage_voxel_m", "gt", "config")
@@ -50,17 +59,17 @@ def episodes_path(report_path: str | Path) -> Path:
     return Path(report_path).with_suffix(EPISODES_SUFFIX)
 
 
-def episode_columns(views: int, drones: int) -> list[str]:
+def episode_columns(views: int, drones: int, optional: bool = False) -> list[str]:
     """The CSV's columns for a report of ``views`` views (T) flown by ``drones`` drones.
 
     :data:`EPISODE_COLUMNS`, then the coverage ratio after each view, ``cr_1`` ... ``cr_T``, then each view's
-    pose of each drone, ``pose_V_D_x_m`` ... ``pose_V_D_yaw_rad`` (view V, drone D, both from 1). An episode
-    that ended before T views leaves the cells of the later views empty (its curve and poses as recorded);
-    a report without poses (``drones`` 0) has no pose columns.
+    pose of each drone, ``pose_V_D_x_m`` ... ``pose_V_D_yaw_rad`` (view V, drone D, both from 1), then, with
+    ``optional``, :data:`OPTIONAL_COLUMNS`. An episode that ended before T views leaves the cells of the later
+    views empty (its curve and poses as recorded); a report without poses (``drones`` 0) has no pose columns.
     """
     numbers = range(1, views + 1)
     poses = [f"pose_{v}_{d}_{field}" for v in numbers for d in range(1, drones + 1) for field in POSE_FIELDS]
-    return [*EPISODE_COLUMNS, *(f"cr_{v}" for v in numbers), *poses]
+    return [*EPISODE_COLUMNS, *(f"cr_{v}" for v in numbers), *poses, *(OPTIONAL_COLUMNS if optional else ())]
 
 
 def _cell(value: Any) -> str:
@@ -95,9 +104,10 @@ def _drones(report: dict[str, Any]) -> int:
 def episodes_csv(report: dict[str, Any]) -> str:
     """The report's episodes as the text of its CSV (:func:`episode_columns`)."""
     views, drones = int(report["views"]), _drones(report)
+    optional = any(e.get(key) is not None for e in report["episodes"] for key in OPTIONAL_COLUMNS)
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(episode_columns(views, drones))
+    writer.writerow(episode_columns(views, drones, optional))
     for e in report["episodes"]:
         curve = list(e["coverage_curve"])
         if not 1 <= len(curve) <= views:
@@ -108,6 +118,8 @@ def episodes_csv(report: dict[str, Any]) -> str:
         for view in poses:
             row += [_cell(v) for v in view]
         row += [""] * (drones * len(POSE_FIELDS) * (views - len(poses)))
+        if optional:
+            row += [_cell(e.get(key)) for key in OPTIONAL_COLUMNS]
         writer.writerow(row)
     return buffer.getvalue()
 
@@ -181,28 +193,30 @@ def _read_episodes(path: Path, report: dict[str, Any]) -> list[dict[str, Any]]:
     rows = list(csv.reader(io.StringIO(data.decode("utf-8"))))
     views = int(report["views"])
     header, rows = (rows[0], rows[1:]) if rows else ([], [])
-    pose_cells = len(header) - len(episode_columns(views, 0))
+    optional = tuple(header[-len(OPTIONAL_COLUMNS) :]) == OPTIONAL_COLUMNS
+    pose_cells = len(header) - len(episode_columns(views, 0, optional))
     drones = pose_cells // (views * len(POSE_FIELDS)) if pose_cells > 0 else 0
-    if header != episode_columns(views, drones):
+    if header != episode_columns(views, drones, optional):
         raise ValueError(f"{path}: its columns are not a report's of {views} views (see nbvtai.reporting.reports)")
     if len(rows) != report["num_episodes"]:
         raise ValueError(f"{path}: {len(rows)} episodes, but its report has {report['num_episodes']}")
-    return [_episode(row, header, views, drones, f"{path}, line {n}") for n, row in enumerate(rows, start=2)]
+    return [_episode(row, header, views, drones, optional, f"{path}, line {n}") for n, row in enumerate(rows, start=2)]
 
 
-def _episode(row: list[str], header: list[str], views: int, drones: int, where: str) -> dict[str, Any]:
-    """One CSV row as an episode's dict (the key order of :class:`nbvtai.metrics.EpisodeMetrics`)."""
+def _episode(row: list[str], header: list[str], views: int, drones: int, optional: bool, where: str) -> dict[str, Any]:
+    """One CSV row as an episode's dict (the key order of :class:`nbvtai.metrics.EpisodeMetrics`; each of
+    :data:`OPTIONAL_COLUMNS` None where the CSV has not got it)."""
     if len(row) != len(header):
         raise ValueError(f"{where}: {len(row)} cells, not {len(header)}")
     try:
         cells = dict(zip(header, row))
         number = {
-            key: None if cells[key] == "" else (int if key in _INTEGERS else float)(cells[key])
-            for key in EPISODE_COLUMNS[2:]
+            key: None if cells.get(key, "") == "" else (int if key in _INTEGERS else float)(cells[key])
+            for key in (*EPISODE_COLUMNS[2:], *OPTIONAL_COLUMNS)
         }
         curve = [float(c) for c in row[len(EPISODE_COLUMNS) : len(EPISODE_COLUMNS) + views] if c != ""]
         per_view = drones * len(POSE_FIELDS)
-        pose_cells = row[len(EPISODE_COLUMNS) + views :]
+        pose_cells = row[len(EPISODE_COLUMNS) + views : len(row) - (len(OPTIONAL_COLUMNS) if optional else 0)]
         poses = [
             np.reshape([float(c) for c in pose_cells[v * per_view : (v + 1) * per_view]], (drones, -1)).tolist()
             for v in range(len(curve) if drones else 0)
@@ -217,7 +231,7 @@ def _episode(row: list[str], header: list[str], views: int, drones: int, where: 
         "auc": number["auc"], "final_coverage": number["final_coverage"], "chamfer_l1_m": number["chamfer_l1_m"],
         "chamfer_squared_m2": number["chamfer_squared_m2"], "path_length_m": number["path_length_m"],
         "collisions": number["collisions"], "num_views": views, "scene": cells["scene"], "seed": number["seed"],
-        "coverage_curve": curve, "poses_m_rad": poses,
+        "coverage_curve": curve, "poses_m_rad": poses, **{key: number[key] for key in OPTIONAL_COLUMNS},
     }  # fmt: skip
 
 

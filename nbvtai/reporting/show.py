@@ -50,6 +50,8 @@ class EpisodeReplay:
     """(P, 3) float32 ground-truth points of the scene, metres."""
     covered: np.ndarray
     """(P,) bool, the points whose GT voxel the episode's views observed."""
+    first_view: np.ndarray
+    """(P,) int32 0-based index of the view that first observed each point's GT voxel; -1 for never."""
     mesh: Mesh
     config: EnvConfig
     """The env config of the replay: the report's (its camera gives the frusta)."""
@@ -118,19 +120,23 @@ def replay_episode(report: dict[str, Any], episode: dict[str, Any], dataset: str
     # outcome of the policy's actions and the collision rule.
     env.coverage.reset([0], [0])
     curve = np.zeros(len(poses), np.float64)
+    gt_points = env.gt_points(0)
+    first_view = np.full(len(gt_points), -1, np.int32)
     for view, pose in enumerate(poses):
         frame = env.renderer.render(pose[None], env.scene_ids)
         env.coverage.update(frame, pose[None], env.scene_ids)
         curve[view] = env.coverage.ratio()[0]
+        # Observed voxels stay observed, so a point's first view is the first after which it reads covered.
+        first_view[(first_view < 0) & env.coverage.observed_points(0, gt_points)] = view
     check_replayed_curve(curve, episode, report, env.dataset)
-    gt_points = env.gt_points(0)
     return EpisodeReplay(
         scene=scene,
         seed=int(episode["seed"]),
         poses=poses,
         coverage_curve=curve,
         gt_points=gt_points,
-        covered=env.coverage.observed_points(0, gt_points),
+        covered=first_view >= 0,
+        first_view=first_view,
         mesh=env.dataset.load_mesh(scene),
         config=config,
     )

@@ -5,7 +5,9 @@ metrics: AUC and FCR in percent, the Chamfer L1 accuracy in metres and the path 
 are sorted by mean AUC, lowest first, so that the table reads from the weakest policy to the strongest.
 A report evaluated over several seeds (the random baselines) says how many in its row. Reports scored
 against different ground truths (``nbv preprocess --gt``) share a table only when asked (``mixed_gt``), and then
-a column names each row's.
+a column names each row's. :func:`budget_table` gives coverage and Chamfer after budgets of views instead
+(``nbv table --at-views 5,10,20``, Hestia's), :func:`category_table` one metric per house family or object
+category.
 
 Reports are read with :func:`nbvtai.reporting.reports.read_report` (no Taichi, no torch), so that printing a
 table is instant.
@@ -78,6 +80,12 @@ def _mean(report: Mapping[str, Any], metric: str) -> float:
     return math.nan if mean is None else float(mean)
 
 
+def _auc_order(report: Mapping[str, Any]) -> float:
+    """The key that sorts a table's rows by mean AUC, lowest first (a report without one first of all)."""
+    auc = _mean(report, "auc")
+    return -math.inf if math.isnan(auc) else auc
+
+
 def _check_comparable(
     reports: Sequence[Mapping[str, Any]], sources: Sequence[str] | None, mixed_gt: bool
 ) -> tuple[list[str], bool]:
@@ -123,14 +131,9 @@ def results_table(
             truth allowed with ``mixed_gt``).
     """
     _, gt_column = _check_comparable(reports, sources, mixed_gt)
-
-    def auc_key(report: Mapping[str, Any]) -> float:
-        auc = _mean(report, "auc")
-        return -math.inf if math.isnan(auc) else auc
-
     columns = (RESULTS_COLUMNS[0], GT_COLUMN, *RESULTS_COLUMNS[1:]) if gt_column else RESULTS_COLUMNS
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    for report in sorted(reports, key=auc_key):
+    for report in sorted(reports, key=_auc_order):
         cells = [policy_label(report)] + ([str(report_setting(report, "gt"))] if gt_column else [])
         for metric, scale, digits in _METRIC_COLUMNS:
             mean = _mean(report, metric)
@@ -165,6 +168,52 @@ def replace_readme_table(text: str, table: str, source: str = "README.md", secti
     ``table`` (blank lines around it)."""
     lines, begin, end = _marker_lines(text, source, section)
     return "\n".join(lines[: begin + 1] + ["", table, ""] + lines[end:]) + "\n"
+
+
+def budget_table(
+    reports: Sequence[Mapping[str, Any]],
+    views: Sequence[int],
+    sources: Sequence[str] | None = None,
+    mixed_gt: bool = False,
+) -> str:
+    """A markdown table of coverage and Chamfer L1 after budgets of views (Hestia reports 5, 10 and 20): one row
+    per report, sorted by mean AUC as :func:`results_table`; the coverage in percent after each budget, then the
+    Chamfer L1 in metres.
+
+    The coverage after V views is the mean over the report's episodes of their curves at V (padded with their
+    last value, :func:`nbvtai.metrics.final_coverage`), which every report records; the Chamfer L1 after V views
+    is the summary's mean of ``chamfer_l1_m_at_V_views``, which reports made before it was measured lack. A
+    budget beyond a report's T, or a Chamfer its report lacks, reads ``n/a``.
+
+    Raises:
+        ValueError: no reports, no budget or one below 1, or reports measured differently (see
+            :func:`results_table`).
+    """
+    from nbvtai.metrics import budget_field, final_coverage
+
+    if not views or any(int(v) < 1 for v in views):
+        raise ValueError(f"the budgets must be one or more view counts of at least 1, got {list(views)}")
+    _, gt_column = _check_comparable(reports, sources, mixed_gt)
+
+    def coverage(report: Mapping[str, Any], budget: int) -> float:
+        if budget > int(report["views"]) or not report["episodes"]:
+            return math.nan
+        return sum(final_coverage(e["coverage_curve"], budget) for e in report["episodes"]) / len(report["episodes"])
+
+    def chamfer(report: Mapping[str, Any], budget: int) -> float:
+        metric = budget_field("chamfer_l1_m", budget)
+        return _mean(report, metric) if metric in report["summary"] else math.nan
+
+    header = [RESULTS_COLUMNS[0], *([GT_COLUMN] if gt_column else [])]
+    header += [f"CR@{v} %" for v in views] + [f"Chamfer L1@{v} (m)" for v in views]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for report in sorted(reports, key=_auc_order):
+        cells = [policy_label(report), *([str(report_setting(report, "gt"))] if gt_column else [])]
+        numbers = [(100.0 * coverage(report, int(v)), 2) for v in views]
+        numbers += [(chamfer(report, int(v)), 3) for v in views]
+        cells += ["n/a" if math.isnan(value) else f"{value:.{digits}f}" for value, digits in numbers]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 CATEGORY_METRICS = ("auc", "final_coverage")

@@ -19,6 +19,7 @@ from nbvtai.config import TrainConfig
 from nbvtai.metrics import summarize
 from nbvtai.policies.learned import POLICY_SUFFIX, LearnedPolicy
 from nbvtai.workflows.evaluate import EvalSpec, plan_env, plan_evaluation, run_plan_batches
+from nbvtai.workflows.journal import interrupts_deferred
 from nbvtai.workflows.run_state import (
     BEST_CHECKPOINT,
     EVAL_LOG,
@@ -121,10 +122,13 @@ class NBVTrainCallback(BaseCallback):
     def save_checkpoint(self) -> None:
         self.last_checkpoint = self.num_timesteps
         checkpoints = self.out / "checkpoints"
-        save_checkpoint(self.model, self.config, checkpoints / f"step_{self.num_timesteps:09d}{POLICY_SUFFIX}")
-        save_training_state(self.model, {"last_checkpoint": self.last_checkpoint, "last_eval": self.last_eval},
-                            checkpoints / LAST_STATE)  # fmt: skip
-        save_checkpoint(self.model, self.config, checkpoints / LAST_CHECKPOINT)
+        # A Ctrl-C or SIGTERM waits for the three writes: last.safetensors and last_state at different steps
+        # would not resume.
+        with interrupts_deferred():
+            save_checkpoint(self.model, self.config, checkpoints / f"step_{self.num_timesteps:09d}{POLICY_SUFFIX}")
+            save_training_state(self.model, {"last_checkpoint": self.last_checkpoint, "last_eval": self.last_eval},
+                                checkpoints / LAST_STATE)  # fmt: skip
+            save_checkpoint(self.model, self.config, checkpoints / LAST_CHECKPOINT)
 
     def evaluate(self) -> dict[str, float]:
         self.last_eval = self.num_timesteps

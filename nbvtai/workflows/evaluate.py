@@ -27,11 +27,13 @@ from nbvtai.data import Dataset
 from nbvtai.envs.core import BatchedNBVEnv, resolve_config
 from nbvtai.envs.registry import make_env
 from nbvtai.files import file_sha256, provenance, source_sha256
-from nbvtai.metrics import EpisodeMetrics, episode_metrics, summarize
+from nbvtai.metrics import BUDGET_VIEWS, EpisodeMetrics, episode_metrics, summarize
 from nbvtai.policies.base import Planner, policy_inputs
 from nbvtai.policies.learned import LearnedPolicy, load_policy, observation_compatible
 from nbvtai.policies.registry import make_planner
+from nbvtai.reporting.export import DepthPoints, write_episode
 from nbvtai.reporting.reports import REPORT_VERSION
+from nbvtai.workflows.journal import EvaluationJournal, join_batches
 
 STOCHASTIC_SEEDS = (0, 1, 2, 3, 4)
 """The default seeds of a stochastic policy's evaluation (the supplement's protocol); the others run seed 0."""
@@ -74,6 +76,7 @@ def run_episodes(
     on_batch: Callable[[float], None] | None = None,
     env: BatchedNBVEnv | None = None,
     batches: Sequence[tuple[int, int]] | None = None,
+    export: str | Path | None = None,
 ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
     """Run ``policy`` for ``views`` views on every scene of ``split`` and every seed.
 
@@ -93,6 +96,8 @@ def run_episodes(
         batches: the ``(seed, start)`` batches to run, of those :func:`evaluation_batches` lists (default:
             all, in that order). An episode depends only on its batch, so the batches of one evaluation can
             be shared out among processes (``nbvtai.workflows.scale_out``) and their episodes joined in this order.
+        export: a folder to write each episode's reconstruction in (its fused depth points, trajectory and final
+            occupancy grid, ``nbvtai.reporting.export``); the depth points are gathered view by view only then.
 
     Returns:
         The episodes' metrics, and facts for the report (e.g. the hemisphere radius per scene).
@@ -122,30 +127,39 @@ def run_episodes(
         collided = np.zeros((views, n), bool)
         curves[:, 0] = env.coverage.ratio()
         poses[0] = env.poses
+        # The reconstruction after each of Hestia's budgets, copied at those views only; the depth points of
+        # every view only when exporting.
+        snapshots: list[dict[int, np.ndarray]] = [{} for _ in batch]
+        depth_points = None if export is None else DepthPoints(len(batch))
+        _keep_view(env, 1, snapshots, depth_points)
         for t in range(1, views):
             actions = policy.act(view, obs)
             obs, _, _, _, infos = env.step(actions)
             curves[:, t] = env.coverage.ratio()
             poses[t] = env.poses
             collided[t] = np.any([infos[a]["collision"] for a in env.possible_agents], axis=0)
+            _keep_view(env, t + 1, snapshots, depth_points)
             if on_batch is not None:
                 on_batch(len(batch) / views)
+        grids = None if export is None else (env.occupancy.log_odds(), env.occupancy.states(), env.occupancy.bounds)
         for k, name in enumerate(batch):
             scene = index_of[name]
             ended = _episode_end(env, k, views)
-            episodes.append(
-                episode_metrics(
-                    curves[k, :ended],
-                    views,
-                    poses[:ended, k],
-                    collided[:ended, k],
-                    reconstructed=env.coverage.reconstructed_points(k),
-                    gt_points=env.gt_points(scene),
-                    scene=name,
-                    seed=int(seed),
-                    flown_m=float(env.flown_m[k].sum()),
-                )
+            episode = episode_metrics(
+                curves[k, :ended],
+                views,
+                poses[:ended, k],
+                collided[:ended, k],
+                reconstructed=env.coverage.reconstructed_points(k),
+                gt_points=env.gt_points(scene),
+                scene=name,
+                seed=int(seed),
+                flown_m=float(env.flown_m[k].sum()),
+                reconstructed_at_views=snapshots[k],
             )
+            episodes.append(episode)
+            if export is not None:
+                write_episode(export, episode, depth_points.cloud(k), *(grid[k] for grid in grids))
         for key, value in policy.describe(view).items():
             per_scene = facts.setdefault(key, {})
             for k, name in enumerate(batch):
@@ -158,6 +172,33 @@ def run_episodes(
 def _episode_end(env: BatchedNBVEnv, k: int, views: int) -> int:
     """Views that belong to env k's episode (all T unless it ended early; the rest is padding)."""
     return int(min(env.step_count[k], views))
+
+
+def _keep_view(
+    env: BatchedNBVEnv, taken: int, snapshots: list[dict[int, np.ndarray]], depth_points: DepthPoints | None
+) -> None:
+    """After a batch's ``taken``-th view: keep each episode's reconstruction at a budget of :data:`BUDGET_VIEWS`
+    (an episode that has ended keeps its last), and the view's depth points when exporting."""
+    if taken in BUDGET_VIEWS:
+        for k, kept in enumerate(snapshots):
+            kept[taken] = env.coverage.reconstructed_points(k)
+    if depth_points is not None:
+        # An env whose episode has ended is frozen: its step count stays below the views of the batch.
+        depth_points.add(env.last_frame, taken, env.step_count == taken)
+
+
+class ExportingBatches:
+    """A :data:`BatchRunner` of one process that also writes every episode's reconstruction under ``folder``
+    (``nbv eval --export``, :mod:`nbvtai.reporting.export`). It runs every batch it is given and keeps none in
+    a journal, so that the files are all of one run; the report is the one :class:`LocalBatches` gives."""
+
+    def __init__(self, folder: str | Path) -> None:
+        self.folder = Path(folder)
+
+    def __call__(
+        self, plan: EvaluationPlan, batches: Sequence[tuple[int, int]], on_batch: Callable[[int], None] | None = None
+    ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
+        return run_plan_batches(plan, batches, plan_env(plan), on_batch, export=self.folder)
 
 
 @dataclass
@@ -244,7 +285,7 @@ BatchRunner = Callable[
     [EvaluationPlan, Sequence[tuple[int, int]], Callable[[int], None] | None], tuple[list[EpisodeMetrics], dict]
 ]
 """Runs a plan's batches (calling ``on_batch`` with each batch's episode count as it finishes) and returns their
-episodes and facts in the order of the batches: :func:`local_batches` here, ``nbvtai.workflows.scale_out.RayBatches``
+episodes and facts in the order of the batches: :class:`LocalBatches` here, ``nbvtai.workflows.scale_out.RayBatches``
 on a Ray cluster."""
 
 
@@ -309,19 +350,46 @@ def run_plan_batches(
     batches: Sequence[tuple[int, int]],
     env: BatchedNBVEnv,
     on_batch: Callable[[int], None] | None = None,
+    export: Path | None = None,
 ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
-    """The episodes and facts of some of a plan's batches, in ``env`` (:func:`plan_env`)."""
+    """The episodes and facts of some of a plan's batches, in ``env`` (:func:`plan_env`); ``export``: see
+    :func:`run_episodes`."""
     return run_episodes(
         plan.planner, plan.data, plan.spec.split, plan.spec.views, scenes=plan.scenes, on_batch=on_batch, env=env,
-        batches=batches,
+        batches=batches, export=export,
     )  # fmt: skip
 
 
-def local_batches(
-    plan: EvaluationPlan, batches: Sequence[tuple[int, int]], on_batch: Callable[[int], None] | None = None
-) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
-    """The :data:`BatchRunner` of one process: every batch in one env."""
-    return run_plan_batches(plan, batches, plan_env(plan), on_batch)
+class LocalBatches:
+    """The :data:`BatchRunner` of one process: every batch in one env, one after the other.
+
+    With ``journal`` (a folder), each batch is kept there as it finishes and the batches kept already are not
+    run again, so a rerun of an interrupted evaluation runs only the rest and gives the report of an
+    uninterrupted one (:class:`nbvtai.workflows.journal.EvaluationJournal`, as on Ray actors).
+    """
+
+    def __init__(self, journal: Path | None = None) -> None:
+        self.journal = journal
+
+    def __call__(
+        self, plan: EvaluationPlan, batches: Sequence[tuple[int, int]], on_batch: Callable[[int], None] | None = None
+    ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
+        if self.journal is None:
+            return run_plan_batches(plan, batches, plan_env(plan), on_batch)
+        journal = EvaluationJournal(self.journal, plan.key)
+        results = journal.stored(batches, on_batch)
+        env = None
+        for k, batch in enumerate(batches):
+            if k not in results:
+                if env is None:  # built only when a batch is left to run
+                    env = plan_env(plan)
+                results[k] = run_plan_batches(plan, [batch], env, on_batch)
+                journal.save(batch, results[k])
+        return join_batches([results[k] for k in range(len(batches))])
+
+
+local_batches = LocalBatches()
+"""The :data:`BatchRunner` of :func:`run_plan` by default: one process, no journal."""
 
 
 def evaluation_report(

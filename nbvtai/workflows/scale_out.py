@@ -14,19 +14,25 @@ config dataclasses, paths, file bytes and episode metrics; never an env or a Tai
   ``cuda`` when the actor holds a GPU, else on the CPU) and its own env, evaluate the batches of
   :func:`nbvtai.workflows.evaluate.evaluation_batches`, the batches of the local run with its seeds; the driver
   joins the episodes in the local order, so the report is the local report. With a journal folder, finished batches are
-  kept as they arrive, and a restarted driver runs only the missing ones (:class:`EvaluationJournal`).
+  kept as they arrive, and a restarted driver runs only the missing ones
+  (:class:`nbvtai.workflows.journal.EvaluationJournal`, as a local run keeps them).
 - Experiments (:func:`run_experiment_on_ray`): each variant one Ray task (one GPU each where the cluster has
   GPUs) that trains and evaluates it into its run folder, which must be on a filesystem the driver shares;
   the driver rewrites the table as the variants finish.
 
 Faults: a task whose worker dies is run again by Ray (:data:`TASK_RETRIES` times; an actor is restarted and
-its batch retried); a scene that fails for its own reasons is listed as failed, as in a local run.
+its batch retried); a scene that fails for its own reasons is listed as failed, as in a local run. The temporary
+folder of a scene worker killed before its cleanup is removed by the next scene task on its node
+(:func:`remove_orphaned_scene_folders`). A CPU actor's Taichi and torch use the CPUs Ray gives it
+(:func:`use_assigned_cpus`), not one thread per core of the node each.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import json
+import os
+import shutil
 import tempfile
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
@@ -35,7 +41,8 @@ from typing import TYPE_CHECKING, Any
 from nbvtai.data.inputs import SceneJob
 from nbvtai.data.params import ARRAY_FILES, SCENE_FILES, PreprocessParams
 from nbvtai.data.scene import SceneResult, process_scene, remove_leftovers, skip_or_hash
-from nbvtai.files import write_atomically, write_json_atomically, write_text_atomically
+from nbvtai.files import write_atomically, write_json_atomically
+from nbvtai.workflows.journal import EvaluationJournal, join_batches
 
 if TYPE_CHECKING:
     from nbvtai.workflows.evaluate import EvalSpec, EvaluationPlan
@@ -114,10 +121,38 @@ def _cluster_count(resource: str) -> int:
 # Preprocessing ------------------------------------------------------------------------------------------------
 
 
+SCENE_FOLDER_PREFIX = "nbvtai-scene-"
+"""The start of a scene task's temporary folder's name, followed by its worker's process id and a dash."""
+
+
+def _process_exists(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)  # signal 0: only asks whether the process is there
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # another user's
+        return True
+    return True
+
+
+def remove_orphaned_scene_folders(parent: str | Path | None = None) -> list[Path]:
+    """Remove the temporary scene folders of workers that are gone (killed before their cleanup ran, e.g. by
+    SIGKILL) from ``parent`` (default: the system's temporary folder), and return them. A folder is a worker's
+    by its name (:data:`SCENE_FOLDER_PREFIX`, the worker's pid, a dash); a worker still running keeps its own."""
+    removed = []
+    for folder in Path(parent or tempfile.gettempdir()).glob(f"{SCENE_FOLDER_PREFIX}*-*"):
+        pid = folder.name[len(SCENE_FOLDER_PREFIX) :].split("-", 1)[0]
+        if pid.isdigit() and not _process_exists(int(pid)):
+            shutil.rmtree(folder, ignore_errors=True)
+            removed.append(folder)
+    return removed
+
+
 def preprocess_scene(job: SceneJob, params: PreprocessParams) -> tuple[SceneResult, dict[str, bytes] | None]:
     """The Ray task of one scene: build it in a temporary folder and return its result and its files' bytes
-    (None unless it was built)."""
-    with tempfile.TemporaryDirectory(prefix="nbvtai-scene-") as tmp:
+    (None unless it was built). The folders that killed workers left on this node go first."""
+    remove_orphaned_scene_folders()
+    with tempfile.TemporaryDirectory(prefix=f"{SCENE_FOLDER_PREFIX}{os.getpid()}-") as tmp:
         result = process_scene(job, tmp, params)
         if result.status != "done":
             return result, None
@@ -186,6 +221,19 @@ class RayScenes:
 # Evaluation ---------------------------------------------------------------------------------------------------
 
 
+def use_assigned_cpus() -> int | None:
+    """In a Ray worker: limit torch's threads to the CPUs Ray assigned it and return their count (for Taichi's,
+    ``nbvtai.backend.init(cpu_threads=...)``), or None for a worker assigned no whole CPU (a GPU actor)."""
+    import ray
+    import torch
+
+    cpus = int(ray.get_runtime_context().get_assigned_resources().get("CPU", 0))
+    if cpus < 1:
+        return None
+    torch.set_num_threads(cpus)
+    return cpus
+
+
 class EvaluationWorker:
     """A Ray actor's state: its own Taichi runtime, the evaluation's plan and one env, built once."""
 
@@ -197,7 +245,8 @@ class EvaluationWorker:
         from nbvtai.workflows.evaluate import plan_env, plan_evaluation
 
         arch = "cuda" if ray.get_gpu_ids() else "cpu"
-        backend.init(arch)
+        # Taichi and torch would each start one thread per core of the node, for every actor on it.
+        backend.init(arch, cpu_threads=use_assigned_cpus())
         self.plan = plan_evaluation(spec)
         self.env = plan_env(self.plan, merge(self.plan.env_config, {"arch": arch}))
 
@@ -206,58 +255,6 @@ class EvaluationWorker:
         from nbvtai.workflows.evaluate import run_plan_batches
 
         return run_plan_batches(self.plan, [batch], self.env)
-
-
-JOURNAL_PLAN = "plan.json"
-"""The file of an evaluation journal that says which evaluation its batches belong to."""
-
-
-class EvaluationJournal:
-    """A folder of an evaluation's finished batches (one JSON file each), so that a restarted driver runs only
-    the batches that are missing. ``plan.json`` names the evaluation; a folder of another one is refused."""
-
-    def __init__(self, folder: Path, key: dict[str, Any]) -> None:
-        self.folder = Path(folder)
-        plan = self.folder / JOURNAL_PLAN
-        if plan.is_file():
-            if json.loads(plan.read_text()) != json.loads(json.dumps(key)):
-                raise ScaleOutError(
-                    f"{self.folder}: holds the batches of another evaluation (policy, dataset, seeds or config "
-                    "differ); delete it or choose another --out"
-                )
-        else:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            write_json_atomically(plan, key)
-
-    def _path(self, batch: tuple[int, int]) -> Path:
-        return self.folder / f"batch_seed{batch[0]}_scene{batch[1]}.json"
-
-    def load(self, batch: tuple[int, int]) -> tuple[list, dict[str, Any]] | None:
-        """A finished batch's episodes and facts, or None."""
-        from nbvtai.metrics import EpisodeMetrics
-
-        path = self._path(batch)
-        if not path.is_file():
-            return None
-        stored = json.loads(path.read_text())
-        return [EpisodeMetrics(**episode) for episode in stored["episodes"]], stored["facts"]
-
-    def save(self, batch: tuple[int, int], result: tuple[list, dict[str, Any]]) -> None:
-        from dataclasses import asdict
-
-        def plain(value: Any) -> Any:  # numpy scalars and arrays, as the report writes them; NaN stays NaN
-            return value.tolist() if hasattr(value, "tolist") else str(value)
-
-        episodes, facts = result
-        text = json.dumps({"episodes": [asdict(e) for e in episodes], "facts": facts}, default=plain)
-        write_text_atomically(self._path(batch), text)
-
-    @staticmethod
-    def remove_folder(folder: Path) -> None:
-        """Delete a journal folder (its report is written)."""
-        for path in Path(folder).glob("*.json"):
-            path.unlink()
-        Path(folder).rmdir()
 
 
 class RayBatches:
@@ -291,13 +288,7 @@ class RayBatches:
             checkpoint=None if spec.checkpoint is None else str(Path(spec.checkpoint).resolve()),
         )
         journal = None if self.journal is None else EvaluationJournal(self.journal, plan.key)
-        results: dict[int, tuple[list, dict[str, Any]]] = {}
-        for k, batch in enumerate(batches):
-            stored = None if journal is None else journal.load(batch)
-            if stored is not None:
-                results[k] = stored
-                if on_batch is not None:
-                    on_batch(len(stored[0]))
+        results = {} if journal is None else journal.stored(batches, on_batch)
         queue = [k for k in range(len(batches)) if k not in results]
         gpus = _cluster_count("GPU")
         count = min(self.workers or gpus or max(1, _cluster_count("CPU")), max(1, len(queue)))
@@ -330,13 +321,7 @@ class RayBatches:
         finally:
             for worker in actors:
                 ray.kill(worker)
-        episodes: list = []
-        facts: dict[str, Any] = {}
-        for k in range(len(batches)):  # the local order: a later batch's fact of a scene overwrites an earlier
-            episodes += results[k][0]
-            for key, per_scene in results[k][1].items():
-                facts.setdefault(key, {}).update(per_scene)
-        return episodes, facts
+        return join_batches([results[k] for k in range(len(batches))])  # the local order
 
 
 # Experiments --------------------------------------------------------------------------------------------------

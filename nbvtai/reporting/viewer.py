@@ -1,0 +1,258 @@
+"""Replayed episodes in 3-D as one self-contained HTML page (``nbv show --html``).
+
+The page holds everything it shows: three.js (vendored from its npm package under ``viewer/``, with its
+licence) and the page's module are inlined as ``data:`` modules of an import map, the episodes as JSON in a
+``<script type="application/json">`` element, and a Content-Security-Policy that allows no network address,
+so the file opens offline and sends nothing. It shows the scene's mesh decimated to :data:`TRIANGLE_BUDGET`,
+the ground-truth points coloured by the view that first covered them (grey: not covered), the camera frusta
+and the path between them, and a slider over the views; several reports of one scene stand side by side
+under one shared camera. ``#view=T`` in the address opens the page at view T.
+
+The episodes come from :func:`nbvtai.reporting.show.replay_episode`, which checks the replay against the
+report: the colours are the simulator's coverage, view by view.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from nbvtai.files import write_text_atomically
+from nbvtai.geometry.mesh import Mesh
+from nbvtai.reporting.show import EpisodeReplay, frustum_corners, recorded_poses, replay_episode, select_episode
+
+ASSETS = Path(__file__).with_name("viewer")
+"""The page's vendored JavaScript: three.js's ES module build and OrbitControls (npm ``three``, MIT, its
+LICENSE beside them) and the viewer's own module."""
+THREE_REVISION = "170"
+"""three.js's revision vendored in :data:`ASSETS` (npm ``three@0.170.0``, the last with a one-file module)."""
+TRIANGLE_BUDGET = 20_000
+"""Triangles of the mesh on the page at most (Open3D's quadric decimation beyond it): about 0.5 MB of JSON."""
+GT_POINT_BUDGET = 100_000
+"""Ground-truth points on the page at most (a seeded subset beyond it): a scene of ``nbv preprocess``'s
+default 100,000 points is shown whole, about 2 MB of JSON."""
+SIZE_BUDGET_BYTES = 5_000_000
+"""What a page of one house stays under: 3.1 MB for a procedural house of 100,000 GT points at 30 views
+(three.js 0.95 MB, the points 2.2 MB), about 0.2 MB more for each further report."""
+FRUSTUM_DEPTH_SHARE = 0.08
+"""Depth of a drawn frustum as a share of the mesh's largest extent."""
+SETTINGS_SHOWN = ("dataset", "split", "views", "gt", "depth_resolution", "coverage_voxel_m", "checkpoint")
+"""The report's settings written under each panel, where the report has them."""
+BACKGROUND_COLOUR = "#ffffff"
+NOT_COVERED_COLOUR = "#b0b0b0"
+"""Grey of a ground-truth point not covered (yet, at the slider's view)."""
+POSITION_DECIMALS = 3
+"""Metres are written to 1 mm. A GT point keeps its coverage cell: the lattice's faces lie 2.5 mm off round
+coordinates (:data:`nbvtai.geometry.cells.DEFAULT_COVERAGE_ORIGIN_M`), half a millimetre off any rounded value."""
+
+
+def decimated_mesh(mesh: Mesh, budget: int = TRIANGLE_BUDGET) -> tuple[np.ndarray, np.ndarray]:
+    """``mesh``'s (V, 3) float64 vertices (metres) and (T, 3) int64 triangles, at most ``budget`` triangles.
+
+    A mesh within the budget is kept as it is; a larger one is simplified by quadric error decimation
+    (Garland & Heckbert 1997, Open3D's ``simplify_quadric_decimation``), which keeps the walls' planes.
+    """
+    if mesh.num_triangles <= budget:
+        return mesh.vertices.astype(np.float64), mesh.triangles.astype(np.int64)
+    simplified = mesh.to_open3d().simplify_quadric_decimation(target_number_of_triangles=int(budget))
+    simplified.remove_unreferenced_vertices()
+    return np.asarray(simplified.vertices, np.float64), np.asarray(simplified.triangles, np.int64)
+
+
+def _rounded(array: np.ndarray) -> list[float]:
+    return np.round(np.asarray(array, np.float64), POSITION_DECIMALS).ravel().tolist()
+
+
+def view_colours(views: int) -> list[str]:
+    """One ``#rrggbb`` colour per view, in order: matplotlib's viridis over [0, 0.9], as ``nbv show``'s PNG."""
+    from matplotlib import colormaps
+    from matplotlib.colors import to_hex
+
+    return [to_hex(c) for c in colormaps["viridis"](np.linspace(0.0, 0.9, views))]
+
+
+def viewer_data(
+    episodes: Sequence[tuple[dict[str, Any], dict[str, Any], EpisodeReplay]], triangle_budget: int = TRIANGLE_BUDGET
+) -> dict[str, Any]:
+    """The page's JSON of ``episodes`` ((report, episode, replay) of one scene, one panel each).
+
+    ``gt_points`` is flat (x, y, z metres per point); each panel's ``first_view`` holds, per point, the 0-based
+    view that first covered it (-1: never), ``positions`` the (views, drones, 3) camera centres and
+    ``frusta`` the (views, drones, 4, 3) corners of :func:`nbvtai.reporting.show.frustum_corners`, flat.
+
+    Raises:
+        ValueError: no episode, or the episodes' scenes, drones or ground truth differ (one scene per page).
+    """
+    if not episodes:
+        raise ValueError("the viewer needs at least one episode")
+    first = episodes[0][2]
+    for report, _, replay in episodes[1:]:
+        if replay.scene != first.scene:
+            raise ValueError(f"{report['policy']}'s episode is of {replay.scene}, the first of {first.scene}")
+        if replay.poses.shape[1] != first.poses.shape[1]:
+            raise ValueError(f"{report['policy']} flew {replay.poses.shape[1]} drones, the first {len(first.poses[0])}")
+        if not np.array_equal(replay.gt_points, first.gt_points):
+            raise ValueError(
+                f"{report['policy']}'s dataset holds other ground truth of {first.scene} than the first report's"
+            )
+    shown = np.arange(len(first.gt_points))
+    if shown.size > GT_POINT_BUDGET:
+        shown = np.sort(np.random.default_rng(0).choice(shown, GT_POINT_BUDGET, replace=False))
+    vertices, triangles = decimated_mesh(first.mesh, triangle_budget)
+    extent = float(np.ptp(first.mesh.bounds(), axis=0).max())
+    panels = []
+    for report, episode, replay in episodes:
+        camera = replay.config.camera
+        corners = frustum_corners(
+            replay.poses, camera.depth_width, camera.depth_height, camera.fov_deg, FRUSTUM_DEPTH_SHARE * extent
+        )
+        settings = {key: report[key] for key in SETTINGS_SHOWN if report.get(key) is not None}
+        commit = (report.get("provenance") or {}).get("commit")
+        if commit:
+            settings["commit"] = str(commit)[:12]
+        panels.append(
+            {
+                "policy": str(report["policy"]),
+                "seed": replay.seed,
+                "auc": float(episode["auc"]),
+                "final_coverage": float(episode["final_coverage"]),
+                "settings": settings,
+                "views": len(replay.poses),
+                "coverage_curve": np.round(replay.coverage_curve, 6).tolist(),
+                "positions": _rounded(replay.poses[..., :3]),
+                "frusta": _rounded(corners),
+                "first_view": replay.first_view[shown].astype(int).tolist(),
+            }
+        )
+    views = max(panel["views"] for panel in panels)
+    return {
+        "scene": first.scene,
+        "drones": int(first.poses.shape[1]),
+        "views": views,
+        "view_colours": view_colours(views),
+        "not_covered_colour": NOT_COVERED_COLOUR,
+        "background_colour": BACKGROUND_COLOUR,
+        "gt_points": _rounded(first.gt_points[shown]),
+        "gt_points_in_scene": len(first.gt_points),
+        "mesh": {
+            "vertices": _rounded(vertices),
+            "triangles": triangles.ravel().tolist(),
+            "triangles_in_scene": first.mesh.num_triangles,
+        },
+        "panels": panels,
+    }
+
+
+def _module_url(name: str) -> str:
+    """A ``data:`` URL of the vendored module ``name``: an import map may name it, and nothing is fetched."""
+    return "data:text/javascript;base64," + base64.b64encode((ASSETS / name).read_bytes()).decode("ascii")
+
+
+def _inline_json(data: Any) -> str:
+    # "</" would close the <script> element early; "<\/" reads back as the same JSON string.
+    return json.dumps(data, separators=(",", ":")).replace("</", "<\\/")
+
+
+PAGE = """<!doctype html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<meta name="viewport" content="width=device-width, initial-scale=1">
+<meta http-equiv="Content-Security-Policy"
+      content="default-src 'none'; script-src 'unsafe-inline' data:; style-src 'unsafe-inline'; img-src data:">
+<title>{title}</title>
+<style>
+  body {{ margin: 0; font: 13px system-ui, sans-serif; color: #202020; background: {background}; }}
+  header {{ display: flex; gap: 1.5em; align-items: center; padding: 8px 12px; border-bottom: 1px solid #ddd; }}
+  header input {{ flex: 1; max-width: 40em; }}
+  #stage {{ position: relative; height: calc(100vh - 44px); }}
+  #scene {{ width: 100%; height: 100%; display: block; }}
+  #overlays {{ position: absolute; inset: 0; display: flex; pointer-events: none; }}
+  .panel {{ flex: 1; padding: 8px 12px; border-left: 1px solid #eee; }}
+  .policy {{ font-weight: 600; font-size: 15px; }}
+  .settings {{ color: #606060; font-size: 11px; max-width: 60em; }}
+  .coverage {{ margin-top: 4px; font-size: 14px; }}
+  #errors {{ color: #b00020; margin: 0 12px; white-space: pre-wrap; }}
+  .legend span {{ display: inline-block; width: 10px; height: 10px; margin: 0 3px 0 8px; }}
+</style>
+<script>
+  // Any error shows on the page (and the tests read it from the DOM).
+  const reportError = (text) => {{ document.getElementById("errors").textContent += text + "\\n"; }};
+  window.addEventListener("error", (event) => reportError(String(event.message)));
+  window.addEventListener("unhandledrejection", (event) => reportError(String(event.reason)));
+  document.addEventListener("securitypolicyviolation", (event) => reportError("blocked " + event.blockedURI));
+  const consoleError = console.error.bind(console);
+  console.error = (...parts) => {{ reportError(parts.join(" ")); consoleError(...parts); }};
+</script>
+<script type="importmap">{import_map}</script>
+</head>
+<body>
+<header>
+  <label for="view">view</label>
+  <input id="view" type="range" min="1" max="1" step="1" value="1">
+  <span id="view-text"></span>
+  <span class="legend"><span style="background: linear-gradient(90deg, {first_colour}, {last_colour});
+    width: 60px"></span>first covered at view 1 &hellip; {views}<span style="background: {not_covered}"></span>not
+    covered</span>
+  <span>{points}</span>
+</header>
+<pre id="errors"></pre>
+<div id="stage"><canvas id="scene"></canvas><div id="overlays"></div></div>
+<script type="application/json" id="episode-data">{data}</script>
+<script type="module">import "nbvtai/viewer.js";</script>
+</body>
+</html>
+"""
+"""The page; its fields are filled by :func:`viewer_html` (the JSON and the import map escaped for a script)."""
+
+
+def viewer_html(episodes: Sequence[tuple[dict[str, Any], dict[str, Any], EpisodeReplay]]) -> str:
+    """The self-contained page of ``episodes`` ((report, episode, replay) of one scene, side by side)."""
+    data = viewer_data(episodes)
+    import_map = {
+        "imports": {
+            "three": _module_url("three.module.min.js"),
+            "three/addons/controls/OrbitControls.js": _module_url("OrbitControls.js"),
+            "nbvtai/viewer.js": _module_url("viewer.js"),
+        }
+    }
+    policies = ", ".join(panel["policy"] for panel in data["panels"])
+    points = f"{len(data['gt_points']) // 3:,} of {data['gt_points_in_scene']:,} ground-truth points"
+    return PAGE.format(
+        title=html.escape(f"{policies} on {data['scene']}"),
+        background=BACKGROUND_COLOUR,
+        import_map=_inline_json(import_map),
+        first_colour=data["view_colours"][0],
+        last_colour=data["view_colours"][-1],
+        views=data["views"],
+        not_covered=NOT_COVERED_COLOUR,
+        points=html.escape(points),
+        data=_inline_json(data),
+    )
+
+
+def show_episodes_html(
+    reports: Sequence[dict[str, Any]],
+    scene: str,
+    out: str | Path,
+    seed: int | None = None,
+    dataset: str | Path | None = None,
+) -> tuple[Path, list[EpisodeReplay]]:
+    """``nbv show --html``: replay each report's episode of ``scene`` (under ``seed``, default each report's
+    first) on its dataset (or ``dataset``) and write the page to ``out`` atomically; return it and the replays.
+
+    Raises:
+        ValueError: as :func:`nbvtai.reporting.show.replay_episode` and :func:`viewer_data`.
+    """
+    episodes = [select_episode(report, scene, seed) for report in reports]
+    for episode in episodes:
+        recorded_poses(episode)  # an old report is refused before an env is built
+    replays = [replay_episode(report, episode, dataset) for report, episode in zip(reports, episodes)]
+    page = viewer_html(list(zip(reports, episodes, replays)))
+    return write_text_atomically(out, page), replays
