@@ -61,6 +61,11 @@ def summary_table(reports: list[dict], title: str) -> Table:
     return table
 
 
+EXPORT_HELP = (
+    "Also write each episode's reconstruction to DIR/<scene>_seed<seed>/: points.ply (every depth point, with its "
+    "view, drone and hit kind), trajectory.csv (view, drone, pose, coverage after the view) and occupancy.npz (the "
+    "final grid). Not with --ray or --reuse; every batch runs again."
+)
 REUSE_HELP = (
     "Keep the report at --out if it was made by this same evaluation (the same policy or checkpoint content, "
     "dataset content, split, views, seeds, scenes, --num-envs, env config and nbvtai source) and evaluate "
@@ -114,13 +119,7 @@ def eval_command(
     ray_workers: int = typer.Option(
         None, "--ray-workers", help="With --ray: actors (default: one per GPU of the cluster, else one per CPU)."
     ),
-    export: Path = typer.Option(
-        None,
-        "--export",
-        help="Also write each episode's reconstruction to DIR/<scene>_seed<seed>/: points.ply (every depth point, "
-        "with its view, drone and hit kind), trajectory.csv (view, drone, pose, coverage after the view) and "
-        "occupancy.npz (the final grid). Not with --ray or --reuse; every batch runs again.",
-    ),
+    export: Path = typer.Option(None, "--export", help=EXPORT_HELP),
 ) -> None:
     """Evaluate a baseline or a checkpoint on a dataset split: CR curves, AUC, FCR, accuracy, path length."""
     from nbvtai.data import Dataset, DatasetError

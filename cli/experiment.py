@@ -56,7 +56,8 @@ def experiment_command(
     and write the table (with the paper's figures beside it) and a coverage plot of all variants."""
     from nbvtai.config import ConfigError
     from nbvtai.data import DatasetError
-    from nbvtai.workflows.experiment import run_experiment, table_markdown
+    from nbvtai.reporting.tables import experiment_table
+    from nbvtai.workflows.experiment import run_experiment
     from nbvtai.workflows.experiment_spec import load_experiment
 
     try:
@@ -72,5 +73,5 @@ def experiment_command(
             data = run_experiment_on_ray(experiment, out, only=_names(only, "--only"), force=force, log=console.print)
     except (ConfigError, DatasetError, ValueError, FileNotFoundError, FileExistsError) as error:
         raise fail(str(error)) from error
-    console.print(table_markdown(data), markup=False, highlight=False)
+    console.print(experiment_table(data), markup=False, highlight=False)
     console.print(f"wrote {out / 'table.md'}, {out / 'table.json'} and {out / 'coverage.png'}")

@@ -74,7 +74,7 @@ def table_command(
         if experiment is not None:
             if budgets is not None:
                 raise ValueError(f"{reports[0]}: --at-views takes reports of nbv eval, not an experiment's table")
-            from nbvtai.workflows.experiment import readme_section
+            from nbvtai.reporting.tables import readme_section
 
             table = readme_section(experiment)
         else:
@@ -152,7 +152,7 @@ def _experiment_table(paths: list[Path]) -> dict | None:
     """The data of an experiment's table.json when ``paths`` names one (and nothing else), else None."""
     import json
 
-    from nbvtai.workflows.experiment import is_table_data
+    from nbvtai.reporting.tables import is_table_data
 
     tables = []
     for path in paths:

@@ -361,7 +361,7 @@ def test_a_killed_variant_resumes_from_its_checkpoint_and_a_finished_one_is_not_
 
 
 def test_the_table_says_when_the_checkpoint_was_chosen_on_a_reported_split():
-    from nbvtai.workflows.experiment import table_markdown
+    from nbvtai.reporting.tables import experiment_table
 
     row = {
         "variant": "a",
@@ -373,8 +373,8 @@ def test_the_table_says_when_the_checkpoint_was_chosen_on_a_reported_split():
     data = {"experiment": "x", "source": "Table 9", "budget": 64, "splits": ["val", "test"], "views": 30,
             "seeds": [0], "scenes": 0, "checkpoint": "best", "checkpoint_selected_on": "val", "variants_planned": 2,
             "rows": [row]}  # fmt: skip
-    markdown = table_markdown(data)
+    markdown = experiment_table(data)
     assert "| a | 50.00 | 75.00 | 25.00 | n/a | 64 | 81.06 | n/a |" in markdown
     assert "1 of 2 variants finished" in markdown and "biased" not in markdown
-    assert "`test` columns chose it" in table_markdown({**data, "checkpoint_selected_on": "test"})
-    assert "`val` columns chose it" in table_markdown({**data, "splits": ["val"]})
+    assert "`test` columns chose it" in experiment_table({**data, "checkpoint_selected_on": "test"})
+    assert "`val` columns chose it" in experiment_table({**data, "splits": ["val"]})

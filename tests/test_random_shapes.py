@@ -189,6 +189,6 @@ def test_cli_preprocess_procedural_shapes(tmp_path, procedural_cli):
         meta = data.meta(spec.name)
         assert meta["generator"]["seed"] == spec.seed and set(meta["generator"]["features"]) <= set(FEATURES)
         # Shapes keep their generated size: the building box maps onto the default target box unscaled.
-        generated = generate_shape(ShapeSpec(spec.name, spec.seed)).bounds()
+        generated = generate_shape(ShapeSpec(spec.name, spec.category, spec.seed)).bounds()
         np.testing.assert_allclose(data.load_mesh(spec.name).bounds(), generated, atol=1e-3)
         assert len(data.gt_points(spec.name)) > 0

@@ -345,7 +345,7 @@ def page_functions(records: Records) -> dict[str, Callable[..., Any]]:
         return category_table([records.report(p) for p in paths], sources=paths, metric=metric)
 
     def experiment_table(path: str) -> str:
-        from nbvtai.workflows.experiment import readme_section
+        from nbvtai.reporting.tables import readme_section
 
         return readme_section(experiment(path))
 

@@ -7,7 +7,8 @@ A report evaluated over several seeds (the random baselines) says how many in it
 against different ground truths (``nbv preprocess --gt``) share a table only when asked (``mixed_gt``), and then
 a column names each row's. :func:`budget_table` gives coverage and Chamfer after budgets of views instead
 (``nbv table --at-views 5,10,20``, Hestia's), :func:`category_table` one metric per house family or object
-category.
+category, and :func:`experiment_table` an experiment's table (``nbv experiment``'s ``table.md``, from its
+``table.json``).
 
 Reports are read with :func:`nbvtai.reporting.reports.read_report` (no Taichi, no torch), so that printing a
 table is instant.
@@ -262,3 +263,63 @@ def category_table(
         cells += [f"{mean(report, group):.2f}" for group in [*groups, None]]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
+
+
+def percent(fraction: float | None) -> str:
+    """A fraction in per cent with two decimals, or 'n/a' where there is none."""
+    return "n/a" if fraction is None or math.isnan(fraction) else f"{100.0 * fraction:.2f}"
+
+
+def experiment_table(data: dict[str, Any]) -> str:
+    """The markdown table of an experiment's table data (``nbvtai.workflows.experiment.table_data``, its
+    ``table.json``): a header line with the settings, then one row per variant
+    (AUC and FCR in per cent for each split, the trained steps, the published figures where the file has them)."""
+    splits = data["splits"]
+    with_paper = any(row["paper"] for row in data["rows"])
+    budget = f"{data['budget']} env steps per variant" if data["budget"] is not None else "the base config's budget"
+    if data["checkpoint"] == "best":
+        chosen = f"best.safetensors (best AUC on `{data['checkpoint_selected_on']}` during training)"
+        selected = data["checkpoint_selected_on"]
+        # Only a split of its own (the first of several, a validation split) leaves the others unbiased.
+        if selected in splits and (len(splits) == 1 or selected != splits[0]):
+            chosen += f"; the `{selected}` columns chose it, so they are biased upwards"
+    else:
+        chosen = "the last checkpoint"
+    scenes = f"the first {data['scenes']}" if data["scenes"] else "all"
+    lines = [
+        f"# Experiment `{data['experiment']}`" + (f": {data['source']}" if data["source"] else ""),
+        "",
+        f"Budget: {budget}; checkpoint: {chosen}; evaluation: T = {data['views']} views, seeds "
+        f"{', '.join(map(str, data['seeds']))}, {scenes} scenes of each split; "
+        f"{len(data['rows'])} of {data['variants_planned']} variants finished.",
+        "",
+    ]
+    header = ["variant"] + [f"{split} {metric} %" for split in splits for metric in ("AUC", "FCR")] + ["steps"]
+    if with_paper:
+        header += ["paper AUC %", "paper FCR %"]
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for row in data["rows"]:
+        cells = [row["variant"]]
+        for split in splits:
+            for metric in ("auc", "final_coverage"):
+                cells.append(percent(row[metric][split]))
+        cells.append(str(row["steps"]))
+        if with_paper:
+            paper = row["paper"] or {}
+            for metric in ("auc", "fcr"):
+                cells.append(percent(paper.get(metric)))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def is_table_data(data: Any) -> bool:
+    """Whether ``data`` (parsed JSON) is an experiment's ``table.json``
+    (``nbvtai.workflows.experiment.table_data``), not a report."""
+    return isinstance(data, dict) and {"experiment", "splits", "rows"} <= set(data)
+
+
+def readme_section(data: dict[str, Any]) -> str:
+    """:func:`experiment_table` of an experiment's ``table.json`` without its title line: the settings line and
+    the table, for a README section (``nbv table runs/NAME/table.json --readme README.md --section NAME``)."""
+    lines = experiment_table(data).splitlines()
+    return "\n".join(lines[2:])

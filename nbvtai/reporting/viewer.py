@@ -205,7 +205,7 @@ PAGE = """<!doctype html>
 <pre id="errors"></pre>
 <div id="stage"><canvas id="scene"></canvas><div id="overlays"></div></div>
 <script type="application/json" id="episode-data">{data}</script>
-<script type="module">import "nbvtai/viewer.js";</script>
+<script type="module">import "nbvtai-viewer";</script>
 </body>
 </html>
 """
@@ -219,7 +219,7 @@ def viewer_html(episodes: Sequence[tuple[dict[str, Any], dict[str, Any], Episode
         "imports": {
             "three": _module_url("three.module.min.js"),
             "three/addons/controls/OrbitControls.js": _module_url("OrbitControls.js"),
-            "nbvtai/viewer.js": _module_url("viewer.js"),
+            "nbvtai-viewer": _module_url("viewer.js"),
         }
     }
     policies = ", ".join(panel["policy"] for panel in data["panels"])

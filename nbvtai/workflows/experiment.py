@@ -5,7 +5,6 @@ tabulated beside the paper's figures, resumably. The file format and its loading
 
 from __future__ import annotations
 
-import math
 import shutil
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import asdict
@@ -15,6 +14,7 @@ from typing import TYPE_CHECKING, Any
 import yaml
 
 from nbvtai.files import provenance, write_json_atomically, write_text_atomically
+from nbvtai.reporting.tables import experiment_table, percent
 from nbvtai.workflows.experiment_spec import (
     BUDGET_KEYS,
     PLAN_FILE,
@@ -212,11 +212,6 @@ def evaluate_variant(variant: Variant, run: Path, settings: EvalSettings, split:
     return report, True
 
 
-def _percent(fraction: float | None) -> str:
-    """A fraction in per cent with two decimals, or 'n/a' where there is none."""
-    return "n/a" if fraction is None or math.isnan(fraction) else f"{100.0 * fraction:.2f}"
-
-
 def _mean(report: dict[str, Any], metric: str) -> float | None:
     mean = report["summary"][metric].get("mean")
     return None if mean is None else float(mean)
@@ -261,59 +256,6 @@ def table_data(experiment: Experiment, out: Path) -> dict[str, Any]:
     }
 
 
-def table_markdown(data: dict[str, Any]) -> str:
-    """The markdown table of :func:`table_data`: a header line with the settings, then one row per variant
-    (AUC and FCR in per cent for each split, the trained steps, the published figures where the file has them)."""
-    splits = data["splits"]
-    with_paper = any(row["paper"] for row in data["rows"])
-    budget = f"{data['budget']} env steps per variant" if data["budget"] is not None else "the base config's budget"
-    if data["checkpoint"] == "best":
-        chosen = f"best.safetensors (best AUC on `{data['checkpoint_selected_on']}` during training)"
-        selected = data["checkpoint_selected_on"]
-        # Only a split of its own (the first of several, a validation split) leaves the others unbiased.
-        if selected in splits and (len(splits) == 1 or selected != splits[0]):
-            chosen += f"; the `{selected}` columns chose it, so they are biased upwards"
-    else:
-        chosen = "the last checkpoint"
-    scenes = f"the first {data['scenes']}" if data["scenes"] else "all"
-    lines = [
-        f"# Experiment `{data['experiment']}`" + (f": {data['source']}" if data["source"] else ""),
-        "",
-        f"Budget: {budget}; checkpoint: {chosen}; evaluation: T = {data['views']} views, seeds "
-        f"{', '.join(map(str, data['seeds']))}, {scenes} scenes of each split; "
-        f"{len(data['rows'])} of {data['variants_planned']} variants finished.",
-        "",
-    ]
-    header = ["variant"] + [f"{split} {metric} %" for split in splits for metric in ("AUC", "FCR")] + ["steps"]
-    if with_paper:
-        header += ["paper AUC %", "paper FCR %"]
-    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for row in data["rows"]:
-        cells = [row["variant"]]
-        for split in splits:
-            for metric in ("auc", "final_coverage"):
-                cells.append(_percent(row[metric][split]))
-        cells.append(str(row["steps"]))
-        if with_paper:
-            paper = row["paper"] or {}
-            for metric in ("auc", "fcr"):
-                cells.append(_percent(paper.get(metric)))
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def is_table_data(data: Any) -> bool:
-    """Whether ``data`` (parsed JSON) is an experiment's ``table.json`` (:func:`table_data`), not a report."""
-    return isinstance(data, dict) and {"experiment", "splits", "rows"} <= set(data)
-
-
-def readme_section(data: dict[str, Any]) -> str:
-    """:func:`table_markdown` of an experiment's ``table.json`` without its title line: the settings line and
-    the table, for a README section (``nbv table runs/NAME/table.json --readme README.md --section NAME``)."""
-    lines = table_markdown(data).splitlines()
-    return "\n".join(lines[2:])
-
-
 def write_outputs(experiment: Experiment, out: Path) -> dict[str, Any]:
     """Write ``table.md``, ``table.json`` (the table's data and its provenance, :func:`nbvtai.files.provenance`)
     and (once a variant is evaluated) ``coverage.png`` (on the last split), atomically; return the table's data."""
@@ -321,7 +263,7 @@ def write_outputs(experiment: Experiment, out: Path) -> dict[str, Any]:
 
     data = table_data(experiment, out)
     write_json_atomically(out / "table.json", data | {"provenance": provenance()})
-    write_text_atomically(out / "table.md", table_markdown(data))
+    write_text_atomically(out / "table.md", experiment_table(data))
     split = experiment.eval.splits[-1]
     finished = {row["variant"] for row in data["rows"]}
     reports = [
@@ -375,4 +317,4 @@ def run_variant(variant: Variant, out: Path, settings: EvalSettings, progress: b
     for split in settings.splits:
         report, made = evaluate_variant(variant, run, settings, split)
         auc, fcr = _mean(report, "auc"), _mean(report, "final_coverage")
-        yield f"  {split}: AUC {_percent(auc)} %, FCR {_percent(fcr)} %" + ("" if made else " (evaluated before)")
+        yield f"  {split}: AUC {percent(auc)} %, FCR {percent(fcr)} %" + ("" if made else " (evaluated before)")

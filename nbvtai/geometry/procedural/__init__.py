@@ -49,7 +49,13 @@ from nbvtai.geometry.procedural.objects import (
     generate_object,
 )
 from nbvtai.geometry.procedural.parts import Palette, Style, balcony_parts, facade_parts, porch_parts, roof_parts
-from nbvtai.geometry.procedural.shapes import SHAPE_GENERATOR_VERSION, ShapeSpec, generate_shape, random_shape
+from nbvtai.geometry.procedural.shapes import (
+    SHAPE_CATEGORY,
+    SHAPE_GENERATOR_VERSION,
+    ShapeSpec,
+    generate_shape,
+    random_shape,
+)
 from nbvtai.geometry.procedural.textures import HOUSE_TEXTURE_VERSION, WALL_KINDS, texture_house
 
 __all__ = [
@@ -162,7 +168,11 @@ def shape_specs(count: int, seed: int = 0, prefix: str = "shape") -> list[ShapeS
 
     Seeds are drawn as the houses' are, from ``shapes/random``, so no shape shares a house's or an object's stream.
     """
-    return [ShapeSpec(scene_name(prefix, "random", i), _spec_seed(seed, "shapes/random", i)) for i in range(count)]
+    stream = f"shapes/{SHAPE_CATEGORY}"
+    return [
+        ShapeSpec(scene_name(prefix, SHAPE_CATEGORY, i), SHAPE_CATEGORY, _spec_seed(seed, stream, i))
+        for i in range(count)
+    ]
 
 
 GENERATOR_INFO_KEYS = (

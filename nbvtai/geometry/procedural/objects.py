@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -38,11 +39,13 @@ class ObjectSpec:
     category: str
     seed: int
     generator: int = OBJECT_GENERATOR_VERSION
+    kind: ClassVar[str] = "objects"
+    """The generator in :attr:`source` (not a field: it is the class's)."""
 
     @property
     def source(self) -> str:
         """The generator's description, stored as the mesh's source."""
-        return f"procedural:objects/{self.category}/seed={self.seed}"
+        return f"procedural:{self.kind}/{self.category}/seed={self.seed}"
 
 
 @dataclass

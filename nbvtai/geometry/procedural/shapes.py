@@ -26,16 +26,28 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
 from nbvtai.geometry.mesh import BUILDING_SIZE_M, Mesh
 from nbvtai.geometry.procedural.csg import _EPS, ConvexPart, _area, _clip, box_part, loft_part, union_surface
-from nbvtai.geometry.procedural.objects import _HALF_FOOTPRINT_M, Shape, _box, _cylinder, _palette, _polygon, _prism
+from nbvtai.geometry.procedural.objects import (
+    _HALF_FOOTPRINT_M,
+    ObjectSpec,
+    Shape,
+    _box,
+    _cylinder,
+    _palette,
+    _polygon,
+    _prism,
+)
 from nbvtai.geometry.procedural.topology import conforming_mesh, mesh_topology
 
 SHAPE_GENERATOR_VERSION = 1
 """Version of the shape generator; part of a :class:`ShapeSpec` (and so of a shape scene's input hash)."""
+SHAPE_CATEGORY = "random"
+"""The category of every random shape (scene names ``shape_random_<index>``)."""
 
 FEATURES = ("cavity", "hole", "opening", "overhang", "parts", "thin")
 """What a shape may have: a cavity reached through an opening, a hole through, an overhang (a face looking
@@ -54,17 +66,12 @@ _SPAN_M = 100.0
 
 
 @dataclass(frozen=True)
-class ShapeSpec:
-    """What determines one random shape: its name, seed and the generator's version."""
+class ShapeSpec(ObjectSpec):
+    """What determines one random shape: its name, its category (always :data:`SHAPE_CATEGORY`: the random
+    shapes are one family, for training only), its seed and the generator's version."""
 
-    name: str
-    seed: int
     generator: int = SHAPE_GENERATOR_VERSION
-
-    @property
-    def source(self) -> str:
-        """The generator's description, stored as the mesh's source."""
-        return f"procedural:shapes/random/seed={self.seed}"
+    kind: ClassVar[str] = "shapes"
 
 
 @dataclass
@@ -498,4 +505,4 @@ def generate_shape(spec: ShapeSpec) -> Mesh:
 
 def random_shape(seed: int) -> Mesh:
     """The random shape of ``seed`` (:func:`generate_shape`), named ``shape_random_seed<seed>``."""
-    return generate_shape(ShapeSpec(f"shape_random_seed{int(seed)}", int(seed)))
+    return generate_shape(ShapeSpec(f"shape_random_seed{int(seed)}", SHAPE_CATEGORY, int(seed)))
