@@ -1,5 +1,7 @@
 """nbv show --html: the self-contained 3-D page of replayed episodes, its data, and the page in a real browser."""
 
+import csv
+import io
 import json
 import re
 import shutil
@@ -13,14 +15,17 @@ from typer.testing import CliRunner
 from cli.main import app
 from nbvtai.data import Dataset
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M, voxel_cells
+from nbvtai.reporting.export import POINTS_FILE, TRAJECTORY_FILE, episode_folder
 from nbvtai.reporting.reports import read_report, write_report
 from nbvtai.reporting.viewer import (
     ASSETS,
     BACKGROUND_COLOUR,
+    GT_POINT_BUDGET,
     SIZE_BUDGET_BYTES,
     THREE_REVISION,
     TRIANGLE_BUDGET,
     decimated_mesh,
+    export_viewer_data,
 )
 
 runner = CliRunner()
@@ -183,3 +188,98 @@ def test_page_draws_in_a_headless_browser_and_the_slider_changes_it(page, tmp_pa
     assert drawn[:, : width // 2].mean() > 0.01 and drawn[:, width // 2 :].mean() > 0.01
     # Another view recolours the points and draws more frusta.
     assert (np.abs(first - last).max(axis=-1) > 0.05).sum() > 200
+
+
+@pytest.fixture(scope="module")
+def export_page(nbv_dataset, small_config, tmp_path_factory):
+    """(page, episode folder) of nbv show --export on the random planner's exported episode of the tiny test split."""
+    from nbvtai.policies.registry import make_planner
+    from nbvtai.workflows.evaluate import evaluation_env, run_episodes
+
+    data, planner = Dataset(nbv_dataset), make_planner("random")
+    scenes = data.scenes("test")
+    env = evaluation_env(planner, data, "test", VIEWS, small_config, 2, len(scenes))
+    root = tmp_path_factory.mktemp("export")
+    episodes, _ = run_episodes(planner, data, views=VIEWS, env=env, export=root)
+    folder = episode_folder(root, episodes[0].scene, episodes[0].seed)
+    out = tmp_path_factory.mktemp("export-viewer") / "export.html"
+    result = runner.invoke(app, ["show", "--export", str(folder), "--html", str(out)])
+    assert result.exit_code == 0, result.output
+    assert f"wrote {out}" in result.output.replace("\n", "")
+    return out, folder
+
+
+def _trajectory_coverage(folder):
+    rows = list(csv.DictReader(io.StringIO((folder / TRAJECTORY_FILE).read_text())))
+    return [float(row["coverage"]) for row in rows if row["drone"] == "1"]
+
+
+def test_export_page_shows_the_building_hits_by_view_and_the_trajectory(export_page):
+    import open3d as o3d
+
+    path, folder = export_page
+    _, data = _data(path)
+    cloud = o3d.t.io.read_point_cloud(str(folder / POINTS_FILE))
+    view, kind = (cloud.point[key].numpy().ravel() for key in ("view", "hit_kind"))
+    building = view[kind == 2]
+    (panel,) = data["panels"]
+    first_view = np.asarray(panel["first_view"])
+    points = np.asarray(data["gt_points"]).reshape(-1, 3)
+    assert data["mesh"]["triangles"] == [] and data["scene"] == folder.name.rpartition("_seed")[0]
+    assert len(points) == len(first_view) == data["gt_points_in_scene"] == len(building) <= GT_POINT_BUDGET
+    # The tiny episode's hits are all on the page: each view shows as many as the PLY labels with it.
+    counts = [int((building == v).sum()) for v in range(1, VIEWS + 1)]
+    assert np.bincount(first_view, minlength=VIEWS).tolist() == counts and np.count_nonzero(counts) > 1
+    assert panel["points_through_view"] == np.cumsum(counts).tolist()
+    np.testing.assert_allclose(
+        np.sort(points, axis=0), np.sort(cloud.point.positions.numpy()[kind == 2], axis=0), atol=5e-4
+    )
+    assert panel["coverage_curve"] == pytest.approx(_trajectory_coverage(folder), abs=1e-6)
+    rows = list(csv.DictReader(io.StringIO((folder / TRAJECTORY_FILE).read_text())))
+    poses = [[float(row[c]) for c in ("x_m", "y_m", "z_m")] for row in rows]
+    np.testing.assert_allclose(np.asarray(panel["positions"]).reshape(-1, 3), poses, atol=5e-4)
+
+
+def test_export_page_subsamples_to_the_point_budget(export_page):
+    _, folder = export_page
+    full = export_viewer_data(folder)
+    budget = len(full["panels"][0]["first_view"]) // 3
+    data = export_viewer_data(folder, point_budget=budget)
+    first_view = data["panels"][0]["first_view"]
+    assert len(first_view) == budget == len(data["gt_points"]) // 3 and first_view == sorted(first_view)
+    assert data == export_viewer_data(folder, point_budget=budget)  # seeded: the same subset each time
+    shown = {tuple(p) for p in np.asarray(data["gt_points"]).reshape(-1, 3).tolist()}
+    assert shown <= {tuple(p) for p in np.asarray(full["gt_points"]).reshape(-1, 3).tolist()}
+
+
+def test_export_refuses_a_report_or_scene_beside_it(export_page, reports, tmp_path):
+    _, folder = export_page
+    out = str(tmp_path / "p.html")
+    for extra in ([str(reports[0])], ["--scene", "x"]):
+        result = runner.invoke(app, ["show", *extra, "--export", str(folder), "--html", out])
+        lines = result.output.strip().splitlines()
+        assert result.exit_code == 2 and len(lines) == 1 and "--export" in lines[0], result.output
+    result = runner.invoke(app, ["show", "--export", str(tmp_path), "--html", out])
+    lines = result.output.strip().splitlines()
+    assert result.exit_code == 2 and len(lines) == 1 and str(tmp_path) in lines[0], result.output
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="no chromium on this machine (.ci/run installs Debian's chromium)")
+def test_export_page_draws_in_a_headless_browser(export_page, tmp_path):
+    from matplotlib.image import imread
+
+    path, folder = export_page
+    coverage = _trajectory_coverage(folder)
+    url = f"{path.as_uri()}#view=2"
+    dom = _chromium(["--dump-dom", url], tmp_path)
+    assert dom.returncode == 0, dom.stderr[-2000:]
+    errors = re.search(r'<pre id="errors">(.*?)</pre>', dom.stdout, re.S)
+    assert errors is not None and errors.group(1) == "", errors and errors.group(1)[:2000]
+    assert 'data-ready="true"' in dom.stdout and 'data-view="2"' in dom.stdout
+    expected = f"after view 2: coverage ratio {100 * coverage[1]:.1f}%"  # trajectory.csv's, as the page prints it
+    assert re.findall(r'class="coverage">([^<]*)<', dom.stdout) == [expected]
+    shot = tmp_path / "export.png"
+    result = _chromium([f"--screenshot={shot}", url], tmp_path)
+    assert result.returncode == 0 and shot.exists(), result.stderr[-2000:]
+    picture = imread(shot)[..., :3]
+    assert _non_background(picture[picture.shape[0] // 4 :]).mean() > 0.005

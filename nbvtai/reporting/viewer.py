@@ -9,7 +9,8 @@ and the path between them, and a slider over the views; several reports of one s
 under one shared camera. ``#view=T`` in the address opens the page at view T.
 
 The episodes come from :func:`nbvtai.reporting.show.replay_episode`, which checks the replay against the
-report: the colours are the simulator's coverage, view by view.
+report: the colours are the simulator's coverage, view by view. :func:`show_export_html` makes the same page of
+one episode's folder of ``nbv eval --export`` (its building hits by view, its trajectory and coverage; no mesh).
 """
 
 from __future__ import annotations
@@ -197,9 +198,7 @@ PAGE = """<!doctype html>
   <label for="view">view</label>
   <input id="view" type="range" min="1" max="1" step="1" value="1">
   <span id="view-text"></span>
-  <span class="legend"><span style="background: linear-gradient(90deg, {first_colour}, {last_colour});
-    width: 60px"></span>first covered at view 1 &hellip; {views}<span style="background: {not_covered}"></span>not
-    covered</span>
+  <span class="legend">{legend}</span>
   <span>{points}</span>
 </header>
 <pre id="errors"></pre>
@@ -212,9 +211,9 @@ PAGE = """<!doctype html>
 """The page; its fields are filled by :func:`viewer_html` (the JSON and the import map escaped for a script)."""
 
 
-def viewer_html(episodes: Sequence[tuple[dict[str, Any], dict[str, Any], EpisodeReplay]]) -> str:
-    """The self-contained page of ``episodes`` ((report, episode, replay) of one scene, side by side)."""
-    data = viewer_data(episodes)
+def _page(data: dict[str, Any], title: str, points: str, legend: str) -> str:
+    """The page of ``data`` (:func:`viewer_data`'s layout) under ``title``, with ``points`` (text) in its header
+    and ``legend`` (HTML) after the colour ramp of its views."""
     import_map = {
         "imports": {
             "three": _module_url("three.module.min.js"),
@@ -222,19 +221,30 @@ def viewer_html(episodes: Sequence[tuple[dict[str, Any], dict[str, Any], Episode
             "nbvtai-viewer": _module_url("viewer.js"),
         }
     }
-    policies = ", ".join(panel["policy"] for panel in data["panels"])
-    points = f"{len(data['gt_points']) // 3:,} of {data['gt_points_in_scene']:,} ground-truth points"
+    ramp = (
+        f'<span style="background: linear-gradient(90deg, {data["view_colours"][0]}, {data["view_colours"][-1]});\n'
+        f'    width: 60px"></span>'
+    )
     return PAGE.format(
-        title=html.escape(f"{policies} on {data['scene']}"),
+        title=html.escape(title),
         background=BACKGROUND_COLOUR,
         import_map=_inline_json(import_map),
-        first_colour=data["view_colours"][0],
-        last_colour=data["view_colours"][-1],
-        views=data["views"],
-        not_covered=NOT_COVERED_COLOUR,
+        legend=ramp + legend,
         points=html.escape(points),
         data=_inline_json(data),
     )
+
+
+def viewer_html(episodes: Sequence[tuple[dict[str, Any], dict[str, Any], EpisodeReplay]]) -> str:
+    """The self-contained page of ``episodes`` ((report, episode, replay) of one scene, side by side)."""
+    data = viewer_data(episodes)
+    policies = ", ".join(panel["policy"] for panel in data["panels"])
+    points = f"{len(data['gt_points']) // 3:,} of {data['gt_points_in_scene']:,} ground-truth points"
+    legend = (
+        f'first covered at view 1 &hellip; {data["views"]}<span style="background: {NOT_COVERED_COLOUR}"></span>not\n'
+        "    covered"
+    )
+    return _page(data, f"{policies} on {data['scene']}", points, legend)
 
 
 def show_episodes_html(
@@ -256,3 +266,124 @@ def show_episodes_html(
     replays = [replay_episode(report, episode, dataset) for report, episode in zip(reports, episodes)]
     page = viewer_html(list(zip(reports, episodes, replays)))
     return write_text_atomically(out, page), replays
+
+
+def _exported_poses(path: Path) -> tuple[np.ndarray, np.ndarray]:
+    """The (views, drones, 5) poses (metres, radians) and (views,) coverage ratios of a ``trajectory.csv``.
+
+    Raises:
+        ValueError: the file's columns or rows are not :data:`nbvtai.reporting.export.TRAJECTORY_COLUMNS`'
+            views 1..T, each with drones 1..A.
+    """
+    import csv
+
+    from nbvtai.reporting.export import TRAJECTORY_COLUMNS
+
+    rows = list(csv.reader(path.read_text(encoding="utf-8").splitlines()))
+    if not rows or tuple(rows[0]) != TRAJECTORY_COLUMNS:
+        raise ValueError(f"{path}: expected the columns {','.join(TRAJECTORY_COLUMNS)}")
+    try:
+        table = np.array([[float(value) for value in row] for row in rows[1:]], np.float64).reshape(-1, 8)
+    except ValueError as error:
+        raise ValueError(f"{path}: a row is not {len(TRAJECTORY_COLUMNS)} numbers ({error})") from None
+    drones = int(table[:, 1].max()) if len(table) else 0
+    views = len(table) // max(drones, 1)
+    expected = np.stack(np.meshgrid(np.arange(1, views + 1), np.arange(1, drones + 1), indexing="ij"), -1)
+    if not len(table) or len(table) != views * drones or not np.array_equal(table[:, :2], expected.reshape(-1, 2)):
+        raise ValueError(f"{path}: expected one row per view 1..T and drone 1..A, in that order")
+    coverage = table[:, 7].reshape(views, drones)
+    return table[:, 2:7].reshape(views, drones, 5), coverage[:, 0]
+
+
+def export_viewer_data(folder: str | Path, point_budget: int = GT_POINT_BUDGET) -> dict[str, Any]:
+    """The page's JSON (:func:`viewer_data`'s layout) of one episode's folder of ``nbv eval --export``.
+
+    Its points are the fused cloud's building hits (a seeded subset of ``point_budget`` beyond it), ordered by
+    view; ``first_view`` holds the 0-based view that saw each and ``points_through_view`` how many of them the
+    views 1..t saw, so that the slider shows those. The frusta and path come from ``trajectory.csv`` (drawn with
+    :class:`nbvtai.config.CameraConfig`'s default image shape and field of view: the folder records no camera),
+    the coverage from its ``coverage`` column. The folder holds no mesh: the page shows none.
+
+    Raises:
+        ValueError: the folder is not named ``<scene>_seed<seed>``, or a file is missing or malformed.
+    """
+    from nbvtai.config import CameraConfig
+    from nbvtai.metrics import coverage_auc
+    from nbvtai.reporting.export import POINTS_FILE, TRAJECTORY_FILE
+    from nbvtai.sim.frame import HIT_BUILDING
+
+    folder = Path(folder)
+    scene, _, seed = folder.name.rpartition("_seed")
+    if not scene or not seed.isdigit():
+        raise ValueError(f"{folder}: not an episode's export folder (<scene>_seed<seed>, as nbv eval --export writes)")
+    for name in (POINTS_FILE, TRAJECTORY_FILE):
+        if not (folder / name).is_file():
+            raise ValueError(f"{folder}: no {name} (an episode's folder of nbv eval --export holds one)")
+    poses, coverage = _exported_poses(folder / TRAJECTORY_FILE)
+    views = len(poses)
+    cloud = _read_exported_points(folder / POINTS_FILE)
+    if cloud["view"].size and (cloud["view"].min() < 1 or cloud["view"].max() > views):
+        raise ValueError(f"{folder / POINTS_FILE}: a point's view is outside the trajectory's views 1..{views}")
+    building = np.flatnonzero(cloud["hit_kind"] == HIT_BUILDING)
+    shown = building
+    if shown.size > point_budget:
+        shown = np.sort(np.random.default_rng(0).choice(building, point_budget, replace=False))
+    shown = shown[np.argsort(cloud["view"][shown], kind="stable")]
+    points, first_view = cloud["positions"][shown].astype(np.float64), cloud["view"][shown] - 1
+    extent_of = points if len(points) else poses[..., :3].reshape(-1, 3)
+    extent = max(float(np.ptp(extent_of, axis=0).max()), 1.0)  # one view and no hit: frusta still drawn
+    camera = CameraConfig()
+    depth = FRUSTUM_DEPTH_SHARE * extent
+    corners = frustum_corners(poses, camera.depth_width, camera.depth_height, camera.fov_deg, depth)
+    panel = {
+        "policy": f"{folder.parent.name}/{folder.name}",
+        "seed": int(seed),
+        "auc": coverage_auc(coverage, views),
+        "final_coverage": float(coverage[-1]),
+        "settings": {"views": views, "depth points": int(len(cloud["view"])), "building hits": int(building.size)},
+        "views": views,
+        "coverage_curve": np.round(coverage, 6).tolist(),
+        "positions": _rounded(poses[..., :3]),
+        "frusta": _rounded(corners),
+        "first_view": first_view.astype(int).tolist(),
+        "points_through_view": np.searchsorted(first_view, np.arange(views), side="right").astype(int).tolist(),
+    }
+    return {
+        "scene": scene,
+        "drones": int(poses.shape[1]),
+        "views": views,
+        "view_colours": view_colours(views),
+        "not_covered_colour": NOT_COVERED_COLOUR,
+        "background_colour": BACKGROUND_COLOUR,
+        "gt_points": _rounded(points),
+        "gt_points_in_scene": int(building.size),
+        "mesh": {"vertices": [], "triangles": [], "triangles_in_scene": 0},
+        "panels": [panel],
+    }
+
+
+def _read_exported_points(path: Path) -> dict[str, np.ndarray]:
+    """``points.ply``'s (M, 3) ``positions`` (metres) and its (M,) ``view`` and ``hit_kind`` fields."""
+    import open3d as o3d
+
+    cloud = o3d.t.io.read_point_cloud(str(path))
+    if "positions" not in cloud.point:  # Open3D reads a header of no vertex as an empty cloud
+        return {"positions": np.zeros((0, 3)), "view": np.zeros(0, np.int64), "hit_kind": np.zeros(0, np.int64)}
+    missing = [key for key in ("view", "hit_kind") if key not in cloud.point]
+    if missing:
+        raise ValueError(f"{path}: no {' or '.join(missing)} field per point (nbv eval --export writes both)")
+    return {
+        "positions": cloud.point.positions.numpy(),
+        "view": cloud.point["view"].numpy().ravel().astype(np.int64),
+        "hit_kind": cloud.point["hit_kind"].numpy().ravel().astype(np.int64),
+    }
+
+
+def show_export_html(folder: str | Path, out: str | Path) -> tuple[Path, dict[str, Any]]:
+    """``nbv show --export FOLDER --html OUT``: write the page of one episode's export folder to ``out``
+    atomically; return it and the page's data (:func:`export_viewer_data`, whose errors it raises)."""
+    data = export_viewer_data(folder)
+    points = f"{len(data['gt_points']) // 3:,} of {data['gt_points_in_scene']:,} building hits"
+    title = f"{data['panels'][0]['policy']}: {data['scene']}"
+    page = _page(data, title, points, f"seen at view 1 &hellip; {data['views']}")
+    return write_text_atomically(out, page), data

@@ -24,6 +24,7 @@ meshGeometry.computeVertexNormals();
 const pointPositions = new THREE.Float32BufferAttribute(data.gt_points, 3);
 
 const bounds = new THREE.Box3().setFromBufferAttribute(meshGeometry.getAttribute('position'));
+bounds.union(new THREE.Box3().setFromBufferAttribute(pointPositions)); // a page without a mesh frames its points
 for (const panel of data.panels) {
   bounds.union(new THREE.Box3().setFromArray(panel.positions));
 }
@@ -105,7 +106,7 @@ const panels = data.panels.map((panel) => {
   coverage.className = 'coverage';
   overlay.append(title, about, settings, coverage);
   overlays.append(overlay);
-  return { panel, scene, pointColours, frusta, paths, coverage };
+  return { panel, scene, pointGeometry, pointColours, frusta, paths, coverage };
 });
 
 const camera = new THREE.PerspectiveCamera(40, 1, radius / 100, radius * 20);
@@ -150,6 +151,8 @@ function showView(requested) {
       colours[3 * point + 2] = colour.b;
     });
     item.pointColours.needsUpdate = true;
+    // Points ordered by view with counts per view (an exported cloud): only those the views so far saw are drawn.
+    if (item.panel.points_through_view) item.pointGeometry.setDrawRange(0, item.panel.points_through_view[shown - 1]);
     item.frusta.setDrawRange(0, shown * drones * FRUSTUM_VERTICES);
     for (const path of item.paths) path.geometry.setDrawRange(0, shown);
     const ratio = item.panel.coverage_curve[shown - 1];
