@@ -15,13 +15,13 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 
 from nbvtai.geometry.mesh import BUILDING_SIZE_M, Mesh
 from nbvtai.geometry.procedural.csg import ConvexPart, box_part, hull_part, loft_part, union_surface
-from nbvtai.geometry.procedural.topology import conforming_mesh, mesh_topology
+from nbvtai.geometry.procedural.topology import Topology, conforming_mesh, mesh_topology
 
 OBJECT_GENERATOR_VERSION = 1
 """Version of the object generator; part of an :class:`ObjectSpec` (and so of an object scene's input hash)."""
@@ -610,6 +610,61 @@ TRAIN_CATEGORIES: tuple[str, ...] = tuple(name for name in CATEGORIES if name no
 """Categories of the training (and validation) objects."""
 
 
+@dataclass
+class Placement:
+    """A generated surface turned by a random yaw, its footprint centred at the origin and its base on z = 0,
+    shrunk into the building box where it is larger (a guard: the builders keep within the box, so ``shrink``
+    is 1 for their sizes): ``placed = (local @ turn - shift) * shrink``."""
+
+    vertices: np.ndarray
+    """(V, 3) the placed vertices, metres."""
+    turn: np.ndarray
+    """(3, 3) the yaw as a rotation of row vectors."""
+    shift: np.ndarray
+    """(3,) metres subtracted after the turn."""
+    shrink: float
+    yaw: float
+    """Radians."""
+
+    @classmethod
+    def drawn(cls, vertices: np.ndarray, rng: np.random.Generator) -> Placement:
+        """``vertices`` (local frame) placed with a yaw drawn from ``rng``."""
+        yaw = float(rng.uniform(-np.pi, np.pi))
+        c, s = math.cos(yaw), math.sin(yaw)
+        turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+        vertices = vertices @ turn
+        lo, hi = vertices.min(axis=0), vertices.max(axis=0)
+        shift = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
+        shrink = float(min(1.0, *(np.asarray(BUILDING_SIZE_M) / (hi - lo))))
+        vertices = vertices - shift
+        if shrink < 1.0:
+            vertices = vertices * shrink
+        return cls(vertices, turn, shift, shrink, yaw)
+
+    def mesh(
+        self, spec: ObjectSpec, faces: np.ndarray, albedo: np.ndarray, topology: Topology, info: dict[str, Any],
+        **more: Any,
+    ) -> Mesh:
+        """The procedural mesh of ``spec`` (its name and source): ``info`` first, then the surface's genus,
+        components and bounds and the yaw, then ``more``."""
+        lo, hi = self.vertices.min(axis=0), self.vertices.max(axis=0)
+        return Mesh(
+            vertices=self.vertices.astype(np.float32),
+            triangles=faces.astype(np.int32),
+            albedo=np.asarray(albedo, dtype=np.float32),
+            name=spec.name,
+            source=spec.source,
+            info={
+                **info,
+                "genus": int(sum(topology.genus)),
+                "components": topology.components,
+                "bounds_m": [[round(float(v), 4) for v in lo], [round(float(v), 4) for v in hi]],
+                "yaw_deg": round(math.degrees(self.yaw), 3),
+                **more,
+            },
+        )
+
+
 def generate_object(spec: ObjectSpec) -> Mesh:
     """Generate one object as a :class:`Mesh` (metres, base on z = 0, footprint centred at the origin).
 
@@ -622,33 +677,11 @@ def generate_object(spec: ObjectSpec) -> Mesh:
     shape = CATEGORIES[spec.category].build(rng)
     corners, albedo = shape.surface if shape.surface is not None else union_surface(shape.parts)
     vertices, faces, albedo = conforming_mesh(corners, albedo)
-    yaw = float(rng.uniform(-np.pi, np.pi))
-    c, s = math.cos(yaw), math.sin(yaw)
-    vertices = vertices @ np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    vertices = vertices - np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
-    extent = hi - lo
-    shrink = float(min(1.0, *(np.asarray(BUILDING_SIZE_M) / extent)))
-    if shrink < 1.0:  # a guard: the builders keep within the box, so this does not happen for their sizes
-        vertices = vertices * shrink
-    topology = mesh_topology(vertices, faces)
+    placement = Placement.drawn(vertices, rng)
+    topology = mesh_topology(placement.vertices, faces)
     if not topology.outward:
         raise ValueError(f"{spec.source}: the generator made a surface that is not closed and outward")
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    return Mesh(
-        vertices=vertices.astype(np.float32),
-        triangles=faces.astype(np.int32),
-        albedo=np.asarray(albedo, dtype=np.float32),
-        name=spec.name,
-        source=spec.source,
-        info={
-            "category": spec.category,
-            "seed": spec.seed,
-            "variant": shape.variant,
-            "genus": int(sum(topology.genus)),
-            "components": topology.components,
-            "bounds_m": [[round(float(v), 4) for v in lo], [round(float(v), 4) for v in hi]],
-            "yaw_deg": round(math.degrees(yaw), 3),
-            "parts": len(shape.parts),
-        },
+    return placement.mesh(
+        spec, faces, albedo, topology, {"category": spec.category, "seed": spec.seed, "variant": shape.variant},
+        parts=len(shape.parts),
     )

@@ -35,6 +35,7 @@ from nbvtai.geometry.procedural.csg import _EPS, ConvexPart, _area, _clip, box_p
 from nbvtai.geometry.procedural.objects import (
     _HALF_FOOTPRINT_M,
     ObjectSpec,
+    Placement,
     Shape,
     _box,
     _cylinder,
@@ -464,43 +465,18 @@ def generate_shape(spec: ShapeSpec) -> Mesh:
             break
         if draws == _ATTEMPTS:
             raise ValueError(f"{spec.source}: the generator made a surface that is not closed and outward")
-    yaw = float(rng.uniform(-np.pi, np.pi))
-    c, s = math.cos(yaw), math.sin(yaw)
-    turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])  # row vectors: x @ turn rotates by yaw
-    vertices = vertices @ turn
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    shift = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
-    vertices = vertices - shift
-    shrink = float(min(1.0, *(np.asarray(BUILDING_SIZE_M) / (hi - lo))))
-    vertices = vertices * shrink  # a guard: the slots keep within the box, so shrink is 1 for their sizes
+    placed = Placement.drawn(vertices, rng)
     probes = []
     for cluster in clusters:
         for probe in cluster.probes:
-            point = (np.asarray(probe["point_m"]) @ turn - shift) * shrink
+            point = (np.asarray(probe["point_m"]) @ placed.turn - placed.shift) * placed.shrink
             probes.append({**probe, "point_m": [round(float(v), 6) for v in point],
-                           "direction": [round(float(v), 9) for v in np.asarray(probe["direction"]) @ turn],
-                           "aperture_m": probe["aperture_m"] * shrink})  # fmt: skip
+                           "direction": [round(float(v), 9) for v in np.asarray(probe["direction"]) @ placed.turn],
+                           "aperture_m": probe["aperture_m"] * placed.shrink})  # fmt: skip
     features = {p["feature"] for p in probes} | ({"parts"} if len(clusters) > 1 else set())
-    lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    return Mesh(
-        vertices=vertices.astype(np.float32),
-        triangles=faces.astype(np.int32),
-        albedo=np.asarray(albedo, dtype=np.float32),
-        name=spec.name,
-        source=spec.source,
-        info={
-            "seed": spec.seed,
-            "variant": "+".join(cluster.variant for cluster in clusters),
-            "features": sorted(features),
-            "probes": probes,
-            "genus": int(sum(topology.genus)),
-            "components": topology.components,
-            "bounds_m": [[round(float(v), 4) for v in lo], [round(float(v), 4) for v in hi]],
-            "yaw_deg": round(math.degrees(yaw), 3),
-            "parts": len(parts),
-            "draws": draws,
-        },
-    )
+    variant = "+".join(cluster.variant for cluster in clusters)
+    head = {"seed": spec.seed, "variant": variant, "features": sorted(features), "probes": probes}
+    return placed.mesh(spec, faces, albedo, topology, head, parts=len(parts), draws=draws)
 
 
 def random_shape(seed: int) -> Mesh:
