@@ -59,18 +59,26 @@ def final_coverage(curve: Sequence[float], num_views: int) -> float:
     return float(_padded_curve(curve, num_views)[-1])
 
 
-def nearest_distances(source: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """(P,) float64 Euclidean distance (metres) from each source point to its nearest target point."""
+def nearest_distances(source: np.ndarray, target: np.ndarray, tree: Any = None) -> np.ndarray:
+    """(P,) float64 Euclidean distance (metres) from each source point to its nearest target point.
+
+    ``tree``: a k-d tree of ``target`` built before (:func:`point_tree`), for several queries of one target.
+    """
     source = np.asarray(source, dtype=np.float64).reshape(-1, 3)
     target = np.asarray(target, dtype=np.float64).reshape(-1, 3)
     if source.shape[0] == 0:
         return np.empty(0, dtype=np.float64)
     if target.shape[0] == 0:
         raise ValueError("nearest_distances needs at least one target point")
-    from scipy.spatial import cKDTree  # a k-d tree builds 100k points in about 30 ms
-
-    distance, _ = cKDTree(target).query(source, k=1, workers=-1)
+    distance, _ = (point_tree(target) if tree is None else tree).query(source, k=1, workers=-1)
     return np.asarray(distance, dtype=np.float64)
+
+
+def point_tree(points: np.ndarray) -> Any:
+    """A k-d tree (scipy's cKDTree) of (P, 3) points in metres; it builds 100k points in about 30 ms."""
+    from scipy.spatial import cKDTree
+
+    return cKDTree(np.asarray(points, dtype=np.float64).reshape(-1, 3))
 
 
 @dataclass
@@ -105,14 +113,19 @@ def _query_subset(points: np.ndarray, limit: int | None, seed: int) -> np.ndarra
 
 
 def directional_distances(
-    reconstructed: np.ndarray, gt_points: np.ndarray, max_query_points: int | None = CHAMFER_QUERY_POINTS, seed: int = 0
+    reconstructed: np.ndarray,
+    gt_points: np.ndarray,
+    max_query_points: int | None = CHAMFER_QUERY_POINTS,
+    seed: int = 0,
+    gt_tree: Any = None,
 ) -> tuple[np.ndarray, np.ndarray]:
     """The nearest-neighbour distances (metres) every score of a reconstruction is taken from.
 
     Returns ``(forward, backward)``: from each of at most ``max_query_points`` reconstructed points (a subset
     drawn with ``seed``; None: all) to its nearest GT point, and from each of at most as many GT points (drawn
     with ``seed + 1``) to its nearest reconstructed point; each against the full other set (both (P, 3) metres).
-    An empty reconstruction gives an empty ``forward`` and an empty ``backward``.
+    An empty reconstruction gives an empty ``forward`` and an empty ``backward``. ``gt_tree``: the GT points'
+    :func:`point_tree`, where one episode scores several reconstructions against them.
     """
     reconstructed = np.asarray(reconstructed, dtype=np.float64).reshape(-1, 3)
     gt_points = np.asarray(gt_points, dtype=np.float64).reshape(-1, 3)
@@ -120,7 +133,7 @@ def directional_distances(
         raise ValueError("scoring a reconstruction needs at least one ground-truth point")
     if reconstructed.shape[0] == 0:
         return np.empty(0, dtype=np.float64), np.empty(0, dtype=np.float64)
-    forward = nearest_distances(_query_subset(reconstructed, max_query_points, seed), gt_points)
+    forward = nearest_distances(_query_subset(reconstructed, max_query_points, seed), gt_points, gt_tree)
     backward = nearest_distances(_query_subset(gt_points, max_query_points, seed + 1), reconstructed)
     return forward, backward
 
@@ -139,7 +152,11 @@ def _chamfer_of(forward: np.ndarray, backward: np.ndarray) -> Chamfer:
 
 
 def chamfer(
-    reconstructed: np.ndarray, gt_points: np.ndarray, max_query_points: int | None = CHAMFER_QUERY_POINTS, seed: int = 0
+    reconstructed: np.ndarray,
+    gt_points: np.ndarray,
+    max_query_points: int | None = CHAMFER_QUERY_POINTS,
+    seed: int = 0,
+    gt_tree: Any = None,
 ) -> Chamfer:
     """Chamfer distances between reconstructed points and GT points, both (P, 3) metres.
 
@@ -147,7 +164,7 @@ def chamfer(
     against the full other set (:func:`directional_distances`). An empty reconstruction gives NaN everywhere,
     with a warning, not an error.
     """
-    return _chamfer_of(*directional_distances(reconstructed, gt_points, max_query_points, seed))
+    return _chamfer_of(*directional_distances(reconstructed, gt_points, max_query_points, seed, gt_tree))
 
 
 FSCORE_THRESHOLDS_M = (0.05, 0.10)
@@ -319,8 +336,11 @@ def episode_metrics(
     """
     distances = Chamfer(math.nan, math.nan, math.nan, math.nan)
     quality: dict[str, float | None] = dict.fromkeys(QUALITY_FIELDS)
+    # One k-d tree of the GT points serves the final reconstruction and every budget's.
+    scored = reconstructed is not None or bool(reconstructed_at_views)
+    gt_tree = point_tree(gt_points) if scored and gt_points is not None and len(gt_points) else None
     if reconstructed is not None and gt_points is not None:
-        forward, backward = directional_distances(reconstructed, gt_points)
+        forward, backward = directional_distances(reconstructed, gt_points, gt_tree=gt_tree)
         distances = _chamfer_of(forward, backward)
         for threshold_m in FSCORE_THRESHOLDS_M:
             scores = _precision_recall_of(forward, backward, threshold_m)
@@ -333,7 +353,7 @@ def episode_metrics(
             continue  # Hestia's budgets beyond T: absent
         budgets[budget_field("coverage", views)] = final_coverage(coverage_curve, views)
         if gt_points is not None and views in (reconstructed_at_views or {}):
-            distance = chamfer(reconstructed_at_views[views], gt_points)
+            distance = chamfer(reconstructed_at_views[views], gt_points, gt_tree=gt_tree)
             budgets[budget_field("chamfer_l1_m", views)] = distance.chamfer_l1_m
     return EpisodeMetrics(
         auc=coverage_auc(coverage_curve, num_views),
