@@ -12,6 +12,7 @@ provenance (commit, command line, package versions) and the wall time.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import time
@@ -254,12 +255,13 @@ class EvaluationPlan:
         """Every batch of the evaluation, in the order of its episodes (:func:`evaluation_batches`)."""
         return evaluation_batches(self.seeds, len(self.scenes), self.spec.num_envs)
 
-    @property
+    @functools.cached_property
     def key(self) -> dict[str, Any]:
         """The evaluation key: everything its episodes depend on (the policy, by a baseline's name and options or
         a checkpoint file's SHA-256; the dataset's content; split, views, seeds, scenes, batch size; the env
         config; nbvtai's source). A report records it (``evaluation_key_sha256``), ``nbv eval --reuse`` and
-        experiments keep a report of the same key, and a Ray journal refuses batches of another."""
+        experiments keep a report of the same key, and a journal refuses batches of another. Computed once per
+        plan (it hashes the checkpoint file)."""
         checkpoint = self.spec.checkpoint
         return {
             "policy": self.name if checkpoint is None else None,
@@ -275,7 +277,7 @@ class EvaluationPlan:
             "source_sha256": source_sha256(),
         }
 
-    @property
+    @functools.cached_property
     def key_sha256(self) -> str:
         """SHA-256 of :attr:`key` (its JSON with sorted keys)."""
         return hashlib.sha256(json.dumps(self.key, sort_keys=True).encode()).hexdigest()
