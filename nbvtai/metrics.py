@@ -37,7 +37,9 @@ from typing import Any
 import numpy as np
 
 
-def _padded_curve(curve: Sequence[float], num_views: int) -> np.ndarray:
+def padded_curve(curve: Sequence[float], num_views: int) -> np.ndarray:
+    """(T,) float64 CR_1..CR_T of a coverage curve (T = ``num_views``): a shorter curve, an episode that ended
+    early, is padded with its last value, a longer one cut at T."""
     curve = np.asarray(curve, dtype=np.float64).ravel()
     if num_views < 1:
         raise ValueError(f"num_views must be at least 1, got {num_views}")
@@ -51,12 +53,12 @@ def _padded_curve(curve: Sequence[float], num_views: int) -> np.ndarray:
 
 def coverage_auc(curve: Sequence[float], num_views: int) -> float:
     """Mean of CR_1..CR_T (T = ``num_views``); a shorter curve is padded with its last value."""
-    return float(_padded_curve(curve, num_views).mean())
+    return float(padded_curve(curve, num_views).mean())
 
 
 def final_coverage(curve: Sequence[float], num_views: int) -> float:
     """CR_T, the coverage ratio after ``num_views`` views (the last value of a shorter curve)."""
-    return float(_padded_curve(curve, num_views)[-1])
+    return float(padded_curve(curve, num_views)[-1])
 
 
 def nearest_distances(source: np.ndarray, target: np.ndarray, tree: Any = None) -> np.ndarray:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from nbvtai.metrics import padded_curve
 from nbvtai.reporting.reports import read_report
 
 PAGE_TEMPLATES = Path("results") / "pages"
@@ -92,16 +93,11 @@ def report_mean(report: Mapping[str, Any], metric: str) -> float:
     return 100.0 * value if metric in PERCENT_METRICS else value
 
 
-def _episode_curve(episode: Mapping[str, Any], views: int) -> list[float]:
-    """An episode's coverage curve over ``views`` views (an episode that ended early keeps its last value)."""
-    curve = [float(c) for c in episode["coverage_curve"]]
-    return (curve + [curve[-1]] * (views - len(curve)))[:views]
-
-
 def mean_curve(report: Mapping[str, Any], scene: str | None = None) -> list[float]:
     """Mean coverage in percent after each view 1..T, over the report's episodes (or one ``scene``'s)."""
     views = int(report["views"])
-    curves = [_episode_curve(e, views) for e in report["episodes"] if scene is None or e["scene"] == scene]
+    episodes = [e for e in report["episodes"] if scene is None or e["scene"] == scene]
+    curves = [padded_curve(e["coverage_curve"], views).tolist() for e in episodes]
     if not curves:
         raise ValueError(f"{report['policy']}: no episode of scene {scene!r}")
     return [100.0 * sum(column) / len(column) for column in zip(*curves)]

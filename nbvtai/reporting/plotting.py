@@ -9,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from nbvtai.files import write_atomically
+from nbvtai.metrics import padded_curve
 from nbvtai.reporting.tables import mixed_gt_error, report_setting
 
 
@@ -39,13 +40,8 @@ def _camera(report: dict[str, Any]) -> str:
 def _curves(report: dict[str, Any]) -> tuple[list[str], np.ndarray]:
     """Scene names and the (episodes, T) CR curves of a report, short curves padded with their last value."""
     views = int(report["views"])
-    names, rows = [], []
-    for episode in report["episodes"]:
-        curve = list(episode["coverage_curve"])[:views]
-        curve += [curve[-1]] * (views - len(curve))
-        names.append(str(episode["scene"]))
-        rows.append(curve)
-    return names, np.asarray(rows, np.float64)
+    names = [str(episode["scene"]) for episode in report["episodes"]]
+    return names, np.asarray([padded_curve(episode["coverage_curve"], views) for episode in report["episodes"]])
 
 
 def plot_coverage(
