@@ -131,7 +131,6 @@ def eval_command(
         raise fail("give exactly one of --policy NAME or --checkpoint PATH")
     seed_list = _seeds(seeds)
     options = _policy_options(policy_option or [])
-    exporter = None
     if export is not None:
         if ray is not None or reuse:
             raise fail("--export writes the episodes' files here as they run: give it without --ray and --reuse")
@@ -139,9 +138,6 @@ def eval_command(
             export.mkdir(parents=True, exist_ok=True)
         except OSError as error:
             raise fail(f"{export}: cannot create the export folder ({error.strerror or error})") from error
-        from nbvtai.workflows.evaluate import ExportingBatches
-
-        exporter = ExportingBatches(export)
     # Finished batches are kept beside the report until it is written: a rerun after a crash, Ctrl-C or SIGTERM
     # runs only the rest, here as on Ray.
     journal = out.with_suffix(".batches")
@@ -175,7 +171,7 @@ def eval_command(
                     transient=True,
                 ) as bar:
                     task = bar.add_task("eval", total=len(plan.scenes) * len(plan.seeds))
-                    runner = LocalBatches(journal) if exporter is None else exporter
+                    runner = LocalBatches(journal) if export is None else LocalBatches(export=export)
                     if ray is not None:
                         from nbvtai.workflows.scale_out import RayBatches, connect
 

@@ -188,20 +188,6 @@ def _keep_view(
         depth_points.add(env.last_frame, taken, env.step_count == taken)
 
 
-class ExportingBatches:
-    """A :data:`BatchRunner` of one process that also writes every episode's reconstruction under ``folder``
-    (``nbv eval --export``, :mod:`nbvtai.reporting.export`). It runs every batch it is given and keeps none in
-    a journal, so that the files are all of one run; the report is the one :class:`LocalBatches` gives."""
-
-    def __init__(self, folder: str | Path) -> None:
-        self.folder = Path(folder)
-
-    def __call__(
-        self, plan: EvaluationPlan, batches: Sequence[tuple[int, int]], on_batch: Callable[[int], None] | None = None
-    ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
-        return run_plan_batches(plan, batches, plan_env(plan), on_batch, export=self.folder)
-
-
 @dataclass
 class EvalSpec:
     """One evaluation: which policy, on which scenes, how. The one description every evaluation starts from:
@@ -367,17 +353,22 @@ class LocalBatches:
 
     With ``journal`` (a folder), each batch is kept there as it finishes and the batches kept already are not
     run again, so a rerun of an interrupted evaluation runs only the rest and gives the report of an
-    uninterrupted one (:class:`nbvtai.workflows.journal.EvaluationJournal`, as on Ray actors).
+    uninterrupted one (:class:`nbvtai.workflows.journal.EvaluationJournal`, as on Ray actors). With ``export``
+    (a folder), every episode's reconstruction is written there too (``nbv eval --export``,
+    :mod:`nbvtai.reporting.export`); every batch then runs, with no journal, so that the files are all of one run.
     """
 
-    def __init__(self, journal: Path | None = None) -> None:
+    def __init__(self, journal: Path | None = None, export: str | Path | None = None) -> None:
+        if journal is not None and export is not None:
+            raise ValueError("an exporting evaluation runs every batch: it keeps no journal")
         self.journal = journal
+        self.export = None if export is None else Path(export)
 
     def __call__(
         self, plan: EvaluationPlan, batches: Sequence[tuple[int, int]], on_batch: Callable[[int], None] | None = None
     ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
         if self.journal is None:
-            return run_plan_batches(plan, batches, plan_env(plan), on_batch)
+            return run_plan_batches(plan, batches, plan_env(plan), on_batch, export=self.export)
         journal = EvaluationJournal(self.journal, plan.key)
         results = journal.stored(batches, on_batch)
         env = None
