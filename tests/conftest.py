@@ -54,6 +54,107 @@ def snode_tree_budget(taichi_cpu):
     assert trees < 400, f"{trees} Taichi SNode trees in one process: group fields with nbvtai.sim.fields.FieldGroup"
 
 
+RAY_TEST_CPUS = 2
+"""CPUs of the tests' Ray cluster: the machine's two cores, enough for two actors or scene tasks at once."""
+
+
+@pytest.fixture(scope="session")
+def ray_cluster(tmp_path_factory):
+    """One local Ray cluster for the whole test session (Ray's start costs seconds on two busy cores); the ``ray``
+    module, connected.
+
+    Alone, the session starts it in this process (``ray.init``) and stops it at its end. Under pytest-xdist the
+    workers share one: the first to need it starts a head (``ray start --head --block``) and writes its address
+    and process id to a file in the run's shared temporary folder, under a file lock; the others join it, and the
+    last to finish stops it (a terminated ``ray start --block`` stops its node's processes).
+    """
+    import json
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    ray = pytest.importorskip("ray")
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:
+        ray.init(address="local", num_cpus=RAY_TEST_CPUS, include_dashboard=False)
+        yield ray
+        ray.shutdown()
+        return
+
+    from filelock import FileLock  # a dependency of Ray's
+
+    shared = tmp_path_factory.getbasetemp().parent  # one folder for all workers of this run
+    record, lock = shared / "ray-cluster.json", FileLock(str(shared / "ray-cluster.lock"))
+    with lock:
+        if record.is_file():
+            cluster = json.loads(record.read_text())
+        else:
+            port = _free_port()
+            head = subprocess.Popen(
+                [str(Path(sys.executable).parent / "ray"), "start", "--head", "--block", "--node-ip-address",
+                 "127.0.0.1", "--port", str(port), "--num-cpus", str(RAY_TEST_CPUS), "--include-dashboard", "false",
+                 "--disable-usage-stats"],
+                start_new_session=True,  # not in the worker's process group: it outlives the worker that started it
+                stdout=subprocess.DEVNULL,
+            )  # fmt: skip
+            cluster = {"address": f"127.0.0.1:{port}", "pid": head.pid, "users": 0}
+            _wait_for_head(cluster["address"], head)
+        cluster["users"] += 1
+        record.write_text(json.dumps(cluster))
+    ray.init(address=cluster["address"])
+    yield ray
+    ray.shutdown()
+    with lock:
+        cluster = json.loads(record.read_text())
+        cluster["users"] -= 1
+        if cluster["users"] > 0:
+            record.write_text(json.dumps(cluster))
+            return
+        record.unlink()
+        os.kill(cluster["pid"], signal.SIGTERM)
+        deadline = time.time() + 60
+        while time.time() < deadline and _process_alive(cluster["pid"]):
+            time.sleep(0.2)
+        # `ray start --head` recorded the head for `ray.init("auto")` on this machine; it is gone now
+        current = Path(tempfile.gettempdir()) / "ray" / "ray_current_cluster"
+        if current.is_file() and current.read_text().strip().endswith(cluster["address"].split(":")[1]):
+            current.unlink()
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _wait_for_head(address: str, head, seconds: float = 120.0) -> None:
+    """Wait until the Ray head at ``address`` accepts connections; raise if it ends or takes over ``seconds``."""
+    import socket
+    import time
+
+    host, port = address.split(":")
+    deadline = time.time() + seconds
+    while time.time() < deadline:
+        if head.poll() is not None:
+            raise RuntimeError(f"ray start --head ended with status {head.returncode}")
+        with socket.socket() as s:
+            if s.connect_ex((host, int(port))) == 0:
+                return
+        time.sleep(0.5)
+    raise TimeoutError(f"the Ray head at {address} does not answer after {seconds} s")
+
+
+def _process_alive(pid: int) -> bool:
+    """Whether ``pid`` is running (a zombie, ended but not yet reaped by its parent, counts as ended)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 TINY_TRAIN_CONFIG = {
     "num_envs": 2,
     "total_timesteps": 128,

@@ -6,7 +6,8 @@ with something left out (triangles with a NaN vertex, a missing material library
 says what was left out in one warning line. A mesh with a face index out of range is refused whole, naming
 the face (for an OBJ, its line): its other faces are not to be trusted either.
 
-Not here: a mesh of millions of triangles (its memory bound is not measured by this suite); a missing
+A mesh of more triangles than ``MAX_TRIANGLES`` is refused naming the bound (before it is read, where its header
+gives the count); one of 5 M triangles preprocesses within the stated memory (a slow test). Not here: a missing
 ``sdf.npz`` rebuilt by a rerun (tests/test_preprocess.py); a crafted SB3 zip and a policy file of another
 format (tests/test_checkpoint_trust.py).
 """
@@ -18,6 +19,8 @@ import json
 import os
 import shutil
 import struct
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +30,7 @@ from typer.testing import CliRunner
 from cli.main import app
 from nbvtai.config import ConfigError
 from nbvtai.data import Dataset, DatasetError, PreprocessParams, array_file_sha256, procedural_jobs, run_jobs
-from nbvtai.geometry.mesh import MeshError, load_mesh
+from nbvtai.geometry.mesh import MAX_TRIANGLES, PEAK_BYTES_PER_TRIANGLE, MeshError, load_mesh
 from nbvtai.policies.learned import load_policy, read_policy_file
 
 runner = CliRunner()
@@ -278,6 +281,65 @@ def test_load_mesh_gives_the_same_line_and_its_warnings(tmp_path):
     mesh = load_mesh(write_obj(tmp_path / "nan.obj", vertices=nan_vertex(np.nan)))
     assert mesh.num_triangles == 6
     assert mesh.info["warnings"] == [f"{tmp_path / 'nan.obj'}: {LOADED['nan_vertex.obj'][1]}"]
+
+
+@pytest.mark.parametrize("write", [write_obj, write_ply, write_stl], ids=["obj", "ply", "stl"])
+def test_a_mesh_of_more_triangles_than_the_bound_is_refused_naming_it(tmp_path, write):
+    path = write(tmp_path / f"cube.{write.__name__.removeprefix('write_')}")
+    assert load_mesh(path, max_triangles=12).num_triangles == 12
+    with pytest.raises(MeshError) as error:
+        load_mesh(path, max_triangles=11)
+    declared = "" if path.suffix == ".obj" else " (its header)"  # an OBJ is counted once read
+    assert str(error.value) == (
+        f"{path}: 12 triangles{declared}, more than the 11 a mesh may have (MAX_TRIANGLES, about 0.0 GB of memory "
+        "to preprocess); simplify it first"
+    )
+
+
+def test_a_ply_whose_header_declares_too_many_faces_is_refused_before_it_is_read(tmp_path):
+    """The header's count decides: the file is not read (it would be refused as truncated after reading)."""
+    path = write_ply(tmp_path / "huge.ply")
+    path.write_bytes(path.read_bytes().replace(b"element face 12", f"element face {MAX_TRIANGLES + 1}".encode()))
+    with pytest.raises(MeshError, match=rf"{MAX_TRIANGLES + 1:,} triangles \(its header\), more than the "
+                       rf"{MAX_TRIANGLES:,} a mesh may have \(MAX_TRIANGLES, about 6\.0 GB"):  # fmt: skip
+        load_mesh(path)
+
+
+FIVE_MILLION_CHILD = """
+import resource, sys
+from nbvtai.data import PreprocessParams, file_jobs, process_scene
+job = file_jobs([sys.argv[1]], split="train=1.0")[0]
+result = process_scene(job, sys.argv[2], PreprocessParams())
+print(result.status, result.reason, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024)
+"""
+
+
+@pytest.mark.slow  # minutes: a 5 M-triangle mesh cleaned, sampled and given a distance field
+def test_a_mesh_of_five_million_triangles_preprocesses_within_the_stated_memory(tmp_path):
+    cells = 1581  # a height field of 1581 x 1581 cells, two triangles each: 4,999,122 triangles
+    axis = np.linspace(0.0, 10.0, cells + 1)
+    x, y = np.meshgrid(axis, axis, indexing="ij")
+    vertices = np.stack([x, y, 2.0 + 0.5 * np.sin(x) * np.cos(y)], axis=-1).reshape(-1, 3)
+    corner = (np.arange(cells)[:, None] * (cells + 1) + np.arange(cells)[None, :]).reshape(-1)
+    triangles = np.concatenate([np.stack([corner, corner + cells + 1, corner + cells + 2], axis=1),
+                                np.stack([corner, corner + cells + 2, corner + 1], axis=1)])  # fmt: skip
+    faces = np.zeros(len(triangles), dtype=[("count", "u1"), ("corners", "<i4", (3,))])
+    faces["count"], faces["corners"] = 3, triangles
+    path = tmp_path / "five_million.ply"
+    header = (
+        f"ply\nformat binary_little_endian 1.0\nelement vertex {len(vertices)}\nproperty float x\nproperty float y\n"
+        f"property float z\nelement face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n"
+    )
+    path.write_bytes(header.encode() + vertices.astype("<f4").tobytes() + faces.tobytes())
+    assert len(faces) == 4_999_122
+    result = subprocess.run([sys.executable, "-c", FIVE_MILLION_CHILD, str(path), str(tmp_path / "dataset")],
+                            capture_output=True, text=True, timeout=3600)  # fmt: skip
+    assert result.returncode == 0, result.stderr[-4000:]
+    status, *_, peak_bytes = result.stdout.split()
+    assert status == "done", result.stdout
+    assert int(peak_bytes) < len(faces) * PEAK_BYTES_PER_TRIANGLE
+    mesh = load_mesh(tmp_path / "dataset" / "five_million" / "mesh.npz", normalize=False)
+    assert mesh.num_triangles == len(faces)  # none degenerate, none repeated: cleaning keeps them all
 
 
 # --------------------------------------------------------------------------------------------------------------

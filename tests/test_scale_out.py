@@ -1,6 +1,6 @@
 """Preprocessing and evaluation on a Ray cluster (workflows.scale_out): the outputs of a local run, faults survived.
 
-One local cluster (``ray.init(num_cpus=2)``) serves the module: Ray's start costs seconds on two busy cores.
+One local cluster of two CPUs serves the whole test session (the ``ray_cluster`` fixture of conftest.py).
 """
 
 from __future__ import annotations
@@ -28,15 +28,6 @@ PARAMS = PreprocessParams(points=1000, sampler="blue-noise", sdf_cell_m=1.0)
 JOBS = procedural_jobs(4, 1, seed=0, val=1)
 VOLATILE_META = ("timings_s", "arrays")
 """What meta.json records of how a scene was written (seconds taken; file sizes and mtimes beside the hashes)."""
-
-
-@pytest.fixture(scope="module")
-def ray_cluster():
-    import ray
-
-    ray.init(address="local", num_cpus=2, include_dashboard=False)
-    yield ray
-    ray.shutdown()
 
 
 @pytest.fixture(scope="module")
@@ -110,24 +101,31 @@ def _ray_task_pids(name: str) -> list[int]:
     return pids
 
 
-@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds Ray's worker processes in /proc")
-def test_a_worker_killed_mid_run_is_retried_and_every_scene_is_written_once(ray_cluster, tmp_path):
-    from nbvtai.workflows.scale_out import RayScenes
-
-    params = PreprocessParams(points=3000, sampler="poisson", sdf_cell_m=0.5)  # seconds a scene
+def _kill_one_while_running(name: str, seconds: float = 300.0) -> tuple[threading.Thread, list[int]]:
+    """A started thread that sends SIGKILL to the first process seen running ``ray::NAME`` (within ``seconds``),
+    and the list it appends that process's id to."""
     killed: list[int] = []
 
-    def kill_one_worker() -> None:
-        deadline = time.time() + 120
+    def kill_one() -> None:
+        deadline = time.time() + seconds
         while not killed and time.time() < deadline:
-            pids = _ray_task_pids("preprocess_scene")
+            pids = _ray_task_pids(name)
             if pids:
                 os.kill(pids[0], signal.SIGKILL)
                 killed.append(pids[0])
             time.sleep(0.05)
 
-    killer = threading.Thread(target=kill_one_worker)
+    killer = threading.Thread(target=kill_one, daemon=True)
     killer.start()
+    return killer, killed
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds Ray's worker processes in /proc")
+def test_a_worker_killed_mid_run_is_retried_and_every_scene_is_written_once(ray_cluster, tmp_path):
+    from nbvtai.workflows.scale_out import RayScenes
+
+    params = PreprocessParams(points=3000, sampler="poisson", sdf_cell_m=0.5)  # seconds a scene
+    killer, killed = _kill_one_while_running("preprocess_scene")
     report = run_jobs(JOBS, tmp_path, params, progress=False, scenes=RayScenes())
     killer.join()
     assert killed, "no worker was seen running a scene"
@@ -146,8 +144,47 @@ def test_a_worker_killed_mid_run_is_retried_and_every_scene_is_written_once(ray_
         assert all(recorded[n]["sha256"] == array_file_sha256(tmp_path / name / n) for n in ARRAY_FILES)
 
 
-def _eval(dataset: Path, config: Path, out: Path, *ray: str) -> dict:
-    args = ["eval", "--policy", "random-hemisphere", "--dataset", str(dataset), "--split", "train", "--views", "5"]
+def test_a_scene_whose_worker_dies_on_every_retry_is_listed_as_failed_and_the_others_are_built(
+    ray_cluster, tmp_path, monkeypatch
+):
+    """One scene's task kills its worker each time it runs (as a crash in a mesh reader would): Ray runs it
+    :data:`TASK_RETRIES` more times, then the manifest lists it as failed; a garbage mesh file fails for its own
+    reason; the other scenes are built as a local run builds them."""
+    from nbvtai.data import file_jobs
+    from nbvtai.workflows import scale_out
+
+    doomed, attempts = JOBS[1].name, tmp_path / "attempts"
+    attempts.mkdir()
+    build = scale_out.preprocess_scene
+
+    def dies_on_the_doomed_scene(job, params):  # a closure: Ray ships it to the workers by value
+        if job.name == doomed:
+            (attempts / str(os.getpid())).touch()
+            os._exit(1)
+        return build(job, params)
+
+    monkeypatch.setattr(scale_out, "preprocess_scene", dies_on_the_doomed_scene)
+    garbage = tmp_path / "inputs" / "garbage.obj"
+    garbage.parent.mkdir()
+    garbage.write_text("this is not a mesh\n")
+    jobs = [*JOBS[:3], *file_jobs([garbage], split="train=1.0")]
+    out = tmp_path / "dataset"
+    report = run_jobs(jobs, out, PARAMS, progress=False, scenes=scale_out.RayScenes())
+    assert len(list(attempts.iterdir())) == scale_out.TASK_RETRIES + 1  # a fresh worker process each time
+    failed = {f["name"]: f["reason"] for f in json.loads((out / "manifest.json").read_text())["failed"]}
+    assert sorted(failed) == sorted([doomed, "garbage"])
+    assert failed[doomed] == f"{JOBS[1].source}: the Ray task failed (WorkerCrashedError, 3 retries)"
+    assert failed["garbage"].startswith(str(garbage))
+    assert report.count("done") == 2 and sorted(Dataset(out).scenes()) == sorted([JOBS[0].name, JOBS[2].name])
+    assert not (out / doomed).exists() and not (out / "garbage").exists()  # nothing partial
+    local = tmp_path / "local"
+    run_jobs([JOBS[0], JOBS[2]], local, PARAMS, progress=False)
+    for name in (JOBS[0].name, JOBS[2].name):
+        assert Dataset(out).array_sha256(name) == Dataset(local).array_sha256(name)
+
+
+def _eval(dataset: Path, config: Path, out: Path, *ray: str, policy=("--policy", "random-hemisphere")) -> dict:
+    args = ["eval", *policy, "--dataset", str(dataset), "--split", "train", "--views", "5"]
     args += ["--seeds", "0,1", "--num-envs", "2", "--config", str(config), "--out", str(out), *ray]
     result = CliRunner().invoke(app, args)
     assert result.exit_code == 0, result.output
@@ -157,18 +194,56 @@ def _eval(dataset: Path, config: Path, out: Path, *ray: str) -> dict:
     return report
 
 
-def test_evaluation_on_ray_actors_gives_the_local_report(built, tmp_path):
+EVAL_CONFIG = "camera: {depth_width: 32, depth_height: 32, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n"
+"""The evaluation env of the tiny scenes: a 32 x 32 depth camera, 0.4 m coverage voxels."""
+SHIPPED_POLICY = Path(__file__).resolve().parents[1] / "nbvtai" / "policies" / "pretrained" / "gennbv_cpu.safetensors"
+
+
+@pytest.fixture(scope="module")
+def eval_config(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("eval-config") / "eval.yaml"
+    path.write_text(EVAL_CONFIG)
+    return path
+
+
+@pytest.fixture(scope="module")
+def local_report(built, eval_config, tmp_path_factory) -> tuple[dict, Path]:
+    """random-hemisphere's report on the Ray-built dataset's train split (4 scenes x 2 seeds), run locally, and
+    its path."""
+    out = tmp_path_factory.mktemp("local-eval") / "local.json"
+    return _eval(built[1], eval_config, out), out
+
+
+def test_evaluation_on_ray_actors_gives_the_local_report(built, eval_config, local_report, tmp_path):
     """4 scenes x 2 seeds in batches of 2: four batches shared by two actors, joined into the local report."""
-    _, dataset = built
-    config = tmp_path / "eval.yaml"
-    config.write_text("camera: {depth_width: 32, depth_height: 32, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n")
-    local = _eval(dataset, config, tmp_path / "local.json")
-    on_ray = _eval(dataset, config, tmp_path / "ray.json", "--ray", "auto", "--ray-workers", "2")
+    local, local_path = local_report
+    on_ray = _eval(built[1], eval_config, tmp_path / "ray.json", "--ray", "auto", "--ray-workers", "2")
     assert not (tmp_path / "ray.batches").exists()  # the journal of finished batches goes once the report is written
     assert len(local["episodes"]) == 8 and len({e["auc"] for e in local["episodes"]}) > 1
     # json.dumps: NaN (an empty reconstruction) equals itself there
     assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
-    assert (tmp_path / "ray.csv.gz").read_bytes() == (tmp_path / "local.csv.gz").read_bytes()
+    assert (tmp_path / "ray.csv.gz").read_bytes() == local_path.with_name("local.csv.gz").read_bytes()
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="finds Ray's actor processes in /proc")
+def test_an_actor_killed_mid_batch_has_its_batch_redone_and_gives_the_local_report(
+    built, eval_config, local_report, tmp_path
+):
+    """SIGKILL to an actor while it runs a batch: Ray starts the actor again and reruns the batch there."""
+    killer, killed = _kill_one_while_running("EvaluationWorker.run")
+    on_ray = _eval(built[1], eval_config, tmp_path / "ray.json", "--ray", "auto", "--ray-workers", "2")
+    killer.join()
+    assert killed, "no actor was seen running a batch"
+    assert json.dumps(on_ray, sort_keys=True) == json.dumps(local_report[0], sort_keys=True)
+
+
+def test_a_shipped_policy_on_ray_actors_gives_the_local_report(built, eval_config, tmp_path):
+    """The shipped GenNBV policy (a safetensors checkpoint with its training config beside it) on two actors."""
+    policy = ("--checkpoint", str(SHIPPED_POLICY))
+    local = _eval(built[1], eval_config, tmp_path / "local.json", policy=policy)
+    on_ray = _eval(built[1], eval_config, tmp_path / "ray.json", "--ray", "auto", "--ray-workers", "2", policy=policy)
+    assert local["policy"] == "gennbv_cpu" and len(local["episodes"]) == 8
+    assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
 
 
 def test_a_restarted_ray_evaluation_runs_only_its_missing_batches(built, tmp_path):

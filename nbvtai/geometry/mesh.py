@@ -32,6 +32,15 @@ NO_TEXTURE = -1
 """``Mesh.texture_index`` of a triangle without a texture."""
 BUILDING_SIZE_M = (15.0, 15.0, 8.0)
 """Target box of the supplement's rescaling (x, y, z extent in metres)."""
+MAX_TRIANGLES = 10_000_000
+"""The most triangles :func:`load_mesh` takes from a file. Preprocessing a mesh peaks at under
+:data:`PEAK_BYTES_PER_TRIANGLE` bytes of memory per triangle, so this bounds a scene at about 6 GB; a larger file
+is refused, before it is read where its header gives the count (binary STL, PLY)."""
+PEAK_BYTES_PER_TRIANGLE = 600
+"""Peak resident memory of one scene of ``nbv preprocess`` per triangle of its mesh file, bytes, rounded up: a
+height field as binary PLY with the default parameters peaked at 0.50 GB for 1 M triangles and 2.0 GB for 5 M
+(the interpreter and its libraries included; the mesh's arrays, Open3D's copy, the cleaning's sorts, the Poisson-disk
+sampler and the distance field's BVH)."""
 
 
 class MeshError(ValueError):
@@ -380,6 +389,29 @@ _PLY_HEADER_LIMIT = 1 << 16
 """Bytes searched for a PLY's ``end_header`` (its header is text before the data)."""
 
 
+def _check_triangle_count(path: Path, count: int, max_triangles: int, declared: bool) -> None:
+    """Refuse a mesh of more than ``max_triangles`` triangles (``declared``: as its header says, before reading)."""
+    if count > max_triangles:
+        peak_gb = max_triangles * PEAK_BYTES_PER_TRIANGLE / 1e9
+        raise MeshError(
+            f"{path}: {count:,} triangles{' (its header)' if declared else ''}, more than the {max_triangles:,} "
+            f"a mesh may have (MAX_TRIANGLES, about {peak_gb:.1f} GB of memory to preprocess); simplify it first"
+        )
+
+
+def _declared_triangles(path: Path) -> int:
+    """The triangle count a binary STL's or a PLY's header gives (a PLY's faces: polygons give more), else 0."""
+    suffix = path.suffix.lower()
+    if suffix == ".ply":
+        return _ply_counts(path).get("face", 0)
+    if suffix == ".stl":
+        with open(path, "rb") as handle:
+            head = handle.read(_STL_HEADER_BYTES)
+        if not head.lstrip().startswith(b"solid") and len(head) == _STL_HEADER_BYTES:
+            return int.from_bytes(head[80:84], "little")
+    return 0
+
+
 def _check_not_truncated(path: Path, size: int) -> None:
     """Refuse an empty file, and a binary STL or GLB shorter than its own header says it is (``size`` in bytes).
 
@@ -520,6 +552,7 @@ def load_mesh(
     up_axis: str = "z",
     normalize: bool = True,
     size: tuple[float, float, float] = BUILDING_SIZE_M,
+    max_triangles: int = MAX_TRIANGLES,
 ) -> Mesh:
     """Load a mesh file (OBJ, PLY, STL, OFF, GLB/GLTF, or nbvtai's ``.npz``), clean it, and normalise it.
 
@@ -528,15 +561,16 @@ def load_mesh(
         up_axis: the file's up axis, 'x', 'y' or 'z'; converted to +z.
         normalize: rescale to fit ``size`` as :func:`normalize` does; False keeps the file's frame.
         size: target box (x, y, z extent) in metres.
+        max_triangles: the most triangles the file may have (default :data:`MAX_TRIANGLES`, the memory bound).
 
     What loading left out is said in ``mesh.info["warnings"]``, one line each naming the file: triangles
     dropped for a NaN or infinite vertex (also counted in ``info["dropped_nonfinite"]``), an OBJ's
     material library or texture that is missing (the mesh loads without those colours).
 
     Raises:
-        MeshError: missing or unreadable file, unknown format, a truncated binary STL, GLB or PLY, a face
-            index out of range (the whole file is refused, naming the line of an OBJ), no triangles left
-            after cleaning, zero extent. The message is one line naming the file and the reason.
+        MeshError: missing or unreadable file, unknown format, more than ``max_triangles`` triangles, a truncated
+            binary STL, GLB or PLY, a face index out of range (the whole file is refused, naming the line of an
+            OBJ), no triangles left after cleaning, zero extent. The message is one line naming the file and the reason.
     """
     path = Path(path)
     if not path.is_file():
@@ -547,6 +581,7 @@ def load_mesh(
     warnings: list[str] = []
     try:
         _check_not_truncated(path, path.stat().st_size)
+        _check_triangle_count(path, _declared_triangles(path), max_triangles, declared=True)
         if suffix == ".obj":
             warnings += _obj_material_problems(path)
         read = _read_npz(path) if suffix == ".npz" else _read_file(path)
@@ -560,6 +595,7 @@ def load_mesh(
         if index_error is not None:
             raise MeshError(f"{path}: {index_error}")
         raise MeshError(f"{path}: no triangles (unreadable or empty file)")
+    _check_triangle_count(path, read.num_triangles, max_triangles, declared=False)
     if suffix == ".ply":
         _check_ply_complete(path, read)
     _check_face_indices(path, read)

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from nbvtai.geometry.procedural.portable import arctan2, dot, dot_in_order, norm
+
 _EPS = 1e-6
 """Plane tolerance in metres: parts are built in float64 from the same numbers, so touching faces agree."""
 
@@ -72,14 +74,14 @@ def hull_part(points, albedo: float) -> ConvexPart | None:
     planes: list[np.ndarray] = []
     for i, j, k in itertools.combinations(range(len(points)), 3):
         normal = np.cross(points[j] - points[i], points[k] - points[i])
-        length = np.linalg.norm(normal)
+        length = norm(normal)
         if length < 1e-9:
             continue
         normal /= length
-        c = normal @ points[i]
-        if normal @ centroid > c:
+        c = float(dot(normal, points[i]))
+        if dot(normal, centroid) > c:
             normal, c = -normal, -c
-        if np.all(points @ normal - c <= 1e-7) and not any(
+        if np.all(dot_in_order(points, normal) - c <= 1e-7) and not any(
             np.allclose(p[:3], normal, atol=1e-7) and abs(p[3] - c) < 1e-7 for p in planes
         ):
             planes.append(np.append(normal, c))
@@ -88,13 +90,15 @@ def hull_part(points, albedo: float) -> ConvexPart | None:
     faces = []
     for plane in planes:
         normal, c = plane[:3], plane[3]
-        on = points[np.abs(points @ normal - c) < 1e-7]
+        on = points[np.abs(dot_in_order(points, normal) - c) < 1e-7]
         centre = on.mean(axis=0)
         # Order the face's corners counter-clockwise about its outward normal.
         axis_u = on[0] - centre
-        axis_u /= np.linalg.norm(axis_u)
+        axis_u /= norm(axis_u)
         axis_v = np.cross(normal, axis_u)
-        angles = np.arctan2((on - centre) @ axis_v, (on - centre) @ axis_u)
+        # As numpy's BLAS gave them where the datasets were built: a corner opposite the first has a sine that is
+        # zero in exact arithmetic, and its rounding's sign (pi or -pi) decides which corner comes first.
+        angles = arctan2(dot(on - centre, axis_v), dot(on - centre, axis_u))
         faces.append(on[np.argsort(angles)])
     return ConvexPart(np.array(planes), faces, albedo)
 
@@ -115,17 +119,17 @@ def loft_part(bottom, top, albedo: float) -> ConvexPart:
     for face in faces:
         centre = face.mean(axis=0)
         normal = np.sum(np.cross(face - centre, np.roll(face, -1, axis=0) - centre), axis=0)
-        normal /= np.linalg.norm(normal)
-        if normal @ (centre - centroid) < 0.0:
+        normal /= norm(normal)
+        if dot(normal, centre - centroid) < 0.0:
             face, normal = face[::-1], -normal
-        planes.append(np.append(normal, normal @ centre))
+        planes.append(np.append(normal, dot(normal, centre)))
         oriented.append(face)
     return ConvexPart(np.array(planes), oriented, albedo)
 
 
 def _clip(polygon: np.ndarray, normal: np.ndarray, c: float, keep_inside: bool) -> np.ndarray | None:
     """Sutherland-Hodgman: the part of a convex polygon with n . x <= c (or >= c); None when empty."""
-    d = polygon @ normal - c
+    d = dot_in_order(polygon, normal) - c
     if not keep_inside:
         d = -d
     if np.all(d <= _EPS):
@@ -157,9 +161,9 @@ def _subtract(polygon: np.ndarray, polygon_normal: np.ndarray, part: ConvexPart,
     remaining: np.ndarray | None = polygon
     for plane in part.planes:
         normal, c = plane[:3], plane[3]
-        d = remaining @ normal - c
+        d = dot_in_order(remaining, normal) - c
         if np.all(np.abs(d) <= _EPS):
-            agree = float(normal @ polygon_normal) > 0.0
+            agree = float(dot(normal, polygon_normal)) > 0.0
             if (not agree) or part_is_earlier:
                 continue
             outside.append(remaining)
@@ -177,7 +181,7 @@ def _area(polygon: np.ndarray) -> float:
     total = np.zeros(3)
     for a in range(1, len(polygon) - 1):
         total += np.cross(polygon[a] - polygon[0], polygon[a + 1] - polygon[0])
-    return 0.5 * float(np.linalg.norm(total))
+    return 0.5 * norm(total)
 
 
 def union_surface(parts: list[ConvexPart]) -> tuple[np.ndarray, np.ndarray]:
@@ -196,7 +200,7 @@ def union_surface(parts: list[ConvexPart]) -> tuple[np.ndarray, np.ndarray]:
         others = [j for j in np.flatnonzero(overlap[k]) if j != k]
         for face in part.faces:
             normal = np.cross(face[1] - face[0], face[2] - face[0])
-            normal /= np.linalg.norm(normal)
+            normal /= norm(normal)
             face_lo, face_hi = face.min(axis=0), face.max(axis=0)
             pieces = [face]
             for j in others:

@@ -21,6 +21,7 @@ import numpy as np
 
 from nbvtai.geometry.mesh import BUILDING_SIZE_M, Mesh
 from nbvtai.geometry.procedural.csg import ConvexPart, box_part, hull_part, loft_part, union_surface
+from nbvtai.geometry.procedural.portable import cos, dot, matmul, sin
 from nbvtai.geometry.procedural.topology import Topology, conforming_mesh, mesh_topology
 
 OBJECT_GENERATOR_VERSION = 1
@@ -72,7 +73,7 @@ def _palette(rng: np.random.Generator, n: int) -> list[float]:
 def _polygon(k: int, radius_x: float, radius_y: float | None = None, phase: float = 0.0) -> np.ndarray:
     """(k, 2) corners of a regular k-gon (or one stretched to an ellipse), counter-clockwise."""
     angle = phase + 2.0 * np.pi * np.arange(k) / k
-    return np.stack([radius_x * np.cos(angle), (radius_y or radius_x) * np.sin(angle)], axis=1)
+    return np.stack([radius_x * cos(angle), (radius_y or radius_x) * sin(angle)], axis=1)
 
 
 def _prism(polygon: np.ndarray, z0: float, z1: float, albedo: float, centre=(0.0, 0.0)) -> ConvexPart:
@@ -101,7 +102,7 @@ def _box(centre, size, albedo: float, yaw: float = 0.0) -> ConvexPart:
     sx, sy, sz = size
     corners = np.array([[-sx, -sy], [sx, -sy], [sx, sy], [-sx, sy]]) * 0.5
     c, s = math.cos(yaw), math.sin(yaw)
-    turned = corners @ np.array([[c, s], [-s, c]])
+    turned = matmul(corners, np.array([[c, s], [-s, c]]))
     return _prism(turned, z0, z0 + sz, albedo, (cx, cy))
 
 
@@ -258,7 +259,7 @@ def _blob(rng: np.random.Generator) -> Shape:
     theta = np.pi * np.arange(1, rings) / rings
     phi = 2.0 * np.pi * np.arange(segments) / segments
     t, p = np.meshgrid(theta, phi, indexing="ij")
-    directions = np.stack([np.sin(t) * np.cos(p), np.sin(t) * np.sin(p), np.cos(t)], axis=-1).reshape(-1, 3)
+    directions = np.stack([sin(t) * cos(p), sin(t) * sin(p), cos(t)], axis=-1).reshape(-1, 3)
     directions = np.vstack([directions, [[0.0, 0.0, 1.0], [0.0, 0.0, -1.0]]])
 
     def noise(count: int, amplitude: float) -> np.ndarray:
@@ -267,7 +268,7 @@ def _blob(rng: np.random.Generator) -> Shape:
         frequency = rng.uniform(1.5, 4.0, count)
         weight = rng.dirichlet(np.ones(count)) * amplitude
         shift = rng.uniform(0.0, 2.0 * np.pi, count)
-        return np.cos((directions @ axes.T) * frequency + shift) @ weight
+        return dot(cos(matmul(directions, axes.T) * frequency + shift), weight)
 
     radius = 1.0 + noise(6, float(rng.uniform(0.15, 0.45)))  # in [0.55, 1.45]: strictly positive
     size = np.array([rng.uniform(1.5, 4.5), rng.uniform(1.5, 4.5), rng.uniform(1.2, 2.7)])
@@ -440,7 +441,7 @@ def _torus_segments(major: float, section: np.ndarray, segments: int, albedo: tu
     eight stripes of the two ``albedo`` values in turn, so that a grayscale view shows the ring turn."""
     angles = 2.0 * np.pi * np.arange(segments) / segments
     sections = [
-        np.stack([(major + section[:, 0]) * np.cos(a), (major + section[:, 0]) * np.sin(a), section[:, 1]], axis=1)
+        np.stack([(major + section[:, 0]) * math.cos(a), (major + section[:, 0]) * math.sin(a), section[:, 1]], axis=1)
         for a in angles
     ]
     stripe = max(1, segments // 8)
@@ -480,7 +481,7 @@ def _shifted(part: ConvexPart, offset) -> ConvexPart:
     """``part`` moved by ``offset`` metres."""
     offset = np.asarray(offset, dtype=np.float64)
     planes = part.planes.copy()
-    planes[:, 3] += planes[:, :3] @ offset
+    planes[:, 3] += dot(planes[:, :3], offset)
     return ConvexPart(planes, [f + offset for f in part.faces], part.albedo)
 
 
@@ -632,7 +633,7 @@ class Placement:
         yaw = float(rng.uniform(-np.pi, np.pi))
         c, s = math.cos(yaw), math.sin(yaw)
         turn = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
-        vertices = vertices @ turn
+        vertices = matmul(vertices, turn)
         lo, hi = vertices.min(axis=0), vertices.max(axis=0)
         shift = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
         shrink = float(min(1.0, *(np.asarray(BUILDING_SIZE_M) / (hi - lo))))

@@ -43,6 +43,7 @@ from nbvtai.geometry.procedural.objects import (
     _polygon,
     _prism,
 )
+from nbvtai.geometry.procedural.portable import dot, matmul, norm
 from nbvtai.geometry.procedural.topology import conforming_mesh, mesh_topology
 
 SHAPE_GENERATOR_VERSION = 1
@@ -112,7 +113,7 @@ def polytope(planes: np.ndarray, albedo: float) -> ConvexPart | None:
     for i, plane in enumerate(unique):
         normal, c = plane[:3], plane[3]
         u = np.cross(normal, [1.0, 0.0, 0.0] if abs(normal[0]) < 0.9 else [0.0, 1.0, 0.0])
-        u /= np.linalg.norm(u)
+        u /= norm(u)
         v = np.cross(normal, u)  # u x v = normal: the square's corners run counter-clockwise seen from outside
         face: np.ndarray | None = normal * c + _SPAN_M * np.array([u + v, v - u, -u - v, u - v])
         for j, other in enumerate(unique):
@@ -127,7 +128,7 @@ def polytope(planes: np.ndarray, albedo: float) -> ConvexPart | None:
     volume = 0.0
     for plane, face in zip(kept, faces):
         cross = np.cross(face[1:-1] - face[0], face[2:] - face[0]).sum(axis=0)
-        volume += 0.5 * float(cross @ plane[:3]) * plane[3] / 3.0
+        volume += 0.5 * float(dot(cross, plane[:3])) * plane[3] / 3.0
     if volume < 1e-6:
         return None
     return ConvexPart(np.array(kept), faces, albedo)
@@ -140,7 +141,7 @@ def difference(part: ConvexPart, cutter: ConvexPart) -> list[ConvexPart]:
     if np.any(part.lo >= cutter.hi - _EPS) or np.any(part.hi <= cutter.lo + _EPS):
         return [part]
     corners = np.concatenate(part.faces)
-    signed = corners @ cutter.planes[:, :3].T - cutter.planes[:, 3]  # (corners, cutter planes)
+    signed = matmul(corners, cutter.planes[:, :3].T) - cutter.planes[:, 3]  # (corners, cutter planes)
     if np.any(np.all(signed >= -_EPS, axis=0)):  # wholly outside one of the cutter's planes: they do not meet
         return [part]
     pieces: list[ConvexPart] = []
@@ -469,9 +470,10 @@ def generate_shape(spec: ShapeSpec) -> Mesh:
     probes = []
     for cluster in clusters:
         for probe in cluster.probes:
-            point = (np.asarray(probe["point_m"]) @ placed.turn - placed.shift) * placed.shrink
+            point = (matmul(np.asarray([probe["point_m"]]), placed.turn)[0] - placed.shift) * placed.shrink
+            direction = matmul(np.asarray([probe["direction"]]), placed.turn)[0]
             probes.append({**probe, "point_m": [round(float(v), 6) for v in point],
-                           "direction": [round(float(v), 9) for v in np.asarray(probe["direction"]) @ placed.turn],
+                           "direction": [round(float(v), 9) for v in direction],
                            "aperture_m": probe["aperture_m"] * placed.shrink})  # fmt: skip
     features = {p["feature"] for p in probes} | ({"parts"} if len(clusters) > 1 else set())
     variant = "+".join(cluster.variant for cluster in clusters)
