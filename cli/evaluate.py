@@ -66,6 +66,11 @@ EXPORT_HELP = (
     "view, drone and hit kind), trajectory.csv (view, drone, pose, coverage after the view) and occupancy.npz (the "
     "final grid). Not with --ray or --reuse; every batch runs again."
 )
+DRONES_HELP = (
+    "K drones per scene sharing its map and the --views budget: each takes T / K views (T must be a multiple of "
+    "K), kept env.drones.min_separation_m apart; the coverage curve has one value per view, a step's views in "
+    "drone order. One drone with --export."
+)
 REUSE_HELP = (
     "Keep the report at --out if it was made by this same evaluation (the same policy or checkpoint content, "
     "dataset content, split, views, seeds, scenes, --num-envs, env config and nbvtai source) and evaluate "
@@ -120,6 +125,7 @@ def eval_command(
         None, "--ray-workers", help="With --ray: actors (default: one per GPU of the cluster, else one per CPU)."
     ),
     export: Path = typer.Option(None, "--export", help=EXPORT_HELP),
+    drones: int = typer.Option(1, "--drones", min=1, help=DRONES_HELP),
 ) -> None:
     """Evaluate a baseline or a checkpoint on a dataset split: CR curves, AUC, FCR, accuracy, path length."""
     from nbvtai.data import Dataset, DatasetError
@@ -134,6 +140,8 @@ def eval_command(
     if export is not None:
         if ray is not None or reuse:
             raise fail("--export writes the episodes' files here as they run: give it without --ray and --reuse")
+        if drones > 1:
+            raise fail("--export writes the views of one drone per scene: give it without --drones")
         try:
             export.mkdir(parents=True, exist_ok=True)
         except OSError as error:
@@ -150,7 +158,7 @@ def eval_command(
                 spec = EvalSpec(
                     dataset=dataset, split=split, views=views, policy=policy or "", checkpoint=checkpoint,
                     policy_options=options, seeds=None if seed_list is None else tuple(seed_list), config=config,
-                    num_envs=num_envs, scenes=scenes, trust=trust_checkpoint,
+                    num_envs=num_envs, scenes=scenes, trust=trust_checkpoint, drones=drones,
                 )  # fmt: skip
                 plan = plan_evaluation(spec)
                 if reuse and out.is_file():
@@ -194,7 +202,8 @@ def eval_command(
         raise typer.Exit(interrupt_exit_code(interrupt)) from None
     if journal.is_dir():
         EvaluationJournal.remove_folder(journal)
-    console.print(summary_table([report], f"{report['policy']} on {dataset.name}/{split}, T = {views}"))
+    flown = "" if drones == 1 else f", {drones} drones"
+    console.print(summary_table([report], f"{report['policy']} on {dataset.name}/{split}, T = {views}{flown}"))
     console.print(f"wrote {json_path} and {csv_path} ({report['wall_time_s']:.0f} s)")
     if export is not None:
         console.print(f"wrote the reconstructions of {len(report['episodes'])} episodes into {export}")

@@ -6,11 +6,19 @@ from pathlib import Path
 
 import typer
 
+from nbvtai.reporting.tables import COVERAGE_TARGET, FLIGHT_SPEED_M_S
+
 from .app import EXIT_FAILED, app, console, fail
 
 AT_VIEWS_HELP = (
     "Instead: coverage (%) and Chamfer L1 (m) after these numbers of views, comma-separated (Hestia's budgets: "
     "5,10,20); n/a beyond a report's T, and for the Chamfer of reports made before it was measured."
+)
+DRONES_HELP = (
+    "Instead: reports of one budget flown by different numbers of drones (nbv eval --drones K): per report the "
+    f"drones, AUC and FCR (%), the views and the flight time (s, at {FLIGHT_SPEED_M_S:g} m/s, the longest drone's "
+    f"path) until {100 * COVERAGE_TARGET:g} % coverage (over the episodes that reach it, and how many do), and the "
+    "flight time of all views."
 )
 AGAINST_HELP = (
     "Also compare with a record folder of reports (e.g. results/): print its table of the same policies, each "
@@ -49,6 +57,7 @@ def table_command(
         "scenes; the reports must cover the same scenes.",
     ),
     at_views: str = typer.Option(None, "--at-views", help=AT_VIEWS_HELP),
+    drones: bool = typer.Option(False, "--drones", help=DRONES_HELP),
     against: Path = typer.Option(None, "--against", help=AGAINST_HELP),
 ) -> None:
     """Print a markdown table of reports: policy, AUC %, FCR %, Chamfer L1 (m), path (m); sorted by AUC.
@@ -56,24 +65,36 @@ def table_command(
     Given an experiment's table.json instead, print that experiment's table (variants in the file's order).
     With --by-category, print one metric per family or category instead (generalization to unseen ones).
     With --at-views, print coverage and Chamfer after those numbers of views instead.
+    With --drones, print the cooperative-drones table instead.
     With --against, compare with a record's reports (nbvtai.reporting.compare)."""
     from nbvtai.files import write_text_atomically
     from nbvtai.reporting.reports import read_report
-    from nbvtai.reporting.tables import budget_table, category_table, replace_readme_table, results_table
+    from nbvtai.reporting.tables import (
+        budget_table,
+        category_table,
+        drones_table,
+        replace_readme_table,
+        results_table,
+    )
 
     if against is not None:
-        if readme is not None or by_category is not None or at_views is not None:
-            raise fail("--against compares the results table; it takes neither --readme, --by-category nor --at-views")
+        if readme is not None or by_category is not None or at_views is not None or drones:
+            raise fail(
+                "--against compares the results table; it takes neither --readme, --by-category, --at-views nor "
+                "--drones"
+            )
         _compare_command(reports, against, mixed_gt)
         return
-    if by_category is not None and at_views is not None:
-        raise fail("give one of --by-category or --at-views")
+    if (by_category is not None) + (at_views is not None) + drones > 1:
+        raise fail("give one of --by-category, --at-views or --drones")
     budgets = _budgets(at_views)
     try:
         experiment = _experiment_table(reports)
         if experiment is not None:
-            if budgets is not None:
-                raise ValueError(f"{reports[0]}: --at-views takes reports of nbv eval, not an experiment's table")
+            if budgets is not None or drones:
+                raise ValueError(
+                    f"{reports[0]}: --at-views and --drones take reports of nbv eval, not an experiment's table"
+                )
             from nbvtai.reporting.tables import readme_section
 
             table = readme_section(experiment)
@@ -81,6 +102,8 @@ def table_command(
             loaded, sources = [read_report(path) for path in reports], [str(path) for path in reports]
             if budgets is not None:
                 table = budget_table(loaded, budgets, sources=sources, mixed_gt=mixed_gt)
+            elif drones:
+                table = drones_table(loaded, sources=sources, mixed_gt=mixed_gt)
             elif by_category is not None:
                 table = category_table(loaded, sources=sources, mixed_gt=mixed_gt, metric=by_category)
             else:

@@ -284,6 +284,18 @@ class CollisionConfig:
 
 
 @dataclass
+class DronesConfig:
+    """How several drones of one scene keep apart (``BatchedNBVEnv(num_drones=K)``, ``nbv eval --drones K``)."""
+
+    min_separation_m: Annotated[float, AtLeast(0.0)] = 2.0
+    """Closest two drones of one scene may come, metres, between their centres; a move that would bring a drone
+    closer to another is blocked as a colliding one is (``collision.on_collision``), checked as
+    ``collision.check`` checks a move (along both flights, or at the new poses). 2 m leaves 1.4 m between two
+    spheres of the default 0.3 m radius, a margin for position error and rotor wash; 0 turns the rule off. Not
+    read with one drone."""
+
+
+@dataclass
 class EnvConfig:
     """Everything the batched environment needs."""
 
@@ -303,6 +315,8 @@ class EnvConfig:
     """Episode."""
     collision: CollisionConfig = field(default_factory=CollisionConfig)
     """Collision."""
+    drones: DronesConfig = field(default_factory=DronesConfig)
+    """Several drones of one scene."""
     task: str = "nbv"
     """Name of the registered env class that runs the episodes (``nbvtai.envs.registry``): 'nbv' is
     ``BatchedNBVEnv``, GenNBV's coverage task; a subclass with another reward or ending registers its own

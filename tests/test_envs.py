@@ -257,10 +257,13 @@ def test_sb3_vecenv_terminal_observation_and_auto_reset(nbv_dataset):
     obs = vec.reset()
     assert obs["grid"].shape == (4, 20, 20, 20, 4)
     hover = vec.core.pose_space.to_action(np.array([11.0, 0.0, 6.0, math.radians(20), math.pi]))
+    # The two drones of a scene hover on opposite sides: drones sent to one point are kept apart (test_drones.py).
+    across = vec.core.pose_space.to_action(np.array([-11.0, 0.0, 6.0, math.radians(20), 0.0]))
+    actions = np.stack([hover, across, hover, across])  # sub-environments: scene by scene, drones within
     for _ in range(4):
-        obs, rewards, dones, infos = vec.step(np.tile(hover, (4, 1)))
+        obs, rewards, dones, infos = vec.step(actions)
         assert not dones.any()
-    obs, rewards, dones, infos = vec.step(np.tile(hover, (4, 1)))
+    obs, rewards, dones, infos = vec.step(actions)
     assert dones.all()
     for info in infos:
         assert info["TimeLimit.truncated"] is True

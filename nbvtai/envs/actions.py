@@ -4,7 +4,8 @@
 action kinds that reach poses in them: the paper's continuous box, the released code's multidiscrete grid,
 the orbit box (a move around the building) and Scan-RL's 3-D hemisphere box (a view on the hemisphere).
 It is host code (numpy) and knows nothing of the simulator: the env passes it the drones' current poses
-and the scenes' hemisphere radii where the orbit and hemisphere actions need them.
+and the scenes' hemisphere radii where the orbit and hemisphere actions need them. :class:`SeparationRule`
+keeps the drones of one scene apart (host code too: a scene has a few drones).
 """
 
 from __future__ import annotations
@@ -240,7 +241,90 @@ class PoseSpace:
         path[..., 0, :], path[..., -1, :] = start, end
         return path
 
+    def move_path(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """Waypoints (..., W, 3) metres of the moves from ``start`` to ``end`` positions (..., 3): the straight
+        segment (W = 2) for the box and grid actions, the arc around the building (:meth:`orbit_path`) for the
+        orbit and hemisphere actions."""
+        if self.kind not in ("orbit", "hemisphere"):
+            return np.stack([np.asarray(start, np.float64), np.asarray(end, np.float64)], axis=-2)
+        return self.orbit_path(start, end)
+
     def normalize(self, poses: np.ndarray) -> np.ndarray:
         """Poses (..., 5) in radians to [-1, 1] over the bounds (the observation's pose history)."""
         unit = (np.asarray(poses, np.float64) - self.low) / (self.high - self.low)
         return np.clip(unit * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
+
+
+def closest_approach_m(path: np.ndarray, other: np.ndarray) -> np.ndarray:
+    """(...,) smallest distance in metres between two drones that fly the paths ``path`` and ``other`` (..., W, 3)
+    at the same pace: both leave their first waypoint together and reach each waypoint together.
+
+    Along a leg both move linearly in time, so their difference d(s) = d0 + s (d1 - d0), s in [0, 1], is
+    closest to zero at s* = -d0 . (d1 - d0) / |d1 - d0|^2 clipped to [0, 1]. W = 1 compares the two points.
+    """
+    relative = np.asarray(path, np.float64) - np.asarray(other, np.float64)
+    if relative.shape[-2] == 1:
+        return np.linalg.norm(relative[..., 0, :], axis=-1)
+    start, change = relative[..., :-1, :], np.diff(relative, axis=-2)
+    squared = (change * change).sum(axis=-1)
+    along = np.where(squared > 0.0, -(start * change).sum(axis=-1) / np.where(squared > 0.0, squared, 1.0), 0.0)
+    nearest = start + np.clip(along, 0.0, 1.0)[..., None] * change
+    return np.linalg.norm(nearest, axis=-1).min(axis=-1)
+
+
+class SeparationRule:
+    """Drones of one scene may not come closer than ``drones.min_separation_m`` (centre to centre).
+
+    A move is checked as ``collision.check`` checks one: 'path' compares the flights (each drone flies its
+    :meth:`PoseSpace.move_path` while the others fly theirs at the same pace, :func:`closest_approach_m`),
+    'pose' only the new positions. The drones are taken in their index order: drone a's move is compared with
+    the moves of drones 0..a-1 as the rule left them (a blocked drone holds its position) and with the current
+    positions of drones a+1.., which have not moved yet; the move that would come too close is blocked, as a
+    colliding move is. So two drones sent to one point: the second holds. Drones exactly at the bound are
+    allowed. Holding the later drones at their current positions is cautious (a drone cannot take the place
+    another leaves in the same step) and keeps every pair apart whichever moves are blocked.
+
+    Args:
+        config: the env's settings; ``drones.min_separation_m`` and ``collision.check`` are read.
+        pose_space: the env's action map (the paths its moves fly).
+    """
+
+    def __init__(self, config: EnvConfig, pose_space: PoseSpace):
+        self.min_separation_m = float(config.drones.min_separation_m)
+        self.check = config.collision.check
+        self.pose_space = pose_space
+
+    def paths(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+        """Waypoints (..., W, 3) metres that moves from ``start`` to ``end`` (..., 3) are checked along: the flown
+        path ('path'), or the new position alone (W = 1, 'pose')."""
+        if self.check == "pose":
+            return np.asarray(end, np.float64)[..., None, :]
+        return self.pose_space.move_path(start, end)
+
+    def holding(self, position: np.ndarray, waypoints: int) -> np.ndarray:
+        """The path (..., W, 3) of a drone that holds ``position`` (..., 3) while others fly W waypoints."""
+        position = np.asarray(position, np.float64)[..., None, :]
+        return np.repeat(position, waypoints, axis=-2)
+
+    def too_close(self, paths: np.ndarray, others: np.ndarray) -> np.ndarray:
+        """(N, C) whether each of C candidate paths (N, C, W, 3) of one drone comes closer than the bound to any
+        of B other drones' paths (N, B, W, 3); False for all where B = 0 or the rule is off (a bound of 0)."""
+        n, c = paths.shape[:2]
+        if others.shape[1] == 0 or self.min_separation_m <= 0.0:
+            return np.zeros((n, c), bool)
+        distance = closest_approach_m(paths[:, :, None], others[:, None])  # (N, C, B)
+        return (distance < self.min_separation_m).any(axis=-1)
+
+    def blocked(self, start: np.ndarray, end: np.ndarray, moving: np.ndarray) -> np.ndarray:
+        """(N, A) the moves from ``start`` to ``end`` (N, A, 3) metres that the rule blocks, drone by drone in
+        index order; ``moving`` (N, A) says which drones move at all (the others hold ``start``)."""
+        n, a = np.shape(moving)
+        paths = self.paths(start, end)
+        held = self.holding(start, paths.shape[-2])
+        resolved = np.where(np.asarray(moving)[..., None, None], paths, held)
+        blocked = np.zeros((n, a), bool)
+        for drone in range(a):
+            others = np.concatenate([resolved[:, :drone], held[:, drone + 1 :]], axis=1)
+            blocked[:, drone] = moving[:, drone] & self.too_close(paths[:, drone : drone + 1], others)[:, 0]
+            resolved[blocked[:, drone], drone] = held[blocked[:, drone], drone]
+        return blocked

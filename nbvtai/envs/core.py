@@ -11,7 +11,9 @@ Episode (GenNBV): the first view is fixed at ``episode.start_pose`` (default (0,
 straight down) and is taken at reset, so view 1 exists before the first action. Each step moves every
 drone to its new absolute pose (a straight segment, checked for collisions) and takes one view. An
 episode terminates at the completion coverage ratio (99 %) or on a collision, and is truncated after
-``episode.max_steps`` views. Several drones of one scene share its occupancy grid and coverage.
+``episode.max_steps`` views. Several drones of one scene share its occupancy grid and coverage; they start
+on a ring around the start pose and keep ``drones.min_separation_m`` apart (``actions.SeparationRule``: a move
+that would bring one too close to another is blocked as a colliding move is).
 
 The action spaces live in ``actions.py``, the keyword overrides of the config in
 :func:`nbvtai.config.resolve_config`; reward and termination are task hooks of :class:`BatchedNBVEnv`.
@@ -28,7 +30,7 @@ from gymnasium import spaces
 
 from nbvtai.config import EnvConfig, resolve_config
 from nbvtai.data import Dataset
-from nbvtai.envs.actions import PoseSpace
+from nbvtai.envs.actions import PoseSpace, SeparationRule
 from nbvtai.geometry.spherical import HEMISPHERE_CLEARANCE_M, HEMISPHERE_MIN_RADIUS_M, hemisphere_radius_m
 from nbvtai.sim.collision import CollisionChecker
 from nbvtai.sim.coverage import CoverageTracker
@@ -39,6 +41,10 @@ from nbvtai.sim.scene_bank import SceneBank
 
 GRID_LIMIT_M = 100.0
 """Bound of the grid observation's coordinates in the observation space (metres; far beyond any workspace)."""
+START_SPACING = 1.5
+"""Several drones start on a horizontal ring around ``episode.start_pose``, neighbours this many times
+``drones.min_separation_m`` apart: clear of the bound, so that rounding of the start positions never blocks
+their first moves."""
 
 
 class BatchedNBVEnv:
@@ -107,6 +113,7 @@ class BatchedNBVEnv:
         self.scene_bounds = np.stack([m.bounds() for m in meshes]).astype(np.float64)  # (K, 2, 3)
         self.renderer = Renderer.from_config(self.scene_bank, cfg.camera)
         self.pose_space = PoseSpace(cfg)
+        self.separation = SeparationRule(cfg, self.pose_space)
         self._grid_bounds = np.stack([self._occupancy_bounds(k) for k in range(len(names))])
         self._scene_radius = np.array([self.hemisphere_radius(k) for k in range(len(names))], np.float64)
         # Every env starts with the first scene's bounds; a reset gives each env its own scene's.
@@ -148,7 +155,13 @@ class BatchedNBVEnv:
         self.flown_m = np.zeros((n, a), np.float64)
         """Distance each drone has flown in this episode, metres, along the paths of its moves."""
         self.collided = np.zeros((n, a), bool)
-        """Whether each drone's latest move collided (False after a reset), as :meth:`evaluate` reads it."""
+        """Whether each drone's latest move collided (False after a reset), as :meth:`evaluate` reads it; a
+        move blocked by the separation rule counts as one."""
+        self.too_close = np.zeros((n, a), bool)
+        """Whether each drone's latest move was blocked by the separation rule (:attr:`separation`)."""
+        self.view_coverage = np.zeros((n, a), np.float64)
+        """Coverage ratio of each env after each drone's view of the latest step, the drones' views counted in
+        index order (the last column is the ratio after the step): an evaluation's curve of one value per view."""
         self.episode_over = np.zeros(n, bool)
         self._terminated = np.zeros(n, bool)
         self._truncated = np.zeros(n, bool)
@@ -210,13 +223,24 @@ class BatchedNBVEnv:
         start = np.array(ep.start_pose, np.float64)
         start[3:] = np.radians(start[3:])
         poses = np.repeat(np.repeat(start[None, None], len(env_idx), 0), self.num_drones, 1)
+        if self.num_drones > 1:
+            poses[..., :3] += self._start_ring()
         if ep.random_start:
             poses = self._random_free_poses(env_idx)
         return poses.astype(np.float32)
 
+    def _start_ring(self) -> np.ndarray:
+        """(A, 3) offsets in metres of the drones' start positions from ``episode.start_pose``: a horizontal ring
+        whose neighbours lie :data:`START_SPACING` x ``drones.min_separation_m`` apart (chord 2 r sin(pi / A)),
+        drone 0 on +x, counter-clockwise."""
+        a = self.num_drones
+        radius = START_SPACING * self.separation.min_separation_m / (2.0 * np.sin(np.pi / a))
+        angle = 2.0 * np.pi * np.arange(a) / a
+        return np.stack([radius * np.cos(angle), radius * np.sin(angle), np.zeros(a)], axis=-1)
+
     def _random_free_poses(self, env_idx: np.ndarray, tries: int = 64) -> np.ndarray:
-        """Uniform poses in the bounds whose position is clear of the building and the ground and not inside
-        the building (resampled until free)."""
+        """Uniform poses in the bounds whose position is clear of the building and the ground, not inside
+        the building and (several drones) apart from the drones before it (resampled until free)."""
         count = len(env_idx)
         poses = np.zeros((count, self.num_drones, 5), np.float64)
         pending = np.ones((count, self.num_drones), bool)
@@ -225,6 +249,10 @@ class BatchedNBVEnv:
             poses = np.where(pending[..., None], sample, poses)
             positions = poses[..., :3].astype(np.float32)
             pending = self._pose_collides(positions, self.scene_ids[env_idx])
+            if self.num_drones > 1:
+                distance = np.linalg.norm(positions[:, :, None] - positions[:, None], axis=-1)
+                earlier = np.tri(self.num_drones, k=-1, dtype=bool)  # [a, b]: b < a
+                pending |= ((distance < self.separation.min_separation_m) & earlier).any(axis=-1)
             if not pending.any():
                 break
         return poses
@@ -245,10 +273,7 @@ class BatchedNBVEnv:
         the length is still that of the path, the distance between the poses the reports compare.
         """
         n, a = start.shape[:2]
-        if self.pose_space.kind not in ("orbit", "hemisphere"):
-            path = np.stack([np.asarray(start, np.float64), np.asarray(end, np.float64)], axis=-2)
-        else:
-            path = self.pose_space.orbit_path(start, end)
+        path = self.pose_space.move_path(start, end)
         length = np.linalg.norm(np.diff(path, axis=-2), axis=-1).sum(axis=-1)
         if self.config.collision.check == "pose":
             return self._pose_collides(end, self.scene_ids), length
@@ -263,8 +288,14 @@ class BatchedNBVEnv:
         clock = time.perf_counter()
         frame = self._render(env_mask)
         clock = self._tick("render", clock)
+        view_voxels = self._view_voxels(frame) if self.num_drones > 1 else None
         # One pass over the depth pixels for both coverage and the occupancy grids.
         gain = self.coverage.update(frame, self.poses, self.scene_ids, env_mask=env_mask, occupancy=self.occupancy)
+        if view_voxels is None:
+            self.view_coverage[env_mask, 0] = self.coverage.ratio()[env_mask]
+        else:
+            gt_voxels = self.coverage.gt_voxel_counts[self.scene_ids]
+            self.view_coverage[env_mask] = view_voxels[env_mask] / gt_voxels[env_mask, None]
         clock = self._tick("coverage+occupancy", clock)
         _push_view(self.gray_stack, env_mask, frame["gray"])
         if self.rgb_stack.shape[2]:
@@ -274,6 +305,17 @@ class BatchedNBVEnv:
         self.occupancy.observation(out=self._grid_obs, env_mask=env_mask)
         self._tick("observation", clock)
         return gain
+
+    def _view_voxels(self, frame: dict[str, Any]) -> np.ndarray:
+        """(N, A) GT voxels each env will have observed after each drone's view of ``frame``, the views counted
+        in drone order: the observed voxels before plus the union of the sets drones 0..a newly see
+        (``CoverageTracker.candidate_voxels``, the tracker's own cells), taken before the views are counted."""
+        unassigned = np.flatnonzero(self.coverage.scene_ids < 0)
+        if unassigned.size:  # as coverage.update would assign them, before the candidate kernel needs it
+            self.coverage.reset(unassigned, self.scene_ids[unassigned])
+        sets = self.coverage.candidate_voxels(frame, self.poses)  # (N, A, W) new voxels of each view alone
+        union = np.bitwise_count(np.bitwise_or.accumulate(sets, axis=1)).sum(axis=-1, dtype=np.int64)
+        return self.coverage.observed_voxels()[:, None] + union
 
     def _render(self, env_mask: np.ndarray) -> dict[str, Any]:
         """The frame of every env's current poses, rendering only the ``env_mask`` envs where that suffices.
@@ -352,6 +394,7 @@ class BatchedNBVEnv:
         self.collision_count[idx] = 0
         self.flown_m[idx] = 0.0
         self.collided[idx] = False
+        self.too_close[idx] = False
         self.episode_over[idx] = False
         self._terminated[idx] = False
         self._truncated[idx] = False
@@ -383,6 +426,11 @@ class BatchedNBVEnv:
         collided, move_m = self.move_collides(self.poses[..., :3], new_poses[..., :3])
         self._tick("collision", clock)
         collided &= active[:, None]
+        if self.num_drones > 1:
+            # Drones apart from one another: a move too close to another drone is blocked like a colliding one.
+            moving = active[:, None] & ~collided
+            self.too_close = self.separation.blocked(self.poses[..., :3], new_poses[..., :3], moving)
+            collided |= self.too_close
         # A refused move is not flown (the drone never left); inactive envs did not move.
         self.flown_m += np.where(collided | ~active[:, None], 0.0, move_m)
         # A colliding drone does not reach its new pose: it takes no new view (and in 'refuse' mode stays).

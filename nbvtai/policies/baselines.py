@@ -12,6 +12,11 @@ max(9 m, footprint half-diagonal + 1 m, bounding-box top corner + 0.5 m) (the su
 the tallest test building; the other terms keep wide and tall buildings inside it; the rule and its
 constants are in :mod:`nbvtai.geometry.spherical`), capped so that every pose lies inside the action
 bounds. Every hemisphere pose looks at the centre.
+
+Several drones per env (``nbv eval --drones K``) share the work: the uniform schedule is split into contiguous
+arcs, one per drone; the random and greedy planners pick per drone in turn. Every planner keeps the env's
+separation rule (:class:`nbvtai.envs.actions.SeparationRule`) as it keeps the collision rule: a drone does not
+choose a pose that the rule would block. The beam oracle plans one drone.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from nbvtai.config import ActionConfig, CameraConfig
+from nbvtai.envs.actions import SeparationRule
 from nbvtai.geometry.camera import look_at_pose
 from nbvtai.geometry.spherical import HEMISPHERE_MIN_RADIUS_M, spherical_to_position
 from nbvtai.policies.base import GroundTruth, Planner, PolicyEnv
@@ -79,6 +85,31 @@ def _clear(env: PolicyEnv, start: np.ndarray, end: np.ndarray) -> np.ndarray:
     return ~collided
 
 
+def _clear_and_apart(env: PolicyEnv, end: np.ndarray) -> np.ndarray:
+    """(N, A) whether each drone's move to ``end`` (N, A, 5) is clear of the building and kept by the separation
+    rule, the drones taken in index order as the env takes them (a drone after a refused one sees it hold)."""
+    ok = _clear(env, env.poses, end)
+    if env.num_drones > 1:
+        rule = SeparationRule(env.config, env.pose_space)
+        ok &= ~rule.blocked(env.poses[..., :3], end[..., :3], ok)
+    return ok
+
+
+def _apart(env: PolicyEnv, drone: int, candidates: np.ndarray, chosen: np.ndarray) -> np.ndarray:
+    """(N, C) whether drone ``drone``'s moves to each of the ``candidates`` (N, C, 5) keep the separation rule,
+    given the poses ``chosen`` (N, A, 5) for the drones before it in this step (the later ones still hold
+    their current poses, as the env compares them)."""
+    n, c = candidates.shape[:2]
+    if env.num_drones == 1:
+        return np.ones((n, c), bool)
+    rule = SeparationRule(env.config, env.pose_space)
+    start = np.broadcast_to(env.poses[:, drone : drone + 1, :3], (n, c, 3))
+    paths = rule.paths(start, candidates[..., :3])
+    earlier = rule.paths(env.poses[:, :drone, :3], chosen[:, :drone, :3])
+    later = rule.holding(env.poses[:, drone + 1 :, :3], paths.shape[-2])
+    return ~rule.too_close(paths, np.concatenate([earlier, later], axis=1))
+
+
 class RandomPlanner(Planner):
     """A uniformly random pose in the action bounds, resampled until the move does not collide."""
 
@@ -93,7 +124,7 @@ class RandomPlanner(Planner):
         shape = (env.num_envs, env.num_drones, 5)
         poses = self.rng.uniform(low, high, size=shape)
         for _ in range(self.max_tries):
-            ok = _clear(env, env.poses, poses.astype(np.float32))
+            ok = _clear_and_apart(env, poses.astype(np.float32))
             if ok.all():
                 break
             poses = np.where(ok[..., None], poses, self.rng.uniform(low, high, size=shape))
@@ -130,7 +161,7 @@ class RandomHemispherePlanner(HemispherePlanner):
     def next_poses(self, env: PolicyEnv) -> np.ndarray:
         poses = self._sample(env)
         for _ in range(self.max_tries):
-            ok = _clear(env, env.poses, poses)
+            ok = _clear_and_apart(env, poses)
             if ok.all():
                 break
             poses = np.where(ok[..., None], poses, self._sample(env))
@@ -147,7 +178,12 @@ class UniformHemispherePlanner(HemispherePlanner):
     Each step flies to the next unvisited pose of the schedule whose straight move is clear; a pose that
     cannot be reached from here (the chord would clip a corner of a wide building) is skipped for now and
     taken as soon as a clear move reaches it. When no unvisited pose is reachable the drone holds its pose.
-    Drone ``a`` of A starts ``a / A`` of the schedule further on, so cooperating drones split it.
+
+    Several drones split the schedule into contiguous arcs: drone ``a`` of A starts ``a / A`` of the schedule
+    further on and flies on from there, so each move is one step of the schedule, as for one drone (giving
+    drone a every A-th pose instead would make every move A steps long). The drones choose in index order, a
+    pose visited by any drone of the env is not taken again, and a pose the separation rule would refuse (too
+    close to another drone) is skipped like an unreachable one.
     """
 
     name = "uniform-hemisphere"
@@ -159,7 +195,8 @@ class UniformHemispherePlanner(HemispherePlanner):
     def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
         super().reset(env, seed, ground_truth)
         count = len(self.elevation)
-        self.visited = np.zeros((env.num_envs, env.num_drones, count), bool)
+        self.visited = np.zeros((env.num_envs, count), bool)
+        """(N, V) the poses of the schedule that a drone of the env has flown to."""
         self.schedules = np.stack([self.schedule(env, int(s)) for s in env.scene_ids])  # (N, V, 5)
 
     def schedule(self, env: PolicyEnv, scene: int) -> np.ndarray:
@@ -169,24 +206,27 @@ class UniformHemispherePlanner(HemispherePlanner):
     def next_poses(self, env: PolicyEnv) -> np.ndarray:
         count = len(self.elevation)
         n, a = env.num_envs, env.num_drones
+        rows = np.arange(n)
         poses = env.poses.copy()
-        chosen = np.full((n, a), -1)
-        # Try candidates in schedule order, one batched collision check per rank.
-        order = (np.arange(count)[None, None, :] + (np.arange(a) * count // a)[None, :, None]) % count
-        for rank in range(count):
-            index = order[:, :, rank] if order.shape[0] == n else np.broadcast_to(order[0, :, rank], (n, a))
-            candidate = self.schedules[np.arange(n)[:, None], index]
-            open_slot = (chosen < 0) & ~self.visited[np.arange(n)[:, None], np.arange(a)[None, :], index]
-            if not open_slot.any():
-                continue
-            clear = _clear(env, env.poses, candidate.astype(np.float32))
-            take = open_slot & clear
-            chosen = np.where(take, index, chosen)
-            poses = np.where(take[..., None], candidate, poses)
-            if (chosen >= 0).all():
-                break
-        rows, drones = np.nonzero(chosen >= 0)
-        self.visited[rows, drones, chosen[rows, drones]] = True
+        for drone in range(a):
+            chosen = np.full(n, -1)
+            # Try the drone's arc in schedule order, one batched collision check (all envs) per rank.
+            for rank in range(count):
+                index = (rank + drone * count // a) % count
+                candidate = self.schedules[:, index : index + 1]  # (N, 1, 5)
+                open_slot = (chosen < 0) & ~self.visited[:, index]
+                if not open_slot.any():
+                    continue
+                start = env.poses[:, drone : drone + 1]
+                ok = _clear(env, start, candidate.astype(np.float32))[:, 0]
+                ok &= _apart(env, drone, candidate, poses)[:, 0]
+                take = open_slot & ok
+                chosen = np.where(take, index, chosen)
+                poses[take, drone] = candidate[take, 0]
+                if (chosen >= 0).all():
+                    break
+            # Marked at once: a later drone of this step does not take the same pose.
+            self.visited[rows[chosen >= 0], chosen[chosen >= 0]] = True
         return poses.astype(np.float32)
 
 
@@ -218,7 +258,8 @@ class GreedyCandidatePlanner(HemispherePlanner):
     per env and drone, the planner takes the candidate with the largest score among those whose straight
     move from the drone's pose is clear and that this env's episode has not visited yet (ties: the lowest
     index). The score is the subclass's gain minus ``move_cost_per_m`` times the move's length in metres.
-    Drones pick in turn (drone 0 first), and a later drone does not take a candidate taken before it.
+    Drones pick in turn (drone 0 first), and a later drone does not take a candidate taken before it, nor
+    one the separation rule would refuse (too close to the poses taken before it or to the later drones).
     A drone with no candidate left holds its pose.
 
     Args:
@@ -262,7 +303,7 @@ class GreedyCandidatePlanner(HemispherePlanner):
         for drone in range(env.num_drones):
             start = np.broadcast_to(env.poses[:, drone : drone + 1], self.candidates.shape)
             score = gains - self.move_cost_per_m * np.linalg.norm(self.candidates[..., :3] - start[..., :3], axis=-1)
-            allowed = ~self.visited & _clear(env, start, self.candidates)
+            allowed = ~self.visited & _clear(env, start, self.candidates) & _apart(env, drone, self.candidates, poses)
             # argmax returns the first maximum: ties go to the lowest candidate index.
             best = np.argmax(np.where(allowed, score, -np.inf), axis=1)
             found = allowed[rows, best]

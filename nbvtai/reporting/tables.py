@@ -7,8 +7,8 @@ A report evaluated over several seeds (the random baselines) says how many in it
 against different ground truths (``nbv preprocess --gt``) share a table only when asked (``mixed_gt``), and then
 a column names each row's. :func:`budget_table` gives coverage and Chamfer after budgets of views instead
 (``nbv table --at-views 5,10,20``, Hestia's), :func:`category_table` one metric per house family or object
-category, and :func:`experiment_table` an experiment's table (``nbv experiment``'s ``table.md``, from its
-``table.json``).
+category, :func:`drones_table` the reports of one budget flown by 1, 2, 4... drones (``nbv table --drones``),
+and :func:`experiment_table` an experiment's table (``nbv experiment``'s ``table.md``, from its ``table.json``).
 
 Reports are read with :func:`nbvtai.reporting.reports.read_report` (no Taichi, no torch), so that printing a
 table is instant.
@@ -20,14 +20,19 @@ import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+import numpy as np
+
 RESULTS_COLUMNS = ("policy", "AUC %", "FCR %", "Chamfer L1 (m)", "path (m)")
 """Column headers of the results table."""
 
 # Each number column: the report summary's metric, the factor it is shown at and its decimal places.
 _METRIC_COLUMNS = (("auc", 100.0, 2), ("final_coverage", 100.0, 2), ("chamfer_l1_m", 1.0, 3), ("path_length_m", 1.0, 0))
 
-COMPARED_SETTINGS = ("split", "views", "num_scenes", "depth_resolution", "coverage_voxel_m", "collision_check", "gt")
-"""Report settings that must agree between the rows of one table (otherwise its rows are not comparable)."""
+COMPARED_SETTINGS = (
+    "split", "views", "num_scenes", "depth_resolution", "coverage_voxel_m", "collision_check", "gt", "num_drones",
+)  # fmt: skip
+"""Report settings that must agree between the rows of one table (otherwise its rows are not comparable); the
+drones table compares reports of different ``num_drones``."""
 GT_COLUMN = "GT"
 """Header of the column that names each row's ground truth in a table of mixed ground truths."""
 
@@ -49,10 +54,12 @@ def readme_markers(section: str | None = None) -> tuple[str, str]:
 
 
 def report_setting(report: Mapping[str, Any], key: str) -> Any:
-    """A setting of :data:`COMPARED_SETTINGS`: a report key, or (``collision_check``) the move rule of the
-    report's env config."""
+    """A setting of :data:`COMPARED_SETTINGS`: a report key, (``collision_check``) the move rule of the
+    report's env config, or (``num_drones``) the drones per scene, which a one-drone report does not state."""
     if key == "collision_check":
         return report["config"]["collision"]["check"]
+    if key == "num_drones":
+        return int(report.get("num_drones", 1))
     return report[key]
 
 
@@ -88,11 +95,11 @@ def _auc_order(report: Mapping[str, Any]) -> float:
 
 
 def _check_comparable(
-    reports: Sequence[Mapping[str, Any]], sources: Sequence[str] | None, mixed_gt: bool
+    reports: Sequence[Mapping[str, Any]], sources: Sequence[str] | None, mixed_gt: bool, vary: Sequence[str] = ()
 ) -> tuple[list[str], bool]:
-    """Raise ValueError unless the reports were measured the same way (see :func:`results_table`); return
-    the reports' names in messages (``sources``, or their policies) and whether they were scored against
-    different ground truths (allowed with ``mixed_gt``)."""
+    """Raise ValueError unless the reports were measured the same way (see :func:`results_table`; the settings
+    ``vary`` may differ); return the reports' names in messages (``sources``, or their policies) and whether
+    they were scored against different ground truths (allowed with ``mixed_gt``)."""
     if not reports:
         raise ValueError("a results table needs at least one report")
     names = list(sources) if sources is not None else [str(r["policy"]) for r in reports]
@@ -100,7 +107,7 @@ def _check_comparable(
     if gt_error is not None and not mixed_gt:
         raise ValueError(gt_error)
     for key in COMPARED_SETTINGS:
-        if key == "gt":
+        if key == "gt" or key in vary:
             continue
         first = report_setting(reports[0], key)
         for name, report in zip(names[1:], reports[1:]):
@@ -213,6 +220,93 @@ def budget_table(
         numbers = [(100.0 * coverage(report, int(v)), 2) for v in views]
         numbers += [(chamfer(report, int(v)), 3) for v in views]
         cells += ["n/a" if math.isnan(value) else f"{value:.{digits}f}" for value, digits in numbers]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+FLIGHT_SPEED_M_S = 2.0
+"""Cruise speed of the drones table's flight times, metres per second (a survey drone's pace over a building;
+the times scale with 1 / speed, so the table's comparison between drone counts does not depend on it)."""
+COVERAGE_TARGET = 0.9
+"""The coverage ratio the drones table times (views and flight time until an episode first reaches it)."""
+
+
+def views_to_coverage(curve: Sequence[float], target: float = COVERAGE_TARGET) -> int | None:
+    """Views (in all, from 1) after which the coverage curve first reaches ``target``; None where it never does."""
+    reached = [view for view, ratio in enumerate(curve, start=1) if ratio >= target]
+    return reached[0] if reached else None
+
+
+def mission_path_m(poses: Any, views: int, drones: int) -> float:
+    """Longest path in metres any drone has flown when the episode's ``views``-th view (in all, from 1) is taken.
+
+    ``poses``: the episode's recorded poses, one (1, 5) pose set per view, the drones' views in turn (view i,
+    from 0, is drone i mod K's; :mod:`nbvtai.workflows.evaluate`), or (V, K, 5) with every drone's pose per view.
+    A drone's path is the straight segments between its views, the path of the box action (an orbit move's
+    arc is longer). The drones fly in parallel, one view each per step, so by the view's step each has flown
+    its moves up to that step; the mission's time there is the longest of them over the speed.
+    """
+    poses = np.asarray(poses, np.float64)
+    if poses.ndim != 3 or poses.shape[-1] != 5:
+        raise ValueError(f"poses must be one (drones, 5) pose set per view, got shape {poses.shape}")
+    if poses.shape[1] == 1 and drones > 1:  # the views of K drones in turn, K per step
+        if poses.shape[0] % drones:
+            raise ValueError(f"{poses.shape[0]} views recorded, not whole steps of {drones} drones")
+        poses = poses[:, 0].reshape(-1, drones, 5)
+        step = (int(views) - 1) // drones
+    else:
+        step = int(views) - 1
+    moves = np.linalg.norm(np.diff(poses[: step + 1, :, :3], axis=0), axis=-1)  # (step, K)
+    return float(moves.sum(axis=0).max()) if moves.size else 0.0
+
+
+DRONES_COLUMNS = (
+    "policy", "drones", "AUC %", "FCR %", "views to 90 %", "reached", "flight to 90 % (s)", "flight, all views (s)",
+)  # fmt: skip
+"""Column headers of :func:`drones_table`."""
+
+
+def drones_table(
+    reports: Sequence[Mapping[str, Any]],
+    sources: Sequence[str] | None = None,
+    mixed_gt: bool = False,
+    speed_m_s: float = FLIGHT_SPEED_M_S,
+) -> str:
+    """A markdown table of cooperative drones: one row per report (by policy, then drones), reports of the same
+    budget T flown by different numbers of drones (``nbv eval --drones K``; T views in all, T / K each).
+
+    Columns: the policy, K, the mean AUC and FCR in percent (over the T views in all, every K alike), then, over
+    the episodes that reach :data:`COVERAGE_TARGET` coverage, the mean views (in all) until they first do and
+    the mean flight time until then (:func:`mission_path_m` over ``speed_m_s``: the drones fly in parallel, the
+    mission takes as long as its longest path), with how many episodes reach it; and the mean flight time of
+    all T views. 'not reached' where no episode reaches the target.
+
+    Raises:
+        ValueError: no reports, or reports measured differently in anything but their drones (see
+            :func:`results_table`), or a non-positive speed.
+    """
+    if not speed_m_s > 0.0:
+        raise ValueError(f"the flight speed must be positive metres per second, got {speed_m_s}")
+    _, gt_column = _check_comparable(reports, sources, mixed_gt, vary=("num_drones",))
+    header = [DRONES_COLUMNS[0], *([GT_COLUMN] if gt_column else []), *DRONES_COLUMNS[1:]]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for report in sorted(reports, key=lambda r: (str(r["policy"]), report_setting(r, "num_drones"))):
+        drones, views = report_setting(report, "num_drones"), int(report["views"])
+        reached, seconds, total = [], [], []
+        for episode in report["episodes"]:
+            at = views_to_coverage(episode["coverage_curve"])
+            if at is not None:
+                reached.append(at)
+                seconds.append(mission_path_m(episode["poses_m_rad"], at, drones) / speed_m_s)
+            total.append(mission_path_m(episode["poses_m_rad"], views, drones) / speed_m_s)
+        cells = [policy_label(report), *([str(report_setting(report, "gt"))] if gt_column else []), str(drones)]
+        cells += [percent(_mean(report, "auc")), percent(_mean(report, "final_coverage"))]
+        if reached:
+            cells += [f"{sum(reached) / len(reached):.1f}", f"{len(reached)}/{len(total)}"]
+            cells += [f"{sum(seconds) / len(seconds):.1f}"]
+        else:
+            cells += ["not reached", f"0/{len(total)}", "not reached"]
+        cells.append(f"{sum(total) / len(total):.1f}" if total else "n/a")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 

@@ -8,6 +8,13 @@ privileged one is given the ground truth (``nbvtai.policies.base.policy_inputs``
 and CSV, ``nbvtai.reporting.reports``) records every episode's coverage curve, the poses of its views and
 its metrics, the summary (mean and standard deviation), the config, a hash of the dataset's content, its
 provenance (commit, command line, package versions) and the wall time.
+
+Several drones per scene (``nbv eval --drones K``) share its map and the budget: T views in all, so each drone
+takes T / K (T must be a multiple of K); the K first views are taken at reset, from the drones' start ring. The
+episode's record counts views over all drones, in the order they were taken, the drones of one step by their
+index: its coverage curve has one value per view (the coverage after that view, ``BatchedNBVEnv.view_coverage``),
+so that AUC and FCR are over the same T views for every K, and each view records the pose of the drone that
+took it (view i, from 0, is drone i mod K's); path length and collisions are summed over the drones.
 """
 
 from __future__ import annotations
@@ -40,6 +47,22 @@ STOCHASTIC_SEEDS = (0, 1, 2, 3, 4)
 """The default seeds of a stochastic policy's evaluation (the supplement's protocol); the others run seed 0."""
 
 
+def drone_views(views: int, drones: int) -> int:
+    """Views each of ``drones`` drones takes when they share a budget of ``views`` views in all (T / K).
+
+    Raises:
+        ValueError: fewer than one drone, or T not a multiple of K (each drone takes as many views).
+    """
+    if drones < 1:
+        raise ValueError(f"drones must be at least 1, got {drones}")
+    if views % drones:
+        raise ValueError(
+            f"views (T = {views}) must be a multiple of the drones ({drones}): each drone takes T / K views; "
+            f"take T = {views - views % drones} or {views - views % drones + drones}"
+        )
+    return views // drones
+
+
 def evaluation_env(
     policy: Planner,
     data: Dataset,
@@ -48,14 +71,19 @@ def evaluation_env(
     config: str | Path | EnvConfig | None,
     num_envs: int,
     num_scenes: int,
+    drones: int = 1,
 ) -> BatchedNBVEnv:
-    """The env :func:`run_episodes` evaluates ``num_scenes`` scenes of ``split`` in, ``num_envs`` at a time."""
+    """The env :func:`run_episodes` evaluates ``num_scenes`` scenes of ``split`` in, ``num_envs`` at a time, with
+    ``drones`` drones per scene."""
     cfg = resolve_config(config)
+    steps = drone_views(views, drones)
     # A planner may fly T views whatever the training episode length; a learned policy's pose history
     # has the length it was trained with, so its episodes end there (the curve is padded).
-    if cfg.episode.max_steps < views and not isinstance(policy, LearnedPolicy):
-        cfg = merge(cfg, {"episode": {"max_steps": views}})
-    return make_env(data, split, num_envs=min(num_envs, num_scenes), config=cfg, seed=0, keep_points=True)
+    if cfg.episode.max_steps < steps and not isinstance(policy, LearnedPolicy):
+        cfg = merge(cfg, {"episode": {"max_steps": steps}})
+    return make_env(
+        data, split, num_envs=min(num_envs, num_scenes), num_drones=drones, config=cfg, seed=0, keep_points=True
+    )
 
 
 def evaluation_batches(seeds: Sequence[int], num_scenes: int, num_envs: int) -> list[tuple[int, int]]:
@@ -78,6 +106,7 @@ def run_episodes(
     env: BatchedNBVEnv | None = None,
     batches: Sequence[tuple[int, int]] | None = None,
     export: str | Path | None = None,
+    drones: int = 1,
 ) -> tuple[list[EpisodeMetrics], dict[str, Any]]:
     """Run ``policy`` for ``views`` views on every scene of ``split`` and every seed.
 
@@ -85,7 +114,8 @@ def run_episodes(
         policy: a planner (or :class:`LearnedPolicy`).
         dataset: the dataset folder.
         split: the split to evaluate (the unseen test split by default).
-        views: T, views per episode including the fixed first one (30 for houses, 20 for objects).
+        views: T, views per episode including the fixed first one (30 for houses, 20 for objects); with several
+            drones, in all (the module docstring).
         seeds: the seeds; each gives one episode per scene.
         config: the env config (camera, grid, coverage voxel...); its ``max_steps`` is raised to T if lower.
         num_envs: scenes evaluated at once.
@@ -99,6 +129,8 @@ def run_episodes(
             be shared out among processes (``nbvtai.workflows.scale_out``) and their episodes joined in this order.
         export: a folder to write each episode's reconstruction in (its fused depth points, trajectory and final
             occupancy grid, ``nbvtai.reporting.export``); the depth points are gathered view by view only then.
+            One drone only: the files number one drone's views.
+        drones: K, drones per scene in the env built here (an ``env`` given has its own ``num_drones``).
 
     Returns:
         The episodes' metrics, and facts for the report (e.g. the hemisphere radius per scene).
@@ -108,7 +140,11 @@ def run_episodes(
     data = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
     names = list(scenes) if scenes is not None else data.scenes(split)
     if env is None:
-        env = evaluation_env(policy, data, split, views, config, num_envs, len(names))
+        env = evaluation_env(policy, data, split, views, config, num_envs, len(names), drones)
+    drones = env.num_drones
+    steps = drone_views(views, drones)
+    if export is not None and drones > 1:
+        raise ValueError(f"export writes the views of one drone per scene; evaluate {drones} drones without it")
     index_of = {name: k for k, name in enumerate(env.scene_names)}
     missing = [n for n in names if n not in index_of]
     if missing:
@@ -123,29 +159,31 @@ def run_episodes(
         ids = [index_of[name] for name in batch] + [index_of[batch[0]]] * (n - len(batch))
         obs, _ = env.reset(seed=int(seed) * 1_000_003 + start, scene_ids=ids)
         policy.reset(view, seed=int(seed) * 1_000_003 + start, ground_truth=ground_truth)
+        # One value per view, the K views of a step in drone order (the module docstring).
         curves = np.zeros((n, views), np.float64)
-        poses = np.zeros((views, n, env.num_drones, 5), np.float32)
+        poses = np.zeros((views, n, 1, 5), np.float32)
         collided = np.zeros((views, n), bool)
-        curves[:, 0] = env.coverage.ratio()
-        poses[0] = env.poses
+        curves[:, :drones] = env.view_coverage
+        poses[:drones] = np.moveaxis(env.poses, 1, 0)[:, :, None]
         # The reconstruction after each of Hestia's budgets, copied at those views only; the depth points of
         # every view only when exporting.
         snapshots: list[dict[int, np.ndarray]] = [{} for _ in batch]
         depth_points = None if export is None else DepthPoints(len(batch))
-        _keep_view(env, 1, snapshots, depth_points)
-        for t in range(1, views):
+        _keep_view(env, drones, snapshots, depth_points)
+        for t in range(1, steps):
             actions = policy.act(view, obs)
             obs, _, _, _, infos = env.step(actions)
-            curves[:, t] = env.coverage.ratio()
-            poses[t] = env.poses
-            collided[t] = np.any([infos[a]["collision"] for a in env.possible_agents], axis=0)
-            _keep_view(env, t + 1, snapshots, depth_points)
+            taken = slice(t * drones, (t + 1) * drones)
+            curves[:, taken] = env.view_coverage
+            poses[taken] = np.moveaxis(env.poses, 1, 0)[:, :, None]
+            collided[taken] = [infos[a]["collision"] for a in env.possible_agents]
+            _keep_view(env, (t + 1) * drones, snapshots, depth_points)
             if on_batch is not None:
-                on_batch(len(batch) / views)
+                on_batch(len(batch) * drones / views)
         grids = None if export is None else (env.occupancy.log_odds(), env.occupancy.states(), env.occupancy.bounds)
         for k, name in enumerate(batch):
             scene = index_of[name]
-            ended = _episode_end(env, k, views)
+            ended = _episode_end(env, k, steps) * drones
             episode = episode_metrics(
                 curves[k, :ended],
                 views,
@@ -166,20 +204,22 @@ def run_episodes(
             for k, name in enumerate(batch):
                 per_scene[name] = value[k]
         if on_batch is not None:
-            on_batch(len(batch) / views)  # the last share: the batch's episodes are scored
+            on_batch(len(batch) * drones / views)  # the last share: the batch's episodes are scored
     return episodes, facts
 
 
-def _episode_end(env: BatchedNBVEnv, k: int, views: int) -> int:
-    """Views that belong to env k's episode (all T unless it ended early; the rest is padding)."""
-    return int(min(env.step_count[k], views))
+def _episode_end(env: BatchedNBVEnv, k: int, steps: int) -> int:
+    """Steps (views of each drone) that belong to env k's episode (all ``steps`` unless it ended early; the rest
+    is padding)."""
+    return int(min(env.step_count[k], steps))
 
 
 def _keep_view(
     env: BatchedNBVEnv, taken: int, snapshots: list[dict[int, np.ndarray]], depth_points: DepthPoints | None
 ) -> None:
-    """After a batch's ``taken``-th view: keep each episode's reconstruction at a budget of :data:`BUDGET_VIEWS`
-    (an episode that has ended keeps its last), and the view's depth points when exporting."""
+    """After a batch's ``taken``-th view (in all, over the drones): keep each episode's reconstruction at a budget
+    of :data:`BUDGET_VIEWS` (an episode that has ended keeps its last; with several drones only a budget that a
+    step ends at, a multiple of K), and the view's depth points when exporting."""
     if taken in BUDGET_VIEWS:
         for k, kept in enumerate(snapshots):
             kept[taken] = env.coverage.reconstructed_points(k)
@@ -218,6 +258,8 @@ class EvalSpec:
     """A subset of the split's scene names, in the order of the report's episodes; None: all of the split."""
     trust: bool = False
     """Allow ``checkpoint`` to be an SB3 zip, whose loading unpickles (and so can run) whatever it holds."""
+    drones: int = 1
+    """K, drones per scene sharing its map and the T views (T / K each; T must be a multiple of K)."""
 
 
 @dataclass
@@ -247,8 +289,11 @@ class EvaluationPlan:
         a checkpoint file's SHA-256; the dataset's content; split, views, seeds, scenes, batch size; the env
         config; nbvtai's source). A report records it (``evaluation_key_sha256``), ``nbv eval --reuse`` and
         experiments keep a report of the same key, and a journal refuses batches of another. Computed once per
-        plan (it hashes the checkpoint file)."""
+        plan (it hashes the checkpoint file). With several drones it holds their number too; a one-drone key has
+        no such entry, and neither the one-drone key nor its report holds the ``drones`` settings, which one
+        drone never reads (:func:`recorded_config`)."""
         checkpoint = self.spec.checkpoint
+        drones = {} if self.spec.drones == 1 else {"num_drones": int(self.spec.drones)}
         return {
             "policy": self.name if checkpoint is None else None,
             "policy_options": dict(self.spec.policy_options),
@@ -259,7 +304,8 @@ class EvaluationPlan:
             "seeds": list(self.seeds),
             "scenes": list(self.scenes),
             "num_envs": int(self.spec.num_envs),
-            "config": to_dict(self.env_config),
+            **drones,
+            "config": recorded_config(self.env_config, self.spec.drones),
             "source_sha256": source_sha256(),
         }
 
@@ -277,13 +323,25 @@ episodes and facts in the order of the batches: :class:`LocalBatches` here, ``nb
 on a Ray cluster."""
 
 
+def recorded_config(env_config: EnvConfig, drones: int) -> dict[str, Any]:
+    """The env config as an evaluation's key and report record it (:func:`nbvtai.config.to_dict`), without the
+    ``drones`` settings where one drone flies: they only keep drones apart, so two one-drone evaluations that
+    differ only in them are the same evaluation."""
+    config = to_dict(env_config)
+    if drones == 1:
+        del config["drones"]
+    return config
+
+
 def plan_evaluation(spec: EvalSpec) -> EvaluationPlan:
     """Load the policy, its env config and the dataset an :class:`EvalSpec` names.
 
     Raises:
-        ValueError: policy options for a checkpoint or a planner object, or an unknown planner or option.
+        ValueError: policy options for a checkpoint or a planner object, an unknown planner or option, or views
+            that the drones cannot share equally (:func:`drone_views`).
         FileNotFoundError: a checkpoint without the config of its run, and no env config given.
     """
+    drone_views(spec.views, spec.drones)
     env_config = resolve_config(spec.config)
     options = dict(spec.policy_options)
     if options and (spec.checkpoint is not None or not isinstance(spec.policy, str)):
@@ -329,8 +387,9 @@ def plan_env(plan: EvaluationPlan, config: EnvConfig | None = None) -> BatchedNB
     """The env a plan's batches run in (``config`` instead of the plan's, e.g. on another arch)."""
     spec = plan.spec
     return evaluation_env(
-        plan.planner, plan.data, spec.split, spec.views, config or plan.env_config, spec.num_envs, len(plan.scenes)
-    )
+        plan.planner, plan.data, spec.split, spec.views, config or plan.env_config, spec.num_envs, len(plan.scenes),
+        spec.drones,
+    )  # fmt: skip
 
 
 def run_plan_batches(
@@ -407,10 +466,12 @@ def evaluation_report(
         "num_scenes": len(plan.scenes),
         "depth_resolution": [plan.env_config.camera.depth_width, plan.env_config.camera.depth_height],
         "coverage_voxel_m": plan.env_config.coverage.voxel_size_m,
+        # Only with several drones: every one-drone report keeps one layout, the record's.
+        **({} if spec.drones == 1 else {"num_drones": int(spec.drones)}),
         "summary": summarize(episodes),
         "episodes": [asdict(e) for e in episodes],
         "facts": facts,
-        "config": to_dict(plan.env_config),
+        "config": recorded_config(plan.env_config, spec.drones),
         "evaluation_key_sha256": plan.key_sha256,
         "provenance": provenance(),
         "wall_time_s": time.time() - started,
@@ -445,6 +506,7 @@ def evaluate(
     trust: bool = False,
     runner: BatchRunner | None = None,
     policy_options: dict[str, Any] | None = None,
+    drones: int = 1,
 ) -> dict[str, Any]:
     """Evaluate a baseline (by name) or a checkpoint on a dataset split; return the report dict (the arguments
     are the fields of :class:`EvalSpec`; :func:`plan_evaluation` and :func:`run_plan` are its two steps).
@@ -455,11 +517,12 @@ def evaluate(
     unpickles, and so can run, whatever it holds), see :func:`nbvtai.policies.learned.load_policy`.
     ``runner`` runs the batches elsewhere (a Ray cluster: ``nbvtai.workflows.scale_out.RayBatches``); the report is
     the same. ``policy_options`` are keywords of the baseline planner (``{"beam_width": 64}``); the report's
-    policy name carries them (:func:`policy_label`).
+    policy name carries them (:func:`policy_label`). ``drones`` share each scene and the T views (the module
+    docstring).
     """
     spec = EvalSpec(
         dataset=dataset, split=split, views=views, policy=policy, checkpoint=checkpoint,
         policy_options=dict(policy_options or {}), seeds=None if seeds is None else tuple(seeds), config=config,
-        num_envs=num_envs, scenes=None if scenes is None else tuple(scenes), trust=trust,
+        num_envs=num_envs, scenes=None if scenes is None else tuple(scenes), trust=trust, drones=drones,
     )  # fmt: skip
     return run_plan(plan_evaluation(spec), on_batch, runner)
