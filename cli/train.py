@@ -27,14 +27,23 @@ def train_command(
     """Train GenNBV with Stable-Baselines3's PPO on the batched environment; keep the best checkpoint by its AUC
     on the config's eval_split (val by default).
 
+    A config with a ``scorer:`` section (configs/train_scorer_cpu.yaml) trains the learned view scorer instead:
+    rounds of labelling every candidate view with its true coverage gain and fitting a ranking network (DAgger);
+    the round with the best val AUC is OUT/best.safetensors.
+
     Checkpoints are weights-only (safetensors tensors, JSON and npz state): nothing in the run folder is unpickled.
     """
-    from nbvtai.config import ConfigError, TrainConfig, load_config
+    from nbvtai.config import ConfigError, TrainConfig, is_scorer_config, load_config
     from nbvtai.data import DatasetError
     from nbvtai.workflows.journal import interrupt_exit_code, terminate_as_interrupt
     from nbvtai.workflows.run_state import LAST_CHECKPOINT
     from nbvtai.workflows.train import train
 
+    try:
+        if is_scorer_config(config):
+            return train_scorer_command(config, out, resume, steps, dataset)
+    except (ConfigError, DatasetError, ValueError, FileNotFoundError) as error:
+        raise fail(str(error)) from error
     try:
         # A SIGTERM unwinds as Ctrl-C does: a checkpoint being written is finished first (interrupts_deferred).
         with terminate_as_interrupt():
@@ -58,6 +67,34 @@ def train_command(
         f"{summary['eval_split']} AUC {100 * final['auc']:.1f}%, FCR {100 * final['final_coverage']:.1f}%; "
         f"checkpoints in {out}"
     )
+
+
+def train_scorer_command(config: Path, out: Path, resume: bool, steps: int | None, dataset: Path | None) -> None:
+    """``nbv train`` of a learned view scorer (``nbvtai.workflows.train_scorer``), with a progress bar per round."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from nbvtai.config import ScorerTrainConfig, load_config
+    from nbvtai.workflows.train_scorer import train_scorer
+
+    if steps is not None or dataset is not None:
+        raise ValueError("--steps and --dataset are PPO options; a scorer's budget is its rounds and train_sources")
+    settings = load_config(config, ScorerTrainConfig)
+    with Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                  console=console, transient=True) as bar:  # fmt: skip
+        tasks: dict[str, int] = {}
+
+        def progress(task: str, done: int, total: int) -> None:
+            if task not in tasks:
+                tasks[task] = bar.add_task(task, total=total)
+            bar.update(tasks[task], completed=done, total=total)
+
+        log = train_scorer(settings, out, resume=resume, progress=progress)
+    for entry in log["rounds"]:
+        console.print(
+            f"round {entry['round']}: {entry['states']} states ({entry['label_s']:.0f} s), fit {entry['fit_s']:.0f} s, "
+            f"val AUC {entry['val_auc']:.2f}%, FCR {entry['val_fcr']:.2f}%"
+        )
+    console.print(f"best round {log['best_round']}: {out / 'best.safetensors'}")
 
 
 @app.command("plot-training")

@@ -563,6 +563,24 @@ def load_config(path: str | Path, cls: type[T] = EnvConfig) -> T:  # type: ignor
     return config
 
 
+def is_scorer_config(path: str | Path) -> bool:
+    """Whether the training config file ``path`` (or a base it starts from) has a ``scorer:`` section: a
+    :class:`ScorerTrainConfig` (a learned view scorer's training), not a :class:`TrainConfig` (PPO's)."""
+    path = Path(path).resolve()
+    seen: set[Path] = set()
+    while path not in seen:
+        seen.add(path)
+        data = read_yaml(path)
+        if not isinstance(data, dict):
+            return False
+        if "scorer" in data:
+            return True
+        if not isinstance(data.get("base"), str):
+            return False
+        path = (path.parent / data["base"]).resolve()
+    return False
+
+
 def load_named_config(name: str, naming_file: str | Path, key: str, cls: type[T]) -> T:
     """Load the config file that the key ``key`` of the file ``naming_file`` names (``name``, a path relative to
     that file's folder), as :func:`load_config` does: how an experiment file's ``base`` and ``eval.config`` load.
@@ -742,6 +760,81 @@ class ImitationConfig:
     freeze_batch_norm: bool = True
     """Keep the grid branch's BatchNorm on the statistics of the teacher's observations during PPO, so that
     the policy PPO optimises is the one that collected its rollouts (``GenNBVExtractor.freeze_batch_norm``)."""
+
+
+@dataclass
+class ScorerConfig:
+    """The learned view scorer (``nbvtai.policies.scorer``): its candidate views, the map its features are
+    computed on, and its network. Stored in the header of a scorer's policy file."""
+
+    elevations: Annotated[int, AtLeast(1)] = 6
+    """Rings of the hemisphere candidates (``nbvtai.policies.baselines.candidate_angles``)."""
+    azimuths: Annotated[int, AtLeast(1)] = 16
+    """Candidates per hemisphere ring."""
+    top_azimuths: Annotated[int, AtLeast(0)] = 4
+    """Candidates of the top ring at 85 degrees (0: none)."""
+    off_centre: bool = True
+    """Add candidates beyond the hemisphere: views at 0.6 and 0.8 of its radius, 15 and 40 degrees above
+    the horizon, that look at one of five points off the centre (each side of the footprint and the middle
+    of its height), so that a view can look along a wall, into an opening or under an overhang."""
+    off_centre_azimuths: Annotated[int, AtLeast(1)] = 8
+    """Azimuths of each off-centre look-at point's candidates (5 points x 2 distances x 2 elevations each)."""
+    map_shape: Annotated[tuple[int, int, int], AtLeast(4)] = (32, 32, 32)
+    """Voxels of the scorer's own occupancy map (the env's grid bounds, finer than its 20^3 observation),
+    integrated from the views taken; the features are counted on it."""
+    fan_size: Annotated[int, AtLeast(4)] = 32
+    """Rays across (and down) each candidate's fan through the map (about one ray per map voxel at 9 m)."""
+    hidden: Annotated[int, AtLeast(4)] = 64
+    """Width of the scorer's two hidden layers."""
+    move_cost_per_m: Annotated[float, AtLeast(0.0)] = 0.0
+    """Score subtracted per metre of the move (in units of the scores' spread: 0 ignores the path)."""
+
+
+@dataclass
+class ScorerTrainConfig:
+    """Training of a learned view scorer (``nbvtai.workflows.train_scorer``): DAgger rounds of supervised
+    ranking onto each candidate's true coverage gain, which only the training reads.
+
+    Round 0 flies the baselines (uniform-hemisphere, random-hemisphere and greedy-ig in turn) and labels
+    every candidate of every state they reach with its true gain; each later round flies the scorer of the
+    round before (its best candidate, a random one with probability ``explore``) and labels its states. The
+    network is fitted to all the states so far after each round and evaluated on ``eval_split``; the best
+    round on val is the result."""
+
+    scorer: ScorerConfig = field(default_factory=ScorerConfig)
+    """The scorer's candidates, features and network."""
+    train_sources: tuple[str, ...] = ("data/default:train",)
+    """``DATASET:SPLIT`` of each set of training scenes (a dataset of random shapes may be one)."""
+    eval_dataset: str = "data/default"
+    """Dataset of the validation split."""
+    eval_split: str = "val"
+    """Split that picks the round (the test splits are measured once, after, with ``nbv eval``)."""
+    eval_views: Annotated[int, AtLeast(2)] = 30
+    """Views per validation episode (T)."""
+    num_envs: Annotated[int, AtLeast(1)] = 16
+    """Scenes flown at once."""
+    rounds: Annotated[int, AtLeast(1)] = 4
+    """Label-and-fit rounds (the first flies the baselines)."""
+    scenes_per_round: Annotated[int, AtLeast(1)] = 128
+    """Training scenes flown per round, drawn without replacement from all sources (one episode each)."""
+    label_image_size: Annotated[int, AtLeast(8)] = 96
+    """Side in pixels of the candidate renders that label the true gains (as ``oracle-greedy``)."""
+    label_candidates: Annotated[int, AtLeast(2)] = 48
+    """Candidates labelled per state, drawn at random among the allowed ones (the renders cost most of a round)."""
+    explore: Annotated[float, AtLeast(0.0), AtMost(1.0)] = 0.2
+    """Probability of a random allowed candidate instead of the scorer's best, in the DAgger rounds."""
+    epochs: Annotated[int, AtLeast(1)] = 20
+    """Passes over all states after each round."""
+    batch_states: Annotated[int, AtLeast(1)] = 64
+    """States per gradient step."""
+    learning_rate: Annotated[float, Above(0.0)] = 1e-3
+    """Adam learning rate."""
+    temperature: Annotated[float, Above(0.0)] = 0.1
+    """Softness of the target ranking: softmax(gain / max gain / temperature) over a state's allowed candidates."""
+    seed: Annotated[int, AtLeast(0)] = 0
+    """Seed of the scene draws, the exploration and the network's initialisation."""
+    env: EnvConfig = field(default_factory=EnvConfig)
+    """Environment settings (camera, coverage voxel, episode length) of training and validation."""
 
 
 @dataclass

@@ -2,7 +2,16 @@ from pathlib import Path
 
 import pytest
 
-from nbvtai.config import ConfigError, EnvConfig, TrainConfig, load_config, merge, to_dict
+from nbvtai.config import (
+    ConfigError,
+    EnvConfig,
+    ScorerTrainConfig,
+    TrainConfig,
+    is_scorer_config,
+    load_config,
+    merge,
+    to_dict,
+)
 
 
 def test_config_defaults_are_the_papers():
@@ -56,10 +65,16 @@ def test_config_merge_and_round_trip():
         merge(EnvConfig(), {"camera": {"nope": 1}})
 
 
+def _kind(path):
+    """The settings class a config file of configs/ holds."""
+    if not path.name.startswith("train"):
+        return EnvConfig
+    return ScorerTrainConfig if is_scorer_config(path) else TrainConfig
+
+
 def test_config_presets_load():
     for preset in sorted(Path(__file__).parent.parent.joinpath("configs").glob("*.yaml")):
-        kind = TrainConfig if preset.name.startswith("train") else EnvConfig
-        assert isinstance(load_config(preset, kind), kind)
+        assert isinstance(load_config(preset, _kind(preset)), _kind(preset))
 
 
 def test_config_shipped_policy_configs_load_within_range():
@@ -68,7 +83,8 @@ def test_config_shipped_policy_configs_load_within_range():
     shipped = sorted(Path(__file__).parent.parent.joinpath("nbvtai", "policies", "pretrained").rglob("*.yaml"))
     assert shipped
     for path in shipped:
-        assert isinstance(load_config(path, TrainConfig), TrainConfig)
+        kind = ScorerTrainConfig if is_scorer_config(path) else TrainConfig
+        assert isinstance(load_config(path, kind), kind)
     check_ranges(EnvConfig())
     check_ranges(TrainConfig())
 
@@ -296,6 +312,11 @@ SHIPPED_SETTINGS = {
                                "env.action.kind": "hemisphere", "env.episode.rgb_history": 6,
                                "policy.network": "scan-rl", "ppo.gamma": 0.95, "ppo.log_std_init": -1.6,
                                "imitation.teacher": None},
+    "train_scorer_cpu.yaml": {"rounds": 2, "scenes_per_round": 96, "label_image_size": 64, "label_candidates": 48,
+                              "explore": 0.2, "eval_split": "val", "eval_views": 30,
+                              "train_sources": ("data/default:train", "data/shapes:train"),
+                              "env.camera.depth_width": 200, "env.coverage.voxel_size_m": 0.2},
+    "train_scorer_houses_objects_cpu.yaml": {"rounds": 2, "train_sources": ("data/default:train",)},
     "train_paper.yaml": {"num_envs": 256, "total_timesteps": 32_768_000, "checkpoint_every": 1_000_000,
                          "env.camera.depth_width": 400, "ppo.batch_size": 128, "ppo.gamma": 0.99,
                          "ppo.ent_coef": 0.01, "policy.head_layers": (256, 256, 256)},
@@ -311,7 +332,7 @@ def _setting(config, dotted):
 @pytest.mark.parametrize("name", sorted(SHIPPED_SETTINGS))
 def test_config_shipped_configs_hold_the_settings_their_comments_give(name):
     assert sorted(p.name for p in CONFIGS.glob("*.yaml")) == sorted(SHIPPED_SETTINGS)
-    config = load_config(CONFIGS / name, TrainConfig if name.startswith("train") else EnvConfig)
+    config = load_config(CONFIGS / name, _kind(CONFIGS / name))
     assert {key: _setting(config, key) for key in SHIPPED_SETTINGS[name]} == SHIPPED_SETTINGS[name]
 
 
@@ -342,7 +363,7 @@ def test_config_shipped_configs_write_only_what_differs_from_their_base_or_the_d
     # configs/paper.yaml states the paper's values, defaults among them, on purpose (its comment says so).
     import yaml
 
-    kind = TrainConfig if name.startswith("train") else EnvConfig
+    kind = _kind(CONFIGS / name)
     data = yaml.safe_load((CONFIGS / name).read_text()) or {}
     under = to_dict(load_config(CONFIGS / data["base"], kind) if "base" in data else kind())
     repeated = []

@@ -24,7 +24,17 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from nbvtai.config import ConfigError, EnvConfig, PolicyConfig, TrainConfig, from_dict, load_config, merge, to_dict
+from nbvtai.config import (
+    ConfigError,
+    EnvConfig,
+    PolicyConfig,
+    ScorerTrainConfig,
+    TrainConfig,
+    from_dict,
+    load_config,
+    merge,
+    to_dict,
+)
 from nbvtai.files import write_atomically
 from nbvtai.policies.base import GroundTruth, Planner
 
@@ -327,11 +337,11 @@ def check_safetensors_layout(path: Path) -> None:
             )
 
 
-def read_policy_file(path: str | Path) -> PolicyFile:
-    """Read a policy file written by :func:`save_policy`; a one-line ValueError names a broken or foreign file."""
+def read_safetensors(path: Path) -> tuple[dict[str, str], dict[str, Any]]:
+    """The header (metadata) and tensors of a safetensors file, after :func:`check_safetensors_layout`; a
+    one-line error names a missing or broken file."""
     from safetensors import SafetensorError, safe_open
 
-    path = Path(path)
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such policy file")
     check_safetensors_layout(path)
@@ -341,6 +351,13 @@ def read_policy_file(path: str | Path) -> PolicyFile:
             tensors = {name: handle.get_tensor(name) for name in handle.keys()}
     except (SafetensorError, OSError) as error:
         raise ValueError(f"{path}: not a safetensors policy file ({error})") from None
+    return header, tensors
+
+
+def read_policy_file(path: str | Path) -> PolicyFile:
+    """Read a policy file written by :func:`save_policy`; a one-line ValueError names a broken or foreign file."""
+    path = Path(path)
+    header, tensors = read_safetensors(path)
     if header.get("format") != POLICY_FORMAT:
         raise ValueError(f"{path}: not an nbvtai policy file (its header's format is {header.get('format')!r}, "
                          f"expected {POLICY_FORMAT!r})")  # fmt: skip
@@ -382,14 +399,27 @@ def refuse_untrusted_zip(path: str | Path, trust: bool) -> None:
     )
 
 
+def load_scorer_file(path: Path, header: dict[str, str], tensors: dict[str, Any]) -> tuple[Planner, EnvConfig | None]:
+    """A learned view scorer (``nbvtai.policies.scorer``) and the env config of its training run (its
+    ``<name>.yaml`` or the run folder's ``config.yaml``, a :class:`ScorerTrainConfig`; None without one)."""
+    from nbvtai.policies.scorer import load_scorer
+
+    scorer = load_scorer(path, header, tensors)
+    resolved = path.resolve()
+    for candidate in (resolved.with_suffix(".yaml"), resolved.parent / "config.yaml"):
+        if candidate.is_file():
+            return scorer, load_config(candidate, ScorerTrainConfig).env
+    return scorer, None
+
+
 def load_policy(
     checkpoint: str | Path, device: str = "cpu", trust: bool = False
-) -> tuple[LearnedPolicy, EnvConfig | None]:
+) -> tuple[Planner, EnvConfig | None]:
     """Load a trained policy and the env config of its run (None when no config of the run is beside it).
 
     Args:
-        checkpoint: a policy file (``.safetensors``: ``nbv export-policy``'s or a run's checkpoint), or an
-            SB3 zip when ``trust`` is given.
+        checkpoint: a policy file (``.safetensors``: ``nbv export-policy``'s or a run's checkpoint, or a
+            learned view scorer's, format ``nbvtai-scorer/1``), or an SB3 zip when ``trust`` is given.
         device: torch device of the network.
         trust: allow an SB3 zip, whose loading unpickles (and so can run) whatever it holds; warns.
     """
@@ -403,6 +433,11 @@ def load_policy(
         model = PPO.load(str(path), device=device)
         network, num_timesteps = model.policy, model.num_timesteps
     else:
+        from nbvtai.policies.scorer import SCORER_FORMAT
+
+        header, tensors = read_safetensors(path)
+        if header.get("format") == SCORER_FORMAT:
+            return load_scorer_file(path, header, tensors)
         stored = read_policy_file(path)
         network, num_timesteps = stored.build(device), stored.num_timesteps
     train_config = find_run_config(path)

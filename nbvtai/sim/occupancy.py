@@ -144,16 +144,21 @@ class OccupancyGrid:
 
     @classmethod
     def from_config(
-        cls, num_envs: int, config: OccupancyConfig, bounds: Any, miss_range_m: float = 50.0
+        cls,
+        num_envs: int,
+        config: OccupancyConfig,
+        bounds: Any,
+        miss_range_m: float = 50.0,
+        shape: Sequence[int] | None = None,
     ) -> "OccupancyGrid":
         """Build a grid from an :class:`OccupancyConfig` (bounds are computed by the caller, see its ``bounds``).
 
         The hit voxel's log-odds is the config's ``hit_log_odds`` (C' x |l_free| when ``occupancy_ratio``
-        is set).
+        is set). ``shape`` replaces the config's voxel counts (a map of the same rule on another lattice).
         """
         return cls(
             num_envs,
-            shape=config.shape,
+            shape=config.shape if shape is None else shape,
             bounds=bounds,
             l_free=config.l_free,
             l_occ=config.hit_log_odds,
