@@ -16,7 +16,7 @@
 # Settings, environment variables (default): NBV_DATA (data/default), NBV_RECIPE (datasets/default.yaml),
 # NBV_OUT (out/demo), NBV_RESULTS (results), NBV_RESULTS_OBJECTS (RESULTS/objects), NBV_EVAL_CONFIG
 # (configs/eval_cpu.yaml), NBV_POLICY (the shipped GenNBV policy), NBV_LEARNED_BASELINES (the shipped Scan-RL
-# policy; several separated by spaces), NBV_BASELINES (the six planners below, separated by spaces) and
+# policy and learned view scorer; several separated by spaces), NBV_BASELINES (the six planners below, separated by spaces) and
 # NBV_SCENES (only the first N scenes of each split: a quick check, which the record does not compare with).
 # The same run under another evaluation config and policy makes another table, e.g. the paper's teleport
 # rule with the box policy, compared with its record (add --record to rewrite that record):
@@ -39,8 +39,9 @@ RESULTS="${NBV_RESULTS:-results}"
 RESULTS_OBJECTS="${NBV_RESULTS_OBJECTS:-$RESULTS/objects}"
 CONFIG="${NBV_EVAL_CONFIG:-configs/eval_cpu.yaml}"
 POLICY="${NBV_POLICY:-nbvtai/policies/pretrained/gennbv_cpu.safetensors}"
-# Learned baselines evaluated beside the policy (Scan-RL flies the path rule: empty for the teleport table).
-LEARNED_BASELINES="${NBV_LEARNED_BASELINES-nbvtai/policies/pretrained/scan_rl_cpu.safetensors}"
+# Learned policies evaluated beside it: Scan-RL and the learned view scorer (both fly the path rule: empty for
+# the teleport table).
+LEARNED_BASELINES="${NBV_LEARNED_BASELINES-nbvtai/policies/pretrained/scan_rl_cpu.safetensors nbvtai/policies/pretrained/view_scorer_cpu.safetensors}"
 BASELINES="${NBV_BASELINES:-random random-hemisphere uniform-hemisphere greedy-ig oracle-greedy oracle-beam}"
 scene_option=()
 [ -z "${NBV_SCENES:-}" ] || scene_option=(--scenes "$NBV_SCENES")

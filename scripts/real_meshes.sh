@@ -15,7 +15,8 @@ MESHES="data/real_meshes"
 DATA="data/real"
 RESULTS="${NBV_RESULTS:-results/real}"
 CONFIG="configs/eval_cpu.yaml"
-POLICY="nbvtai/policies/pretrained/gennbv_cpu.safetensors"
+# The shipped learned policies: the GenNBV policy and the learned view scorer.
+LEARNED="nbvtai/policies/pretrained/gennbv_cpu.safetensors nbvtai/policies/pretrained/view_scorer_cpu.safetensors"
 
 # Each mesh under its scene name (the file's own name, prefixed by its folder where names would repeat).
 .venv/bin/python - "$WHEEL" "$MESHES" <<'PYTHON'
@@ -64,6 +65,8 @@ evaluate() {  # evaluate NAME ARGS...: one report, skipped when it is there
 for policy in random-hemisphere uniform-hemisphere greedy-ig oracle-greedy oracle-beam; do
     evaluate "$policy" --policy "$policy"
 done
-evaluate "$(basename "$POLICY" .safetensors)" --checkpoint "$POLICY"
+for learned in $LEARNED; do
+    evaluate "$(basename "$learned" .safetensors)" --checkpoint "$learned"
+done
 $NBV table "$RESULTS"/*.json
 $NBV table "$RESULTS"/*.json --by-category auc

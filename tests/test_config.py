@@ -347,6 +347,12 @@ def test_config_training_presets_are_the_settings_the_shipped_policies_trained_w
     assert preset == trained
 
 
+def test_config_the_scorer_preset_is_the_settings_the_shipped_scorer_trained_with():
+    preset = to_dict(load_config(CONFIGS / "train_scorer_houses_objects_cpu.yaml", ScorerTrainConfig))
+    trained = to_dict(load_config(PRETRAINED / "training_view_scorer" / "config.yaml", ScorerTrainConfig))
+    assert preset == trained
+
+
 def _leaves(data, prefix=""):
     """Dotted key -> value of every setting a YAML mapping writes, leaving out the ``base`` keys."""
     for key, value in data.items():

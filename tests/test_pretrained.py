@@ -1,4 +1,4 @@
-"""The shipped GenNBV policies load and act on an environment through nbv eval's code path."""
+"""The shipped policies load and act on an environment through nbv eval's code path."""
 
 from pathlib import Path
 
@@ -12,8 +12,10 @@ PRETRAINED = Path(__file__).parent.parent / "nbvtai" / "policies" / "pretrained"
 
 
 # The orbit policy (configs/train_cpu.yaml), the box policy (configs/train_box_cpu.yaml, the paper's
-# teleport rule, which its evaluation config names) and Scan-RL (configs/train_scan_rl_cpu.yaml).
-@pytest.mark.parametrize("name, rule", [("gennbv_cpu", "path"), ("gennbv_box_cpu", "pose"), ("scan_rl_cpu", "path")])
+# teleport rule, which its evaluation config names), Scan-RL (configs/train_scan_rl_cpu.yaml) and the learned
+# view scorer (configs/train_scorer_houses_objects_cpu.yaml).
+@pytest.mark.parametrize("name, rule", [("gennbv_cpu", "path"), ("gennbv_box_cpu", "pose"), ("scan_rl_cpu", "path"),
+                                        ("view_scorer_cpu", "path")])  # fmt: skip
 def test_shipped_policy_evaluates_with_its_training_config(nbv_dataset, tmp_path, name, rule):
     shipped = PRETRAINED / f"{name}.safetensors"
     assert shipped.is_file() and shipped.with_suffix(".yaml").is_file()
