@@ -330,7 +330,7 @@ def periodic_table(steps: Sequence[int], rows: Sequence[tuple[str, Sequence[floa
 
 def page_functions(records: Records) -> dict[str, Callable[..., Any]]:
     """The functions a template may call, bound to ``records``; paths are relative to the repository root."""
-    from nbvtai.reporting.tables import category_table, results_table
+    from nbvtai.reporting.tables import category_table, drones_table, results_table
 
     def table(*patterns: str) -> str:
         paths = records.expand(patterns)
@@ -339,6 +339,11 @@ def page_functions(records: Records) -> dict[str, Callable[..., Any]]:
     def by_category(*patterns: str, metric: str = "auc") -> str:
         paths = records.expand(patterns)
         return category_table([records.report(p) for p in paths], sources=paths, metric=metric)
+
+    def drones(*patterns: str) -> str:
+        """The cooperative-drones table (``nbv table --drones``) of the reports the glob ``patterns`` match."""
+        paths = records.expand(patterns)
+        return drones_table([records.report(p) for p in paths], sources=paths)
 
     def experiment_table(path: str) -> str:
         from nbvtai.reporting.tables import readme_section
@@ -390,6 +395,7 @@ def page_functions(records: Records) -> dict[str, Callable[..., Any]]:
     return {
         "table": table,
         "by_category": by_category,
+        "drones": drones,
         "experiment_table": experiment_table,
         "experiment": experiment,
         "experiment_mean": experiment_mean,
