@@ -50,13 +50,14 @@ _ZIP_MAGIC = b"PK\x03\x04"
 """A zip's first local file header; a safetensors file starts with its header's length instead."""
 
 
-def find_run_config(checkpoint: str | Path) -> TrainConfig | None:
-    """The :class:`TrainConfig` of a checkpoint: ``<name>.yaml`` beside it (an exported policy), or its run's
-    ``config.yaml`` beside it or one folder up."""
+def find_run_config(checkpoint: str | Path, cls: type = TrainConfig) -> Any:
+    """The run config (a ``cls``: :class:`TrainConfig`, or :class:`ScorerTrainConfig` for a learned view scorer)
+    of a checkpoint: ``<name>.yaml`` beside it (an exported policy), or its run's ``config.yaml`` beside it or one
+    folder up; None when there is none."""
     path = Path(checkpoint).resolve()
     for candidate in (path.with_suffix(".yaml"), path.parent / "config.yaml", path.parent.parent / "config.yaml"):
         if candidate.is_file():
-            return load_config(candidate, TrainConfig)
+            return load_config(candidate, cls)
     return None
 
 
@@ -400,16 +401,12 @@ def refuse_untrusted_zip(path: str | Path, trust: bool) -> None:
 
 
 def load_scorer_file(path: Path, header: dict[str, str], tensors: dict[str, Any]) -> tuple[Planner, EnvConfig | None]:
-    """A learned view scorer (``nbvtai.policies.scorer``) and the env config of its training run (its
-    ``<name>.yaml`` or the run folder's ``config.yaml``, a :class:`ScorerTrainConfig`; None without one)."""
+    """A learned view scorer (``nbvtai.policies.scorer``) and the env config of its training run (a
+    :class:`ScorerTrainConfig` found as :func:`find_run_config` finds one; None without one)."""
     from nbvtai.policies.scorer import load_scorer
 
-    scorer = load_scorer(path, header, tensors)
-    resolved = path.resolve()
-    for candidate in (resolved.with_suffix(".yaml"), resolved.parent / "config.yaml"):
-        if candidate.is_file():
-            return scorer, load_config(candidate, ScorerTrainConfig).env
-    return scorer, None
+    run_config = find_run_config(path, ScorerTrainConfig)
+    return load_scorer(path, header, tensors), None if run_config is None else run_config.env
 
 
 def load_policy(

@@ -42,7 +42,7 @@ from nbvtai.config import ScorerConfig, from_dict, to_dict
 from nbvtai.files import write_atomically
 from nbvtai.geometry.camera import look_at_pose
 from nbvtai.geometry.spherical import spherical_to_position
-from nbvtai.policies.base import GroundTruth, PolicyEnv
+from nbvtai.policies.base import GroundTruth, Planner, PolicyEnv
 from nbvtai.policies.baselines import GreedyCandidatePlanner, _clear, hemisphere_pose
 from nbvtai.sim.information_gain import InformationGain
 from nbvtai.sim.occupancy import OccupancyGrid
@@ -160,7 +160,10 @@ class ScorerPolicy(GreedyCandidatePlanner):
     # ------------------------------------------------------------------ episode bookkeeping
 
     def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
-        super().reset(env, seed, ground_truth)
+        # The planner's own reset, not GreedyCandidatePlanner's: that one builds the hemisphere candidates alone,
+        # which scorer_candidates builds here with the off-centre ones.
+        Planner.reset(self, env, seed, ground_truth)
+        self.last_gains = None
         low, high = env.pose_space.low, env.pose_space.high
         radii = self.radii(env)
         self.radius = radii
