@@ -134,19 +134,23 @@ def test_the_scorer_flies_the_same_views_when_the_ground_truth_is_replaced(nbv_d
 
 
 def test_nbv_train_trains_a_scorer_that_nbv_eval_evaluates(nbv_dataset, tmp_path):
-    import yaml
-    from typer.testing import CliRunner
+    import subprocess
+    import sys
 
-    from cli.main import app
+    import yaml
 
     config = {"scorer": SMALL_SCORER, "train_sources": [f"{nbv_dataset}:train"], "eval_dataset": str(nbv_dataset),
               "eval_views": 4, "num_envs": 2, "rounds": 2, "scenes_per_round": 2, "label_image_size": 16,
               "label_candidates": 4, "epochs": 2, "env": SMALL_ENV}  # fmt: skip
     path = tmp_path / "scorer.yaml"
     path.write_text(yaml.safe_dump(config))
-    runner = CliRunner()
-    result = runner.invoke(app, ["train", "--config", str(path), "--out", str(tmp_path / "run")])
-    assert result.exit_code == 0, result.output
+    # The CLI runs in its own process: its envs, maps and renderers would otherwise add their Taichi trees to this
+    # test worker's, which the suite keeps under a budget (conftest's snode_tree_budget).
+    def nbv(*args: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, "-m", "cli.main", *args], capture_output=True, text=True)
+
+    result = nbv("train", "--config", str(path), "--out", str(tmp_path / "run"))
+    assert result.returncode == 0, result.stderr
     log = json.loads((tmp_path / "run" / "log.json").read_text())
     assert [r["round"] for r in log["rounds"]] == [0, 1]
     assert all(r["states"] > 0 and 0 < r["val_auc"] <= 100 for r in log["rounds"])
@@ -159,13 +163,13 @@ def test_nbv_train_trains_a_scorer_that_nbv_eval_evaluates(nbv_dataset, tmp_path
         assert states["features"].shape[1:] == (2 * 4 + 5 * 2 * 2 * 2, len(FEATURES))
         assert states["gains"].shape[1] == 4 and states["gains"].max() > 0
     # A rerun finds both rounds complete and flies nothing.
-    again = runner.invoke(app, ["train", "--config", str(path), "--out", str(tmp_path / "run")])
-    assert again.exit_code == 0, again.output
+    again = nbv("train", "--config", str(path), "--out", str(tmp_path / "run"))
+    assert again.returncode == 0, again.stderr
     assert json.loads((tmp_path / "run" / "log.json").read_text()) == log
     report = tmp_path / "scorer.json"
-    result = runner.invoke(app, ["eval", "--checkpoint", str(tmp_path / "run" / "best.safetensors"), "--dataset",
-                                 str(nbv_dataset), "--split", "val", "--views", "4", "--out", str(report)])  # fmt: skip
-    assert result.exit_code == 0, result.output
+    result = nbv("eval", "--checkpoint", str(tmp_path / "run" / "best.safetensors"), "--dataset", str(nbv_dataset),
+                 "--split", "val", "--views", "4", "--out", str(report))  # fmt: skip
+    assert result.returncode == 0, result.stderr
     from nbvtai.reporting.reports import read_report
 
     data = read_report(report)
