@@ -4,7 +4,7 @@
 # --budget 100000` (about 20 minutes per variant on 2 idle cores, on configs/train_cpu.yaml).
 # The published figures are on Houses3K; nbvtai's test split holds two building families training never sees.
 base: ../train_cpu.yaml
-eval: {config: ../eval_cpu.yaml, views: 30, splits: [val, test], seeds: [0], scenes: 0}
+eval: {config: ../eval_cpu.yaml, views: 30, splits: [val, test, test_objects], seeds: [0], scenes: 0}
 paper: {source: "GenNBV supplement, Table 1 (occupancy threshold)"}
 variants:
   threshold_0.5:
