@@ -120,7 +120,7 @@ def test_the_occupancy_and_training_set_studies_set_what_the_supplement_varies()
     objects = load_experiment(EXPERIMENTS / "training_objects.yaml")
     assert [v.config.train_scenes for v in objects.variants] == [1, 4, 16, 64, 256]
     gray = load_experiment(EXPERIMENTS / "gray_history.yaml")
-    assert [v.config.env.episode.gray_history for v in gray.variants] == [2, 6]
+    assert [v.config.env.episode.gray_history for v in gray.variants] == [2, 5, 6]
     assert all(not v.config.policy.use_grid and not v.config.policy.use_poses for v in gray.variants)
 
 
