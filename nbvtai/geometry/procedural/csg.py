@@ -127,16 +127,26 @@ def loft_part(bottom, top, albedo: float) -> ConvexPart:
     return ConvexPart(np.array(planes), oriented, albedo)
 
 
-def _clip(polygon: np.ndarray, normal: np.ndarray, c: float, keep_inside: bool) -> np.ndarray | None:
-    """Sutherland-Hodgman: the part of a convex polygon with n . x <= c (or >= c); None when empty."""
-    d = dot_in_order(polygon, normal) - c
-    if not keep_inside:
-        d = -d
-    if np.all(d <= _EPS):
+Corner = tuple[float, float, float]
+"""A polygon's corner as Python floats: the clipping loops below run on them, since numpy's per-call cost on
+polygons of a few corners was most of a house's build time. Python floats round as numpy's float64 does, and
+every expression here is the numpy one's, term for term (``dot_in_order``'s order among them), so the
+triangles are the same to the bit (tests/test_dataset_determinism.py)."""
+
+
+def _distances(polygon: list[Corner], plane: list[float]) -> list[float]:
+    """``n . x - c`` of each corner, summed as :func:`dot_in_order` sums (onto +0.0)."""
+    nx, ny, nz, c = plane
+    return [((x * nx + y * ny) + z * nz) + 0.0 - c for x, y, z in polygon]
+
+
+def _clip_corners(polygon: list[Corner], d: list[float]) -> list[Corner] | None:
+    """Sutherland-Hodgman on corners with signed distances ``d``: the part with d <= 0; None when empty."""
+    if max(d) <= _EPS:
         return polygon
-    if np.all(d >= -_EPS):
+    if min(d) >= -_EPS:
         return None
-    out = []
+    out: list[Corner] = []
     n = len(polygon)
     for a in range(n):
         b = (a + 1) % n
@@ -144,34 +154,43 @@ def _clip(polygon: np.ndarray, normal: np.ndarray, c: float, keep_inside: bool) 
         if da <= _EPS:
             out.append(pa)
         if (da < -_EPS and db > _EPS) or (da > _EPS and db < -_EPS):
-            out.append(pa + (pb - pa) * (da / (da - db)))
+            t = da / (da - db)
+            out.append((pa[0] + (pb[0] - pa[0]) * t, pa[1] + (pb[1] - pa[1]) * t, pa[2] + (pb[2] - pa[2]) * t))
     if len(out) < 3:
         return None
-    return np.array(out)
+    return out
 
 
-def _subtract(polygon: np.ndarray, polygon_normal: np.ndarray, part: ConvexPart, part_is_earlier: bool):
-    """Pieces of ``polygon`` outside ``part`` (disjoint convex polygons).
+def _clip(polygon: np.ndarray, normal: np.ndarray, c: float, keep_inside: bool) -> np.ndarray | None:
+    """Sutherland-Hodgman: the part of a convex polygon (k, 3) with n . x <= c (or >= c); None when empty."""
+    corners = [tuple(corner) for corner in np.asarray(polygon, dtype=np.float64).tolist()]
+    d = _distances(corners, [*np.asarray(normal, dtype=np.float64).tolist(), float(c)])
+    out = _clip_corners(corners, d if keep_inside else [-x for x in d])
+    return None if out is None else np.array(out)
+
+
+def _subtract(polygon: list[Corner], polygon_normal: list[float], planes: list[list[float]], part_is_earlier: bool):
+    """Pieces of ``polygon`` outside the part bounded by ``planes`` (disjoint convex polygons).
 
     A polygon lying in one of the part's face planes counts as inside that plane's half-space when the
     normals are opposite (two solids touch there: both faces are interior) or when they agree and the part
     came earlier (two flush faces: keep one copy only).
     """
-    outside: list[np.ndarray] = []
-    remaining: np.ndarray | None = polygon
-    for plane in part.planes:
-        normal, c = plane[:3], plane[3]
-        d = dot_in_order(remaining, normal) - c
-        if np.all(np.abs(d) <= _EPS):
-            agree = float(dot(normal, polygon_normal)) > 0.0
+    outside: list[list[Corner]] = []
+    remaining: list[Corner] | None = polygon
+    for plane in planes:
+        d = _distances(remaining, plane)
+        if max(abs(x) for x in d) <= _EPS:
+            # dot's ddot order: (a0 * b0 + a1 * b1) + a2 * b2
+            agree = (plane[0] * polygon_normal[0] + plane[1] * polygon_normal[1]) + plane[2] * polygon_normal[2] > 0.0
             if (not agree) or part_is_earlier:
                 continue
             outside.append(remaining)
             return outside
-        piece = _clip(remaining, normal, c, keep_inside=False)
+        piece = _clip_corners(remaining, [-x for x in d])
         if piece is not None:
             outside.append(piece)
-        remaining = _clip(remaining, normal, c, keep_inside=True)
+        remaining = _clip_corners(remaining, d)
         if remaining is None:
             return outside
     return outside  # what is left of ``remaining`` lies inside the part and is dropped
@@ -196,21 +215,23 @@ def union_surface(parts: list[ConvexPart]) -> tuple[np.ndarray, np.ndarray]:
     overlap = np.all((lows[:, None, :] <= highs[None, :, :] + 1e-5) & (lows[None, :, :] <= highs[:, None, :] + 1e-5), 2)
     triangles: list[np.ndarray] = []
     albedo: list[float] = []
+    planes = [part.planes.tolist() for part in parts]
     for k, part in enumerate(parts):
         others = [j for j in np.flatnonzero(overlap[k]) if j != k]
         for face in part.faces:
             normal = np.cross(face[1] - face[0], face[2] - face[0])
             normal /= norm(normal)
             face_lo, face_hi = face.min(axis=0), face.max(axis=0)
-            pieces = [face]
+            pieces = [[tuple(corner) for corner in face.tolist()]]
+            normal_floats = normal.tolist()
             for j in others:
                 other = parts[j]
                 if np.any(face_lo > other.hi + 1e-5) or np.any(face_hi < other.lo - 1e-5):
                     continue
-                pieces = [out for piece in pieces for out in _subtract(piece, normal, other, j < k)]
+                pieces = [out for piece in pieces for out in _subtract(piece, normal_floats, planes[j], j < k)]
                 if not pieces:
                     break
-            for piece in pieces:
+            for piece in map(np.array, pieces):
                 if _area(piece) < 1e-8:
                     continue
                 for a in range(1, len(piece) - 1):
