@@ -33,14 +33,23 @@ def taichi_cpu() -> str:
 
 
 @pytest.fixture(scope="session")
-def nbv_dataset(tmp_path_factory) -> Path:
-    """A tiny procedural dataset (3 train + 2 val + 2 test houses, few GT points) built once per test session."""
+def nbv_dataset(tmp_path_factory, worker_id) -> Path:
+    """A tiny procedural dataset (3 train + 2 val + 2 test houses, few GT points) built once per test session.
+
+    Under pytest-xdist the workers share it: the first to take the lock builds it in the run's own temporary
+    folder (the parent of every worker's), the others wait and read it. No test writes into it.
+    """
+    from filelock import FileLock
+
     from nbvtai.data import PreprocessParams, procedural_jobs, run_jobs
 
-    out = tmp_path_factory.mktemp("nbv-dataset")
-    params = PreprocessParams(points=4000, sampler="blue-noise", seed=0)
-    report = run_jobs(procedural_jobs(3, 2, seed=0, val=2), out, params, workers=1, progress=False)
-    assert not report.failed, report.failed
+    base = tmp_path_factory.getbasetemp()
+    out = (base.parent if worker_id != "master" else base) / "nbv-dataset-shared"
+    with FileLock(f"{out}.lock"):
+        if not (out / "manifest.json").is_file():  # the manifest is written last: a complete dataset
+            params = PreprocessParams(points=4000, sampler="blue-noise", seed=0)
+            report = run_jobs(procedural_jobs(3, 2, seed=0, val=2), out, params, workers=1, progress=False)
+            assert not report.failed, report.failed
     return out
 
 

@@ -5,6 +5,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parent.parent
 STEP_LINE = re.compile(r"soak (envs|train): (\d+) env steps, RSS (\d+\.\d) MB")
 SUMMARY_LINE = re.compile(
@@ -13,6 +15,7 @@ SUMMARY_LINE = re.compile(
 )
 
 
+@pytest.mark.slow  # a training run and an env run in a fresh process: about 30 s
 def test_soak_prints_rss_every_thousand_env_steps_of_both_phases(nbv_dataset):
     args = [sys.executable, str(ROOT / "benchmarks" / "soak.py"), "--dataset", str(nbv_dataset), "--num-envs", "4"]
     args += ["--env-steps", "2000", "--train-steps", "2048"]

@@ -73,8 +73,12 @@ def test_shipped_experiments_load_with_the_published_figures(path):
         assert experiment.eval.splits == ("val",)
         return
     assert experiment.source and len(experiment.variants) >= 2
-    assert experiment.eval.splits == ("val", "test")
+    # The supplement's Table 1 and its gray study are evaluated on both test splits, the paper's tables on houses.
+    both = path.stem in ("occupancy_threshold", "occupancy_ratio", "gray_history")
+    assert experiment.eval.splits == (("val", "test", "test_objects") if both else ("val", "test"))
     for variant in experiment.variants:
+        if path.stem == "gray_history" and variant.name == "gray_5":
+            continue  # 5 stacked views: the full policy's history, which the supplement's study does not report
         assert variant.paper is not None and 0 < variant.paper.auc <= variant.paper.fcr <= 100, variant.name
 
 

@@ -237,6 +237,7 @@ def test_an_actor_killed_mid_batch_has_its_batch_redone_and_gives_the_local_repo
     assert json.dumps(on_ray, sort_keys=True) == json.dumps(local_report[0], sort_keys=True)
 
 
+@pytest.mark.slow  # the policy's envs on two fresh actors and locally: about 22 s
 def test_a_shipped_policy_on_ray_actors_gives_the_local_report(built, eval_config, tmp_path):
     """The shipped GenNBV policy (a safetensors checkpoint with its training config beside it) on two actors."""
     policy = ("--checkpoint", str(SHIPPED_POLICY))
@@ -246,6 +247,7 @@ def test_a_shipped_policy_on_ray_actors_gives_the_local_report(built, eval_confi
     assert json.dumps(on_ray, sort_keys=True) == json.dumps(local, sort_keys=True)
 
 
+@pytest.mark.slow  # two Ray evaluations; a local one resumes from the same journal in test_interrupts.py
 def test_a_restarted_ray_evaluation_runs_only_its_missing_batches(built, tmp_path):
     from dataclasses import asdict, replace
 
