@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import typer
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
@@ -170,7 +171,7 @@ def eval_command(
                         console.print(f"{out}: up to date (made by this evaluation); nothing to evaluate")
                         return
                 with Progress(
-                    TextColumn(f"[bold]eval {plan.name}"),
+                    TextColumn("[bold]eval[/bold] {task.description}"),
                     BarColumn(),
                     MofNCompleteColumn(),
                     TimeElapsedColumn(),
@@ -178,7 +179,9 @@ def eval_command(
                     console=console,
                     transient=True,
                 ) as bar:
-                    task = bar.add_task("eval", total=len(plan.scenes) * len(plan.seeds))
+                    # The name as text: a policy option's mapping has braces and brackets, which the column would
+                    # read as fields and markup.
+                    task = bar.add_task(escape(plan.name), total=len(plan.scenes) * len(plan.seeds))
                     runner = LocalBatches(journal) if export is None else LocalBatches(export=export)
                     if ray is not None:
                         from nbvtai.workflows.scale_out import RayBatches, connect

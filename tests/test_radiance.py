@@ -173,3 +173,18 @@ def test_nbv_eval_runs_the_radiance_planners_reproducibly(nbv_dataset, tmp_path,
     if len(reports) == 2:
         # The same seed gives the same episodes (the wall time differs).
         assert reports[0]["episodes"] == reports[1]["episodes"]
+
+
+def test_nbv_eval_takes_the_fields_settings_as_a_policy_option(nbv_dataset, small_config, tmp_path):
+    """A mapping option (`field={...}`, RadianceFieldConfig's keywords) reaches the field, and its braces do not
+    break the progress bar that names the policy and its options."""
+    out = tmp_path / "r.json"
+    field = "field={resolution: 8, samples_per_ray: 8, rays_per_iteration: 64, first_iterations: 2, " \
+            "iterations_per_view: 1, uncertainty_side: 2, initial_density_per_m: 0.1}"  # fmt: skip
+    arguments = ["eval", "--policy", "uncertainty-nerf", "--dataset", str(nbv_dataset), "--views", "2", "--scenes", "1",
+                 "--config", str(small_config), "--policy-option", field, "--out", str(out)]  # fmt: skip
+    result = CliRunner().invoke(app, arguments)
+    assert result.exit_code == 0, result.output
+    assert read_report(out)["episodes"][0]["num_views"] == 2
+    planner = make_planner("uncertainty-nerf", field={"resolution": 8, "initial_density_per_m": 0.1})
+    assert planner.field_config == RadianceFieldConfig(resolution=8, initial_density_per_m=0.1)

@@ -67,15 +67,17 @@ class UncertaintyGuidedPlanner(GreedyCandidatePlanner):
     planner is not ``stochastic`` (the supplement reports it from one seed, as the other non-random planners).
 
     Args:
-        field: size and fitting schedule of the radiance field (:class:`RadianceFieldConfig`).
+        field: size and fitting schedule of the radiance field (:class:`RadianceFieldConfig`, or a mapping of
+            its keywords).
         **kwargs: the candidate set and ``move_cost_per_m`` (see :class:`GreedyCandidatePlanner`).
     """
 
     name = "uncertainty-nerf"
 
-    def __init__(self, field: RadianceFieldConfig | None = None, **kwargs: Any):
+    def __init__(self, field: RadianceFieldConfig | dict[str, Any] | None = None, **kwargs: Any):
         super().__init__(**kwargs)
-        self.field_config = field or RadianceFieldConfig()
+        # A mapping: RadianceFieldConfig's keywords, as `nbv eval --policy-option 'field={...}'` gives them.
+        self.field_config = RadianceFieldConfig(**field) if isinstance(field, dict) else field or RadianceFieldConfig()
         self.field: RadianceField | None = None
 
     def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:

@@ -32,13 +32,6 @@ import torch.nn.functional as F
 
 FIELD_MARGIN_M = 0.5
 """Margin (metres) added around the building's bounding box on every side but the ground, as the occupancy grid's."""
-INITIAL_DENSITY_PER_M = 1.0
-"""Density (1/m) of every cell before any view. The field starts opaque-ish and the views carve the free
-space (rays that see the ground or the sky through it): started nearly empty (0.15/m), a texture-less face
-in front of the uniform ground was fitted as a half-transparent blend of the two and its expected depth
-came out 0.5-1 m too far on the toy box. Unseen space keeps this density: its rays spread their weight
-over several metres (a geometric distribution, about 2 nats at 0.33 m samples), seen surfaces over one or
-two samples."""
 SKY_DEPTH_M = 50.0
 """Distance (metres) given to the sky bin in the expected depth: the camera's far plane (``camera.far_m``)."""
 
@@ -66,6 +59,13 @@ class RadianceFieldConfig:
             and costs 0.05 m of the toy box's depth error; 1e-2 gave 0.9 against 2.9 but doubled that error.
         torch_threads: torch threads while fitting and rendering (restored after): the operators are small
             (about 50k samples), and on cores busy with the simulator two threads ran 7 x slower than one.
+        initial_density_per_m: density (1/m) of every cell before any view. The views carve the free space
+            (rays that see the ground or the sky through it) and unseen space keeps this density, which is
+            what makes its rays uncertain: they spread their weight over the box (a geometric distribution)
+            where seen surfaces put it into one or two samples. At 1/m the toy box's depth was best (started
+            nearly empty, 0.15/m, a texture-less face in front of the uniform ground was fitted as a
+            half-transparent blend of the two and its expected depth came out 0.5-1 m too far); on a house,
+            the unseen box is then opaque grey in a held-out view, whose ground and sky pixels it hides.
     """
 
     resolution: int = 48
@@ -79,6 +79,7 @@ class RadianceFieldConfig:
     density_tv_weight: float = 1e-3
     ray_entropy_weight: float = 2e-3
     torch_threads: int = 1
+    initial_density_per_m: float = 1.0
 
 
 def ray_box_interval(
@@ -139,7 +140,7 @@ class RadianceField:
         self.generator = generator or torch.Generator().manual_seed(0)
         n, r, c = self.bounds.shape[0], self.config.resolution, self.config.channels
         # Layout (N, channels, z, y, x): grid_sample's coordinate (u, v, w) indexes (x, y, z).
-        self.density = torch.full((n, 1, r, r, r), math.log(INITIAL_DENSITY_PER_M)).requires_grad_()
+        self.density = torch.full((n, 1, r, r, r), math.log(self.config.initial_density_per_m)).requires_grad_()
         self.colour = torch.zeros((n, c, r, r, r)).requires_grad_()  # sigmoid(0): mid grey
         self.sky = torch.zeros((n, c)).requires_grad_()
         self.ground = torch.zeros((n, c)).requires_grad_()
