@@ -188,3 +188,17 @@ def test_nbv_eval_takes_the_fields_settings_as_a_policy_option(nbv_dataset, smal
     assert read_report(out)["episodes"][0]["num_views"] == 2
     planner = make_planner("uncertainty-nerf", field={"resolution": 8, "initial_density_per_m": 0.1})
     assert planner.field_config == RadianceFieldConfig(resolution=8, initial_density_per_m=0.1)
+
+
+def test_a_held_out_views_psnr_rises_as_views_are_added():
+    """The field predicts a view it never took better from more views: PSNR against the analytic render."""
+    origins, directions = box_views([40.0, 40.0], [112.5, 292.5], side=32)
+    _, gray, _ = trace_box(origins, directions)
+
+    def held_out_psnr(field: RadianceField) -> float:
+        colour = field.render(origins, directions)["colour"].numpy()[..., 0]
+        return float(-10.0 * np.log10(np.mean((colour - gray) ** 2)))
+
+    psnr = [held_out_psnr(fitted_field([45.0] * n, np.arange(n) * 360.0 / n, iterations=40 * n)) for n in (1, 2, 8)]
+    assert psnr[0] < psnr[1] < psnr[2], psnr
+    assert psnr[2] > psnr[0] + 3.0, psnr
