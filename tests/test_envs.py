@@ -235,6 +235,7 @@ def test_pettingzoo_parallel_api_and_seed_tests(nbv_dataset):
     parallel_seed_test(lambda: NBVParallelEnv(nbv_dataset, "test", num_drones=2, **SMALL), num_cycles=5)
 
 
+@pytest.mark.slow  # pettingzoo's own wrapper of the parallel env, whose api and seed tests run above
 def test_pettingzoo_aec_api_and_seed_tests(nbv_dataset):
     from pettingzoo.test import api_test, seed_test
     from pettingzoo.utils import parallel_to_aec
