@@ -202,3 +202,18 @@ def test_a_held_out_views_psnr_rises_as_views_are_added():
     psnr = [held_out_psnr(fitted_field([45.0] * n, np.arange(n) * 360.0 / n, iterations=40 * n)) for n in (1, 2, 8)]
     assert psnr[0] < psnr[1] < psnr[2], psnr
     assert psnr[2] > psnr[0] + 3.0, psnr
+
+
+def test_the_spherical_harmonics_are_orthonormal_over_the_sphere():
+    """Their Gram matrix over a Fibonacci lattice of directions (the sphere's area 4 pi) is the identity."""
+    from nbvtai.policies.radiance_field import sh_basis
+
+    count = 20000
+    z = 1.0 - (2.0 * np.arange(count) + 1.0) / count
+    angle = np.arange(count) * np.pi * (3.0 - np.sqrt(5.0))
+    ring = np.sqrt(1.0 - z * z)
+    directions = torch.as_tensor(np.stack([ring * np.cos(angle), ring * np.sin(angle), z], -1), dtype=torch.float64)
+    basis = sh_basis(directions, 2) * 0.28209479177387814  # undo the scaling that makes the constant term 1
+    gram = (basis.T @ basis).numpy() * 4.0 * np.pi / count
+    np.testing.assert_allclose(gram, np.eye(9), atol=2e-3)
+    assert torch.equal(sh_basis(directions[:5], 0), torch.ones(5, 1, dtype=torch.float64))

@@ -59,6 +59,10 @@ class RadianceFieldConfig:
             and costs 0.05 m of the toy box's depth error; 1e-2 gave 0.9 against 2.9 but doubled that error.
         torch_threads: torch threads while fitting and rendering (restored after): the operators are small
             (about 50k samples), and on cores busy with the simulator two threads ran 7 x slower than one.
+        sh_degree: degree of the spherical harmonics of each cell's colour (Plenoxels' view dependence): 0, one
+            colour seen alike from every direction; 1 or 2, (degree + 1)^2 coefficients per channel, so that a
+            cell can look brighter from one side than another. The renderer's headlight shading makes a face's
+            gray depend on the angle it is seen at, which a view-independent colour can only average.
         initial_density_per_m: density (1/m) of every cell before any view. The views carve the free space
             (rays that see the ground or the sky through it) and unseen space keeps this density, which is
             what makes its rays uncertain: they spread their weight over the box (a geometric distribution)
@@ -79,7 +83,34 @@ class RadianceFieldConfig:
     density_tv_weight: float = 1e-3
     ray_entropy_weight: float = 2e-3
     torch_threads: int = 1
+    sh_degree: int = 0
     initial_density_per_m: float = 1.0
+
+
+SH_DEGREES = (0, 1, 2)
+"""Degrees of :func:`sh_basis`."""
+
+
+def sh_basis(directions: torch.Tensor, degree: int) -> torch.Tensor:
+    """Real spherical harmonics up to ``degree`` (0-2) of unit directions (..., 3): (..., (degree + 1)^2).
+
+    The orthonormal real basis (as Plenoxels and 3D Gaussian splatting use) divided by its constant term
+    (0.282...), so that the degree-0 basis is 1 and a field of degree 0 is the view-independent colour grid
+    it was before view dependence existed, to the bit.
+    """
+    x, y, z = directions[..., 0], directions[..., 1], directions[..., 2]
+    terms = [torch.full_like(x, 0.28209479177387814)]
+    if degree >= 1:
+        terms += [0.4886025119029199 * y, 0.4886025119029199 * z, 0.4886025119029199 * x]
+    if degree >= 2:
+        terms += [
+            1.0925484305920792 * x * y,
+            1.0925484305920792 * y * z,
+            0.31539156525252005 * (3.0 * z * z - 1.0),
+            1.0925484305920792 * x * z,
+            0.5462742152960396 * (x * x - y * y),
+        ]
+    return torch.stack(terms, dim=-1) / 0.28209479177387814
 
 
 def ray_box_interval(
@@ -141,7 +172,11 @@ class RadianceField:
         n, r, c = self.bounds.shape[0], self.config.resolution, self.config.channels
         # Layout (N, channels, z, y, x): grid_sample's coordinate (u, v, w) indexes (x, y, z).
         self.density = torch.full((n, 1, r, r, r), math.log(self.config.initial_density_per_m)).requires_grad_()
-        self.colour = torch.zeros((n, c, r, r, r)).requires_grad_()  # sigmoid(0): mid grey
+        if self.config.sh_degree not in SH_DEGREES:
+            raise ValueError(f"sh_degree must be one of {SH_DEGREES}, got {self.config.sh_degree}")
+        k = (self.config.sh_degree + 1) ** 2
+        # Colour logits: K spherical-harmonic coefficients per channel, all 0 (sigmoid(0): mid grey).
+        self.colour = torch.zeros((n, c * k, r, r, r)).requires_grad_()
         self.sky = torch.zeros((n, c)).requires_grad_()
         self.ground = torch.zeros((n, c)).requires_grad_()
         self.optimizer = torch.optim.Adam(
@@ -221,7 +256,10 @@ class RadianceField:
         sampled = F.grid_sample(grids, normalised[:, None], mode="bilinear", padding_mode="border", align_corners=True)
         sampled = sampled[:, :, 0]  # (N, 1 + C, R, S)
         sigma = torch.exp(sampled[:, 0])  # (N, R, S), 1/m
-        rgb = torch.sigmoid(sampled[:, 1:]).permute(0, 2, 3, 1)  # (N, R, S, C)
+        k = (cfg.sh_degree + 1) ** 2
+        coefficients = sampled[:, 1:].reshape(sampled.shape[0], cfg.channels, k, *sampled.shape[2:])  # (N, C, K, R, S)
+        basis = sh_basis(directions, cfg.sh_degree)  # (N, R, K): one direction per ray
+        rgb = torch.sigmoid(torch.einsum("nckrs,nrk->nrsc", coefficients, basis))  # (N, R, S, C)
         alpha = 1.0 - torch.exp(-sigma * step[..., None])
         transmittance = torch.cumprod(torch.cat([torch.ones_like(alpha[..., :1]), 1.0 - alpha + 1e-10], dim=-1), dim=-1)
         weights = alpha * transmittance[..., :-1]  # (N, R, S)
