@@ -272,11 +272,9 @@ def main() -> None:
             rows.append(row)
     if args.out and rows:
         record = {"host": host, "arch": args.arch, "min_steps": args.steps, "min_seconds": args.seconds, "rows": rows}
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_suffix(".partial.json")
-        partial.write_text(json.dumps(record, indent=1) + "\n")
-        os.replace(partial, out)
+        from nbvtai.files import write_json_atomically
+
+        out = write_json_atomically(args.out, record)
         print(f"wrote {out}")
     if args.plot:
         if not args.out or not Path(args.out).is_file():

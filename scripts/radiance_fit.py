@@ -12,16 +12,13 @@ planner does and prints:
   truth, the planner does not), and the true gain of the candidate the planner would pick beside the best.
 
 Run: ``.venv/bin/python scripts/radiance_fit.py [--dataset data/default] [--split val] [--scene 0]
-[--views 12] [--field '{initial_density_per_m: 1.0}'] [--out results/radiance/field_fit.json]``.
+[--views 12] [--field '{initial_density_per_m: 1.0}'] [--out results/radiance/field_fit/density_1.json]``.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import time
-from pathlib import Path
 
 import numpy as np
 import yaml
@@ -115,11 +112,9 @@ def main() -> None:
     if args.out:
         record = {"dataset": args.dataset, "split": args.split, "scene": scene, "config": args.config,
                   "field": field, "rows": rows}  # fmt: skip
-        out = Path(args.out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        partial = out.with_suffix(".partial.json")
-        partial.write_text(json.dumps(record, indent=1) + "\n")
-        os.replace(partial, out)
+        from nbvtai.files import write_json_atomically
+
+        out = write_json_atomically(args.out, record)
         print(f"wrote {out}")
 
 
