@@ -25,6 +25,9 @@ FIELD_BOX = np.array([[[-2.5, -2.5, 0.0], [2.5, 2.5, 3.5]]])
 FACE_GRAY = {(0, 0): 0.4, (0, 1): 0.6, (1, 0): 0.5, (1, 1): 0.7, (2, 0): 0.2, (2, 1): 0.9}
 """Gray of each face by (axis, ray direction negative along it): a shaded, texture-less box as the renderer's."""
 GROUND_GRAY, SKY_GRAY = 0.5, 0.0
+TOY_BOX_FIELD = RadianceFieldConfig(initial_density_per_m=1.0)
+"""The field of the toy-box tests: its depth is most accurate at 1/m (RadianceFieldConfig's
+initial_density_per_m); the planners' 100/m was chosen on val houses for the views it picks."""
 
 
 def trace_box(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -57,7 +60,7 @@ def box_views(elevation_deg, azimuth_deg, radius_m: float = 8.0, side: int = 64)
 def fitted_field(elevation_deg, azimuth_deg, iterations: int) -> RadianceField:
     origins, directions = box_views(elevation_deg, azimuth_deg)
     _, gray, _ = trace_box(origins, directions)
-    field = RadianceField(FIELD_BOX, RadianceFieldConfig(), torch.Generator().manual_seed(0))
+    field = RadianceField(FIELD_BOX, TOY_BOX_FIELD, torch.Generator().manual_seed(0))
     field.add_views(origins, directions, gray[..., None])
     field.fit(iterations)
     return field

@@ -32,6 +32,8 @@ from nbvtai.policies.radiance_field import FIELD_MARGIN_M, RadianceField, Radian
 if TYPE_CHECKING:
     from nbvtai.policies.base import GroundTruth, PolicyEnv
 
+ACTIVERMAP_INITIAL_DENSITY_PER_M = 1.0
+"""Initial density (1/m) of ActiveRMap's field: the one its travel weight was set on (below)."""
 ACTIVERMAP_TRAVEL_WEIGHT_PER_M = 0.02
 """Weight of ActiveRMap's travel term, nats of mean ray entropy per metre of the move. ActiveRMap adds the
 path length to its uncertainty objective with a weight on its own loss scale, which does not carry over
@@ -130,5 +132,14 @@ class ActiveRMapPlanner(UncertaintyGuidedPlanner):
 
     name = "activermap"
 
-    def __init__(self, travel_weight_per_m: float = ACTIVERMAP_TRAVEL_WEIGHT_PER_M, **kwargs: Any):
-        super().__init__(move_cost_per_m=travel_weight_per_m, **kwargs)
+    def __init__(
+        self,
+        travel_weight_per_m: float = ACTIVERMAP_TRAVEL_WEIGHT_PER_M,
+        field: RadianceFieldConfig | dict[str, Any] | None = None,
+        **kwargs: Any,
+    ):
+        # The travel weight is in nats of the field at ACTIVERMAP_INITIAL_DENSITY_PER_M, the field's former
+        # default: at the uncertainty-guided planner's 100/m the entropies are of another scale, so ActiveRMap
+        # keeps the field it was set on until the two are chosen together on val.
+        field = field if field is not None else {"initial_density_per_m": ACTIVERMAP_INITIAL_DENSITY_PER_M}
+        super().__init__(move_cost_per_m=travel_weight_per_m, field=field, **kwargs)

@@ -68,8 +68,11 @@ class RadianceFieldConfig:
             what makes its rays uncertain: they spread their weight over the box (a geometric distribution)
             where seen surfaces put it into one or two samples. At 1/m the toy box's depth was best (started
             nearly empty, 0.15/m, a texture-less face in front of the uniform ground was fitted as a
-            half-transparent blend of the two and its expected depth came out 0.5-1 m too far); on a house,
-            the unseen box is then opaque grey in a held-out view, whose ground and sky pixels it hides.
+            half-transparent blend of the two and its expected depth came out 0.5-1 m too far). The planners
+            want more: on the first 8 val houses uncertainty-nerf's AUC rose with it from 0.1 to 100/m
+            (results/radiance/val/, docs/studies/radiance.md), so 100/m is the default: unseen space is
+            opaque at its first sample, and a candidate's entropy comes from the space its views have carved
+            only in part.
     """
 
     resolution: int = 48
@@ -84,7 +87,7 @@ class RadianceFieldConfig:
     ray_entropy_weight: float = 2e-3
     torch_threads: int = 1
     sh_degree: int = 0
-    initial_density_per_m: float = 1.0
+    initial_density_per_m: float = 100.0
 
 
 SH_DEGREES = (0, 1, 2)
