@@ -41,7 +41,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from env_step import ensure_dataset, open3d_reference, rss_mb, time_core_calls  # noqa: E402
+from env_step import ensure_dataset, open3d_reference, rss_mb  # noqa: E402
 
 AXES = ("envs", "triangles", "depth", "grid", "coverage")
 BASE_POINT = {"num_envs": 16, "depth": 128}
@@ -78,7 +78,6 @@ def measure_point(point: dict, steps: int, min_seconds: float = 0.0) -> dict:
     vec.reset()
     for _ in range(3):  # compile and warm up
         vec.step(rng.uniform(-1, 1, (vec.num_envs, 5)).astype(np.float32))
-    time_core_calls(core)
     core.stage_seconds.clear()
     start = time.perf_counter()
     done = 0
