@@ -296,6 +296,23 @@ class DronesConfig:
 
 
 @dataclass
+class SceneConfig:
+    """Where each episode places the building in the world (placement randomization, Hestia's robustness test).
+
+    At every reset the building is moved by an offset drawn uniformly in x and y within +-``offset_m`` and
+    turned about the vertical axis through the world origin by a yaw drawn uniformly within +-``yaw_deg``
+    (world = R(yaw) scene + offset). The drones, their actions, the occupancy grid and every observation are
+    in the world frame; the ground is the same plane. 0 and 0 (the default) is the dataset's own placement:
+    the building's footprint centred on the origin, as the orbit and hemisphere actions and the fixed start
+    pose assume."""
+
+    offset_m: Annotated[float, AtLeast(0.0)] = 0.0
+    """Bound of the building's offset in metres, x and y each drawn uniformly in [-offset_m, offset_m]."""
+    yaw_deg: Annotated[float, AtLeast(0.0), AtMost(180.0)] = 0.0
+    """Bound of the building's yaw in degrees, drawn uniformly in [-yaw_deg, yaw_deg]; 180 turns it any way."""
+
+
+@dataclass
 class EnvConfig:
     """Everything the batched environment needs."""
 
@@ -317,6 +334,8 @@ class EnvConfig:
     """Collision."""
     drones: DronesConfig = field(default_factory=DronesConfig)
     """Several drones of one scene."""
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    """Where each episode places the building (offset and yaw drawn at reset)."""
     task: str = "nbv"
     """Name of the registered env class that runs the episodes (``nbvtai.envs.registry``): 'nbv' is
     ``BatchedNBVEnv``, GenNBV's coverage task; a subclass with another reward or ending registers its own
@@ -612,8 +631,8 @@ def resolve_config(config: str | Path | EnvConfig | None = None, **overrides: An
     :class:`EnvConfig`: ``depth_size`` (sets both ``camera.depth_width`` and ``camera.depth_height``),
     ``depth_width``, ``depth_height``, ``fov_deg``, ``gray_size``, ``grid_shape``, ``voxel_size_m``,
     ``max_steps``, ``gray_history``, ``rgb``, ``rgb_history``, ``include_depth``, ``random_start``, ``action_kind``,
-    ``drone_radius_m``, ``on_collision``, ``arch``. An unknown name is a TypeError; a value of the wrong
-    type is a :class:`ConfigError`, as in a YAML file.
+    ``drone_radius_m``, ``on_collision``, ``offset_m``, ``yaw_deg``, ``arch``. An unknown name is a TypeError; a
+    value of the wrong type is a :class:`ConfigError`, as in a YAML file.
     """
     places: dict[str, tuple[str, ...]] = {
         "depth_size": ("camera.depth_width", "camera.depth_height"),
@@ -632,6 +651,8 @@ def resolve_config(config: str | Path | EnvConfig | None = None, **overrides: An
         "action_kind": ("action.kind",),
         "drone_radius_m": ("collision.drone_radius_m",),
         "on_collision": ("collision.on_collision",),
+        "offset_m": ("scene.offset_m",),
+        "yaw_deg": ("scene.yaw_deg",),
         "arch": ("arch",),
     }
     if config is None:

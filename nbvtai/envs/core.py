@@ -15,6 +15,11 @@ episode terminates at the completion coverage ratio (99 %) or on a collision, an
 on a ring around the start pose and keep ``drones.min_separation_m`` apart (``actions.SeparationRule``: a move
 that would bring one too close to another is blocked as a colliding move is).
 
+Placement (``scene.offset_m``, ``scene.yaw_deg``): each reset may move and turn the building
+(``nbvtai.geometry.placement``). Poses, actions, the occupancy grid and the observations are in the world
+frame; the renderer, the coverage tracker and the collision checks keep each scene in its own frame and are
+given the drones' poses moved into it (:meth:`BatchedNBVEnv.scene_poses`).
+
 The action spaces live in ``actions.py``, the keyword overrides of the config in
 :func:`nbvtai.config.resolve_config`; reward and termination are task hooks of :class:`BatchedNBVEnv`.
 """
@@ -31,6 +36,7 @@ from gymnasium import spaces
 from nbvtai.config import EnvConfig, resolve_config
 from nbvtai.data import Dataset
 from nbvtai.envs.actions import PoseSpace, SeparationRule
+from nbvtai.geometry.placement import bounds_to_world, draw_placements, points_to_scene, poses_to_scene
 from nbvtai.geometry.spherical import HEMISPHERE_CLEARANCE_M, HEMISPHERE_MIN_RADIUS_M, hemisphere_radius_m
 from nbvtai.sim.collision import CollisionChecker
 from nbvtai.sim.coverage import CoverageTracker
@@ -114,13 +120,15 @@ class BatchedNBVEnv:
         self.renderer = Renderer.from_config(self.scene_bank, cfg.camera)
         self.pose_space = PoseSpace(cfg)
         self.separation = SeparationRule(cfg, self.pose_space)
-        self._grid_bounds = np.stack([self._occupancy_bounds(k) for k in range(len(names))])
         self._scene_radius = np.array([self.hemisphere_radius(k) for k in range(len(names))], np.float64)
+        self.placements = np.zeros((self.num_envs, 3), np.float64)
+        """(N, 3) where each env's episode placed its building: offset x, y in metres and yaw in radians
+        (``nbvtai.geometry.placement``; zero unless ``scene.offset_m`` or ``scene.yaw_deg`` is set)."""
         # Every env starts with the first scene's bounds; a reset gives each env its own scene's.
         self.occupancy = OccupancyGrid.from_config(
             self.num_envs,
             cfg.occupancy,
-            np.repeat(self._grid_bounds[:1], self.num_envs, axis=0),
+            self._occupancy_bounds(np.zeros(self.num_envs, np.int64), self.placements),
             miss_range_m=cfg.camera.far_m,
         )
         # The GT points are voxelised by the tracker and not kept: 256 scenes x 100k points are 300 MB.
@@ -173,6 +181,8 @@ class BatchedNBVEnv:
         self._last_frame: dict[str, Any] | None = None
         self._last_scene_ids = self.scene_ids.copy()
         """The scene of each env when ``_last_frame`` was rendered."""
+        self._last_placements = self.placements.copy()
+        """The placement of each env when ``_last_frame`` was rendered."""
 
     # ---------------------------------------------------------------- spaces
     def observation_space(self, agent: str | None = None) -> spaces.Dict:
@@ -205,18 +215,30 @@ class BatchedNBVEnv:
         return self.pose_space.action_space()
 
     # ---------------------------------------------------------------- helpers
-    def _occupancy_bounds(self, scene: int) -> np.ndarray:
+    def _occupancy_bounds(self, scenes: np.ndarray, placements: np.ndarray) -> np.ndarray:
+        """(K, 2, 3) world bounds of the occupancy grids of envs showing ``scenes`` (K,) placed at ``placements``
+        (K, 3): the workspace, or the placed building's box (:attr:`building_bounds`) with the margin around
+        it and below it down to the ground."""
         cfg = self.config.occupancy
         if cfg.bounds == "workspace":
-            low, high = self.pose_space.low[:3], self.pose_space.high[:3]
-            return np.stack([low, high])
-        lo, hi = self.scene_bounds[scene].copy()
-        margin = cfg.margin_m
-        lo[:2] -= margin
-        hi[:2] += margin
-        lo[2] = 0.0
-        hi[2] += margin
-        return np.stack([lo, hi])
+            box = np.stack([self.pose_space.low[:3], self.pose_space.high[:3]])
+            return np.repeat(box[None], len(scenes), axis=0)
+        box = bounds_to_world(self.scene_bounds[scenes], placements)
+        box[:, 0, :2] -= cfg.margin_m
+        box[:, 1, :2] += cfg.margin_m
+        box[:, 0, 2] = 0.0
+        box[:, 1, 2] += cfg.margin_m
+        return box
+
+    @property
+    def building_bounds(self) -> np.ndarray:
+        """(N, 2, 3) world axis-aligned box of each env's building as its episode placed it, metres."""
+        return bounds_to_world(self.scene_bounds[self.scene_ids], self.placements)
+
+    def scene_poses(self, poses: np.ndarray) -> np.ndarray:
+        """World poses (N, C, 5) of the N envs (metres, radians) in each env's scene frame, float32: what the
+        renderer and the coverage tracker are given (the poses themselves where no placement is drawn)."""
+        return poses_to_scene(poses, self.placements[:, None])
 
     def _start_poses(self, env_idx: np.ndarray) -> np.ndarray:
         ep = self.config.episode
@@ -248,7 +270,7 @@ class BatchedNBVEnv:
             sample = self._rng.uniform(self.pose_space.low, self.pose_space.high, size=(count, self.num_drones, 5))
             poses = np.where(pending[..., None], sample, poses)
             positions = poses[..., :3].astype(np.float32)
-            pending = self._pose_collides(positions, self.scene_ids[env_idx])
+            pending = self._pose_collides(positions, env_idx)
             if self.num_drones > 1:
                 distance = np.linalg.norm(positions[:, :, None] - positions[:, None], axis=-1)
                 earlier = np.tri(self.num_drones, k=-1, dtype=bool)  # [a, b]: b < a
@@ -257,11 +279,21 @@ class BatchedNBVEnv:
                 break
         return poses
 
-    def _pose_collides(self, positions: np.ndarray, scene_ids: np.ndarray) -> np.ndarray:
-        """(N, A) whether the drone's sphere at ``positions`` (N, A, 3) metres touches the building or the
-        ground, or lies inside the building, in the scenes ``scene_ids`` (N,)."""
-        touches, _ = self.collision.check(positions, positions, scene_ids)
-        return touches | self.interior.contains(positions, scene_ids)
+    def _pose_collides(self, positions: np.ndarray, env_idx: np.ndarray | None = None) -> np.ndarray:
+        """(K, A) whether the drone's sphere at world ``positions`` (K, A, 3) metres touches the building or
+        the ground, or lies inside the building, in the envs ``env_idx`` (K,; all N by default)."""
+        env_idx = np.arange(self.num_envs) if env_idx is None else env_idx
+        local = self._points_to_scene(positions, env_idx)
+        scene_ids = self.scene_ids[env_idx]
+        touches, _ = self.collision.check(local, local, scene_ids)
+        return touches | self.interior.contains(local, scene_ids)
+
+    def _points_to_scene(self, points: np.ndarray, env_idx: np.ndarray | None = None) -> np.ndarray:
+        """World points (K, P, 3) of the envs ``env_idx`` (all by default) in their scene frames, float32."""
+        placements = self.placements if env_idx is None else self.placements[env_idx]
+        if not placements.any():
+            return np.ascontiguousarray(points, dtype=np.float32)
+        return points_to_scene(points, placements[:, None]).astype(np.float32)
 
     def move_collides(self, start: np.ndarray, end: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N, A) whether each drone's move from ``start`` to ``end`` (N, A, 3) collides, and (N, A) the length
@@ -276,10 +308,12 @@ class BatchedNBVEnv:
         path = self.pose_space.move_path(start, end)
         length = np.linalg.norm(np.diff(path, axis=-2), axis=-1).sum(axis=-1)
         if self.config.collision.check == "pose":
-            return self._pose_collides(end, self.scene_ids), length
+            return self._pose_collides(end), length
         legs = path.shape[-2] - 1
         collided, _ = self.collision.check(
-            path[:, :, :-1].reshape(n, a * legs, 3), path[:, :, 1:].reshape(n, a * legs, 3), self.scene_ids
+            self._points_to_scene(path[:, :, :-1].reshape(n, a * legs, 3)),
+            self._points_to_scene(path[:, :, 1:].reshape(n, a * legs, 3)),
+            self.scene_ids,
         )
         return collided.reshape(n, a, legs).any(axis=-1), length
 
@@ -290,7 +324,14 @@ class BatchedNBVEnv:
         clock = self._tick("render", clock)
         view_voxels = self._view_voxels(frame) if self.num_drones > 1 else None
         # One pass over the depth pixels for both coverage and the occupancy grids.
-        gain = self.coverage.update(frame, self.poses, self.scene_ids, env_mask=env_mask, occupancy=self.occupancy)
+        gain = self.coverage.update(
+            frame,
+            self.scene_poses(self.poses),
+            self.scene_ids,
+            env_mask=env_mask,
+            occupancy=self.occupancy,
+            occupancy_poses=self.poses,
+        )
         if view_voxels is None:
             self.view_coverage[env_mask, 0] = self.coverage.ratio()[env_mask]
         else:
@@ -313,16 +354,17 @@ class BatchedNBVEnv:
         unassigned = np.flatnonzero(self.coverage.scene_ids < 0)
         if unassigned.size:  # as coverage.update would assign them, before the candidate kernel needs it
             self.coverage.reset(unassigned, self.scene_ids[unassigned])
-        sets = self.coverage.candidate_voxels(frame, self.poses)  # (N, A, W) new voxels of each view alone
+        sets = self.coverage.candidate_voxels(frame, self.scene_poses(self.poses))  # (N, A, W) each view's new voxels
         union = np.bitwise_count(np.bitwise_or.accumulate(sets, axis=1)).sum(axis=-1, dtype=np.int64)
         return self.coverage.observed_voxels()[:, None] + union
 
     def _render(self, env_mask: np.ndarray) -> dict[str, Any]:
         """The frame of every env's current poses, rendering only the ``env_mask`` envs where that suffices.
 
-        The frame is kept as ``_last_frame``, with the scenes it shows. A partial reset takes views in a
-        few envs only; the others' latest frame was rendered from their current poses and scenes (checked
-        here), so it is reused instead of rendered again.
+        The frame is kept as ``_last_frame``, with the scenes it shows; its ``poses`` are the world poses (the
+        renderer is given them in the scene frames, :meth:`scene_poses`). A partial reset takes views in a few
+        envs only; the others' latest frame was rendered from their current poses, scenes and placements
+        (checked here), so it is reused instead of rendered again.
         """
         last = self._last_frame
         idx = np.flatnonzero(env_mask)
@@ -332,16 +374,20 @@ class BatchedNBVEnv:
             or idx.size in (0, self.num_envs)
             or not np.array_equal(last["poses"][others], self.poses[others])
             or not np.array_equal(self._last_scene_ids[others], self.scene_ids[others])
+            or not np.array_equal(self._last_placements[others], self.placements[others])
         ):
-            frame = self.renderer.render(self.poses, self.scene_ids)
+            frame = self.renderer.render(self.scene_poses(self.poses), self.scene_ids)
         else:
-            part = self.renderer.render(self.poses[idx], self.scene_ids[idx])
+            local = poses_to_scene(self.poses[idx], self.placements[idx, None])
+            part = self.renderer.render(local, self.scene_ids[idx])
             frame = dict(part)
             for key, value in part.items():
                 if isinstance(value, np.ndarray):
                     frame[key] = last[key].copy()
                     frame[key][idx] = value
+        frame["poses"] = self.poses.copy()
         self._last_frame, self._last_scene_ids = frame, self.scene_ids.copy()
+        self._last_placements = self.placements.copy()
         return frame
 
     def _tick(self, stage: str, since: float) -> float:
@@ -361,6 +407,7 @@ class BatchedNBVEnv:
         env_idx: np.ndarray | list[int] | None = None,
         seed: int | None = None,
         scene_ids: np.ndarray | list[int] | None = None,
+        placements: np.ndarray | list[list[float]] | None = None,
     ) -> tuple[dict[str, dict[str, np.ndarray]], dict[str, dict[str, np.ndarray]]]:
         """Start new episodes in the envs ``env_idx`` (all by default) and take their first view.
 
@@ -370,6 +417,9 @@ class BatchedNBVEnv:
             env_idx: indices of the envs to reset; the others keep their episodes.
             seed: re-seeds the generator of scene draws and random starts first.
             scene_ids: the scene (index into ``scene_names``) for each reset env; drawn at random otherwise.
+            placements: (len(env_idx), 3) where each reset env's building goes, offset x, y in metres and yaw
+                in radians (``nbvtai.geometry.placement``); drawn within ``scene.offset_m`` and ``scene.yaw_deg``
+                otherwise.
 
         Returns:
             observations and infos, dicts keyed by agent with (N, ...) values for all envs.
@@ -385,7 +435,15 @@ class BatchedNBVEnv:
             chosen = np.asarray(scene_ids, dtype=np.int64).reshape(-1)
             if chosen.shape != idx.shape or chosen.min() < 0 or chosen.max() >= len(self.scene_names):
                 raise ValueError(f"scene_ids must be {idx.size} indices in [0, {len(self.scene_names)})")
+        if placements is None:
+            bound = self.config.scene
+            placed = draw_placements(self._rng, idx.size, bound.offset_m, bound.yaw_deg)
+        else:
+            placed = np.asarray(placements, dtype=np.float64)
+            if placed.shape != (idx.size, 3) or not np.isfinite(placed).all():
+                raise ValueError(f"placements must be {idx.size} finite rows (x_m, y_m, yaw_rad), got {placed.shape}")
         self.scene_ids[idx] = chosen
+        self.placements[idx] = placed
         self.pose_history[idx] = 0.0
         self.gray_stack[idx] = 0
         self.rgb_stack[idx] = 0
@@ -467,12 +525,13 @@ class BatchedNBVEnv:
     def _initialize_episode(self, env_idx: np.ndarray) -> None:
         """Start the episodes of the envs ``env_idx`` (1-D int array) on the scenes already in ``scene_ids``.
 
-        Gives their occupancy grids the scene's bounds (cleared to unknown), clears their coverage, places
+        Gives their occupancy grids the placed scene's bounds (cleared to unknown), clears their coverage, places
         the drones at their start poses (``episode.start_pose``, or random free poses) and takes the first
         view. :meth:`reset` has drawn the scenes and cleared the episode's bookkeeping (counters, pose
         history, image stacks) before; ``step_count`` is 1, so the first view fills history slot 0.
         """
-        self.occupancy.reset(env_idx, bounds=self._grid_bounds[self.scene_ids[env_idx]])
+        bounds = self._occupancy_bounds(self.scene_ids[env_idx], self.placements[env_idx])
+        self.occupancy.reset(env_idx, bounds=bounds)
         self.coverage.reset(env_idx, self.scene_ids[env_idx])
         self.poses[env_idx] = self._start_poses(env_idx)
         mask = np.zeros(self.num_envs, bool)
@@ -528,6 +587,7 @@ class BatchedNBVEnv:
 
     _STATE_ARRAYS = (
         "scene_ids",
+        "placements",
         "poses",
         "pose_history",
         "step_count",
@@ -563,8 +623,9 @@ class BatchedNBVEnv:
         if list(state["scene_names"]) != self.scene_names:
             raise ValueError("env state belongs to an env over other scenes (dataset or split differ)")
         for name in self._state_arrays:
-            value = np.asarray(state[name])
             current = getattr(self, name)
+            # States saved before placements existed placed every building as the dataset does.
+            value = np.asarray(state[name]) if name in state or name != "placements" else np.zeros_like(current)
             if value.shape != current.shape:
                 raise ValueError(f"env state: {name} has shape {value.shape}, this env's is {current.shape}")
             setattr(self, name, value.astype(current.dtype, copy=True))
@@ -648,7 +709,8 @@ class BatchedNBVEnv:
         return self._scene_radius[self.scene_ids][:, None]
 
     def gt_points(self, scene: int) -> np.ndarray:
-        """(P, 3) float32 ground-truth surface points of scene ``scene`` (index into ``scene_names``), metres."""
+        """(P, 3) float32 ground-truth surface points of scene ``scene`` (index into ``scene_names``), metres, in
+        the scene's own frame (an episode's placement moves them by ``placements[env]``)."""
         return self.dataset.gt_points(self.scene_names[scene])
 
     @property

@@ -59,19 +59,27 @@ class GroundTruth:
     """
 
     def __init__(self, env: BatchedNBVEnv):
+        self._env = env
         self._coverage = env.coverage
         self.scene_bank: SceneBank = env.scene_bank
-        """The scenes' meshes on the device, to render candidate views against."""
+        """The scenes' meshes on the device, to render candidate views against, each in its own frame: render
+        the poses :meth:`scene_poses` gives."""
+
+    def scene_poses(self, poses: np.ndarray) -> np.ndarray:
+        """World poses (N, C, 5) in each env's scene frame, where :attr:`scene_bank` holds the meshes (the
+        episode's placement of the building, ``BatchedNBVEnv.scene_poses``)."""
+        return self._env.scene_poses(poses)
 
     def candidate_gain(self, frame: dict[str, Any], poses: np.ndarray) -> np.ndarray:
         """(N, C) GT voxels each candidate view would newly observe
-        (:meth:`nbvtai.sim.coverage.CoverageTracker.candidate_gain`)."""
-        return self._coverage.candidate_gain(frame, poses)
+        (:meth:`nbvtai.sim.coverage.CoverageTracker.candidate_gain`); ``poses`` (N, C, 5) are the world poses
+        whose :meth:`scene_poses` rendered ``frame``."""
+        return self._coverage.candidate_gain(frame, self.scene_poses(poses))
 
     def candidate_voxels(self, frame: dict[str, Any], poses: np.ndarray) -> np.ndarray:
         """(N, C, W) uint32 bitsets of the GT voxels each candidate view would newly observe
-        (:meth:`nbvtai.sim.coverage.CoverageTracker.candidate_voxels`)."""
-        return self._coverage.candidate_voxels(frame, poses)
+        (:meth:`nbvtai.sim.coverage.CoverageTracker.candidate_voxels`); ``poses`` as in :meth:`candidate_gain`."""
+        return self._coverage.candidate_voxels(frame, self.scene_poses(poses))
 
     def observed_voxels(self) -> np.ndarray:
         """(N,) GT voxels of each env observed so far."""
@@ -95,10 +103,10 @@ class PolicyEnv:
     and its own map know, and nothing of the ground truth.
 
     It gives the poses, the occupancy grids built from the views, the latest views themselves, the action
-    map, the collision rule of a move and the buildings' bounding boxes (the hemisphere's radius and a
-    radiance field's box are drawn from them). The coverage tracker, the GT points and the meshes are not
-    in it, and none of its attributes or methods leads to them; a privileged planner is given them as a
-    :class:`GroundTruth`.
+    map, the collision rule of a move and the buildings' bounding boxes, where each episode placed them (the
+    hemisphere's radius and a radiance field's box are drawn from them). The coverage tracker, the GT points
+    and the meshes are not in it, and none of its attributes or methods leads to them; a privileged planner is
+    given them as a :class:`GroundTruth`.
 
     Args:
         env: the env the policy acts in.
@@ -139,7 +147,9 @@ class PolicyEnv:
     last_frame: dict[str, Any] | None = _EnvAttribute()
     """The renderer's output of the latest views (depth, hit kind, gray...)."""
     scene_bounds: np.ndarray = _EnvAttribute()
-    """(K, 2, 3) bounding box of every scene's building, metres."""
+    """(K, 2, 3) bounding box of every scene's building in its own frame, metres (its size)."""
+    building_bounds: np.ndarray = _EnvAttribute()
+    """(N, 2, 3) world bounding box of each env's building as the episode placed it, metres."""
 
     def observation_space(self, agent: str | None = None) -> spaces.Dict:
         """The observation space of one drone (unbatched)."""

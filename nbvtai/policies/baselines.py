@@ -388,7 +388,7 @@ class OracleGreedyPlanner(GreedyCandidatePlanner):
         self._renderer = candidate_renderer(self._renderer, bank, env.config.camera, self.image_size, self.image_size)
 
     def gains(self, env: PolicyEnv) -> np.ndarray:
-        frame = self._renderer.render(self.candidates, env.scene_ids)
+        frame = self._renderer.render(self.ground_truth.scene_poses(self.candidates), env.scene_ids)
         return self.ground_truth.candidate_gain(frame, self.candidates).astype(np.float64)
 
 
@@ -436,7 +436,7 @@ class OracleBeamPlanner(GreedyCandidatePlanner):
         sets = []
         for first in range(0, c, chunk):
             poses = np.ascontiguousarray(self.candidates[:, first : first + chunk], dtype=np.float32)
-            frame = self._renderer.render(poses, env.scene_ids)
+            frame = self._renderer.render(self.ground_truth.scene_poses(poses), env.scene_ids)
             sets.append(self.ground_truth.candidate_voxels(frame, poses))
         start = env.poses[:, 0].astype(np.float64)
         views_to_plan = env.max_steps - int(env.step_count.max())

@@ -44,7 +44,7 @@ of similar uncertainty and never makes a seen side win over an unseen one."""
 
 def field_bounds(env: PolicyEnv) -> np.ndarray:
     """(N, 2, 3) box of each env's field, metres: its building's bounding box plus FIELD_MARGIN_M, from z = 0."""
-    bounds = env.scene_bounds[env.scene_ids].copy()
+    bounds = env.building_bounds.copy()
     bounds[:, 0] -= FIELD_MARGIN_M
     bounds[:, 1] += FIELD_MARGIN_M
     bounds[:, 0, 2] = 0.0

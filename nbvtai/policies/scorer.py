@@ -86,7 +86,7 @@ def scorer_candidates(radius_m: float, building: np.ndarray, settings: ScorerCon
 
     Args:
         radius_m: the scene's hemisphere radius.
-        building: (2, 3) the building's bounding box (min, max corner), metres, about the footprint centre.
+        building: (2, 3) the building's world bounding box (min, max corner), metres.
     """
     from nbvtai.policies.baselines import candidate_angles
 
@@ -96,12 +96,15 @@ def scorer_candidates(radius_m: float, building: np.ndarray, settings: ScorerCon
         lo, hi = np.asarray(building, np.float64)
         height = max(float(hi[2]), 1.0)
         share = OFF_CENTRE_TARGET_SHARE
+        # Points share of the way from the footprint's centre (cx, cy) to each side: the origin (exactly) for a
+        # building where the dataset put it, the moved box's centre for one an episode placed elsewhere.
+        cx, cy = (lo[:2] + hi[:2]) / 2.0
         targets = np.array([
-            [0.0, 0.0, 0.5 * height],
-            [share * lo[0], 0.0, 0.4 * height],
-            [share * hi[0], 0.0, 0.4 * height],
-            [0.0, share * lo[1], 0.4 * height],
-            [0.0, share * hi[1], 0.4 * height],
+            [cx, cy, 0.5 * height],
+            [cx + share * (lo[0] - cx), cy, 0.4 * height],
+            [cx + share * (hi[0] - cx), cy, 0.4 * height],
+            [cx, cy + share * (lo[1] - cy), 0.4 * height],
+            [cx, cy + share * (hi[1] - cy), 0.4 * height],
         ])  # fmt: skip
         azimuths = 2.0 * math.pi * np.arange(settings.off_centre_azimuths) / settings.off_centre_azimuths
         for target in targets:
@@ -168,8 +171,7 @@ class ScorerPolicy(GreedyCandidatePlanner):
         radii = self.radii(env)
         self.radius = radii
         self.candidates = np.stack([
-            scorer_candidates(r, env.scene_bounds[int(s)], self.settings, low, high)
-            for r, s in zip(radii, env.scene_ids)
+            scorer_candidates(r, bounds, self.settings, low, high) for r, bounds in zip(radii, env.building_bounds)
         ])  # fmt: skip
         self.visited = np.zeros(self.candidates.shape[:2], bool)
         self._ensure_map(env)

@@ -212,7 +212,13 @@ class CoverageTracker:
         self._accumulators = copy.deepcopy(state["accumulators"])
 
     def update(
-        self, frame: dict, poses: Any, scene_ids: Any = None, env_mask: Any = None, occupancy: Any = None
+        self,
+        frame: dict,
+        poses: Any,
+        scene_ids: Any = None,
+        env_mask: Any = None,
+        occupancy: Any = None,
+        occupancy_poses: Any = None,
     ) -> np.ndarray:
         """Mark the GT voxels that this frame's building hits land in; return the (N,) gain in coverage ratio.
 
@@ -225,6 +231,9 @@ class CoverageTracker:
             occupancy: an :class:`nbvtai.sim.occupancy.OccupancyGrid` of the same N envs to integrate the
                 frame into in the same pass, which reads and back-projects each depth pixel once for both;
                 the grid ends as ``occupancy.integrate(frame, poses, env_mask)`` would leave it.
+            occupancy_poses: (N, A, 5) the same views' poses in the grid's frame, where it is not the scene's
+                (a placed building: ``poses`` in the scene frame score the GT voxels, these fill the world-frame
+                grid); default ``poses``.
 
         Returns:
             (N,) float64 coverage-ratio gain of this frame (observed GT voxels new in it / all GT voxels).
@@ -253,13 +262,16 @@ class CoverageTracker:
             raise ValueError("scene_ids is required: some envs have no scene yet (reset them or pass scene_ids)")
         before = self._counts.copy()
         mask = env_mask_array(env_mask, num_envs)
+        grid_cameras = checked.cameras
+        if occupancy_poses is not None:
+            grid_cameras = check_frame(frame, occupancy_poses, self.num_envs).cameras
         grid_args = (False, None, 0, 0, 0.0)
         if occupancy is not None:
             grid_args = (True, occupancy, int(occupancy.integrate_ground), int(occupancy.carve_misses))
             grid_args += (occupancy.miss_range_m,)
         counts = np.empty(num_envs, dtype=np.int32)
         self._update_kernel(
-            mask, checked.depth, checked.hit_kind, checked.cameras, checked.focal_px, counts, *grid_args
+            mask, checked.depth, checked.hit_kind, checked.cameras, grid_cameras, checked.focal_px, counts, *grid_args
         )
         if occupancy is not None:
             occupancy.apply_counts()
@@ -474,6 +486,7 @@ class CoverageTracker:
         depth: ti.types.ndarray(dtype=ti.f32, ndim=4),
         hit_kind: ti.types.ndarray(dtype=ti.u8, ndim=4),
         cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
+        grid_cameras: ti.types.ndarray(dtype=ti.f32, ndim=4),
         fx: ti.f32,
         counts: ti.types.ndarray(dtype=ti.i32, ndim=1),
         with_occupancy: ti.template(),
@@ -482,7 +495,8 @@ class CoverageTracker:
         carve_misses: ti.i32,
         miss_range_m: ti.f32,
     ):
-        """Coverage of the frame; ``with_occupancy`` also counts its rays into ``occupancy`` (None otherwise).
+        """Coverage of the frame; ``with_occupancy`` also counts its rays into ``occupancy`` (None otherwise),
+        cast from ``grid_cameras`` (the grid's frame; the same array as ``cameras`` unless a building is placed).
 
         ``counts`` receives every env's observed GT voxels after the frame, in the same launch (a read of the
         field from the host would be a launch of its own).
@@ -502,7 +516,7 @@ class CoverageTracker:
             if env_mask[e] != 0:
                 if ti.static(with_occupancy):
                     occupancy.count_row(
-                        depth, hit_kind, cameras, fx, e, a, i, integrate_ground, carve_misses, miss_range_m
+                        depth, hit_kind, grid_cameras, fx, e, a, i, integrate_ground, carve_misses, miss_range_m
                     )
                 origin, forward, right, up = view_camera(cameras, e, a)
                 for j in range(width):

@@ -116,7 +116,7 @@ def collect_states(config: ScorerTrainConfig, round_index: int, scorer: ScorerPo
                 # and the renders that count the true gains cost most of a round.
                 picked = np.stack([_label_subset(mask[k], config.label_candidates, rng) for k in range(n)])
                 poses_to_label = np.ascontiguousarray(np.take_along_axis(scorer.candidates, picked[..., None], axis=1))
-                frame = renderer.render(poses_to_label, env.scene_ids)
+                frame = renderer.render(truth.scene_poses(poses_to_label), env.scene_ids)
                 gain = truth.candidate_gain(frame, poses_to_label)
                 for k in range(len(chunk)):
                     labelled = mask[k][picked[k]]

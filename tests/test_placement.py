@@ -1,0 +1,148 @@
+"""Placement randomization: a building moved and turned by an episode (``scene.offset_m``, ``scene.yaw_deg``)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from nbvtai.config import ConfigError, merge, resolve_config
+from nbvtai.envs import BatchedNBVEnv
+from nbvtai.geometry.camera import camera_basis
+from nbvtai.geometry.placement import (
+    bounds_to_world,
+    draw_placements,
+    points_to_scene,
+    points_to_world,
+    poses_to_scene,
+)
+
+SMALL = {"depth_size": 48, "gray_size": 16, "max_steps": 6, "gray_history": 2, "voxel_size_m": 0.4}
+PLACEMENT = np.array([3.0, -2.0, math.radians(40.0)])
+"""Where the tests put the building: 3 m along x, -2 m along y, turned 40 degrees counter-clockwise."""
+START_DEG = (7.0, -6.0, 8.0, 30.0, 150.0)
+"""A first view from the side (x, y, z metres, pitch, yaw degrees) that sees the moved building."""
+
+
+def test_points_move_as_a_hand_computed_rotation_and_offset():
+    quarter = np.array([1.0, -2.0, math.pi / 2])
+    # (1, 0, 5) turned a quarter counter-clockwise is (0, 1, 5), then moved by (1, -2).
+    assert np.allclose(points_to_world(np.array([1.0, 0.0, 5.0]), quarter), [1.0, -1.0, 5.0])
+    points = np.random.default_rng(0).normal(size=(50, 3)) * 5
+    back = points_to_scene(points_to_world(points, PLACEMENT), PLACEMENT)
+    assert np.allclose(back, points, atol=1e-12)
+    # Distances are kept (a rigid motion).
+    world = points_to_world(points, PLACEMENT)
+    assert np.allclose(np.linalg.norm(world[1:] - world[:-1], axis=1), np.linalg.norm(points[1:] - points[:-1], axis=1))
+
+
+def test_scene_pose_sees_along_the_turned_axes():
+    world = np.array([[4.0, 1.0, 6.0, math.radians(25.0), math.radians(-170.0)]])
+    scene = poses_to_scene(world, PLACEMENT).astype(np.float64)
+    # The scene pose's camera axes, turned into the world, are the world pose's (and its position is the point's).
+    for scene_axis, world_axis in zip(camera_basis(scene), camera_basis(world)):
+        assert np.allclose(points_to_world(scene_axis, PLACEMENT * [0, 0, 1]), world_axis, atol=1e-6)
+    assert np.allclose(points_to_world(scene[:, :3], PLACEMENT), world[:, :3], atol=1e-5)
+    assert -math.pi <= scene[0, 4] < math.pi
+    # The identity placement gives the poses back to the bit.
+    assert np.array_equal(poses_to_scene(world.astype(np.float32), np.zeros(3)), world.astype(np.float32))
+
+
+def test_world_box_of_a_turned_box():
+    box = np.array([[-1.0, -2.0, 0.0], [1.0, 2.0, 3.0]])
+    turned = bounds_to_world(box, np.array([10.0, 0.0, math.pi / 2]))
+    assert np.allclose(turned, [[8.0, -1.0, 0.0], [12.0, 1.0, 3.0]])
+    corners = np.array([[x, y, 0.0] for x in box[:, 0] for y in box[:, 1]])
+    world = points_to_world(corners, PLACEMENT)
+    assert np.allclose(bounds_to_world(box, PLACEMENT)[:, :2], [world.min(0)[:2], world.max(0)[:2]])
+
+
+def test_draws_stay_in_their_bounds_and_zero_bounds_draw_nothing():
+    rng = np.random.default_rng(5)
+    state = rng.bit_generator.state
+    assert not draw_placements(rng, 4, 0.0, 0.0).any()
+    assert rng.bit_generator.state == state  # a default env reads the same random numbers as before
+    drawn = draw_placements(rng, 1000, 4.0, 90.0)
+    assert np.abs(drawn[:, :2]).max() <= 4.0 and np.abs(drawn[:, :2]).max() > 3.9
+    assert np.abs(drawn[:, 2]).max() <= math.pi / 2
+    with pytest.raises(ConfigError, match="yaw_deg"):
+        resolve_config(None, yaw_deg=200.0)
+
+
+def _env(dataset, start_deg, **kwargs):
+    config = merge(resolve_config(None, **SMALL), {"episode": {"start_pose": list(start_deg)}})
+    return BatchedNBVEnv(dataset, "train", num_envs=1, seed=0, config=config, **kwargs)
+
+
+def test_a_placed_building_gives_what_the_unmoved_one_gives_from_the_scene_pose(nbv_dataset):
+    placed = _env(nbv_dataset, START_DEG)
+    placed.reset(scene_ids=[0], placements=[PLACEMENT])
+    world = placed.poses.astype(np.float64)
+    scene = poses_to_scene(world, PLACEMENT)[0, 0].astype(np.float64)
+    unmoved = _env(nbv_dataset, (*scene[:3], math.degrees(scene[3]), math.degrees(scene[4])))
+    unmoved.reset(scene_ids=[0])
+    a, b = placed.last_frame, unmoved.last_frame
+    assert (b["hit_kind"] == 2).mean() > 0.05  # the view sees the building
+    # The same picture, but for pixels on an edge that the poses' rounding moves across.
+    assert (a["hit_kind"] == b["hit_kind"]).mean() > 0.995
+    same = a["hit_kind"] == b["hit_kind"]
+    assert np.allclose(a["depth"][same], b["depth"][same], atol=1e-3)
+    assert placed.coverage.ratio()[0] == pytest.approx(unmoved.coverage.ratio()[0], abs=2e-3)
+    assert np.allclose(a["poses"], world)  # the frame states the world poses
+    # The grid is the world's: its box holds the moved building and its occupied voxels lie where that is.
+    box = placed.building_bounds[0]
+    assert np.all(placed.occupancy.bounds[0, 0] <= box[0]) and np.all(placed.occupancy.bounds[0, 1] >= box[1])
+    grid = placed.observations()["drone_0"]["grid"][0]
+    occupied = grid[..., 3] > 0.5
+    assert occupied.sum() > 10
+    inside = points_to_scene(grid[occupied][:, :3], PLACEMENT)
+    lo, hi = unmoved.scene_bounds[0]
+    step = placed.occupancy.voxel_size[0]
+    assert np.all(inside >= lo - step) and np.all(inside <= hi + step)
+
+
+def test_an_offset_alone_shifts_the_grid_and_nothing_else(nbv_dataset):
+    shift = np.array([2.5, -1.5, 0.0])
+    placed = _env(nbv_dataset, START_DEG)
+    placed.reset(scene_ids=[0], placements=[shift])
+    x, y, *rest = START_DEG
+    unmoved = _env(nbv_dataset, (x - shift[0], y - shift[1], *rest))
+    unmoved.reset(scene_ids=[0])
+    assert np.allclose(placed.occupancy.bounds[0] - unmoved.occupancy.bounds[0], [shift, shift])
+    same = (placed.occupancy.states()[0] == unmoved.occupancy.states()[0]).mean()
+    assert same > 0.999
+
+
+def test_collisions_follow_the_moved_building(nbv_dataset):
+    placed = _env(nbv_dataset, START_DEG)
+    unmoved = _env(nbv_dataset, START_DEG)
+    far = np.array([6.0, 5.0, 0.0])
+    placed.reset(scene_ids=[0], placements=[far])
+    unmoved.reset(scene_ids=[0])
+    lo, hi = unmoved.scene_bounds[0]
+    middle = np.array([(far[0] + 0.0), far[1] + 0.0, 0.5 * hi[2]])  # the moved building's middle
+    start = placed.poses[..., :3].copy()
+    end = middle[None, None].astype(np.float32)
+    assert placed.move_collides(start, end)[0].all()
+    assert not unmoved.move_collides(start, end)[0].any()  # nothing stands there in the dataset's placement
+    # The dataset's own middle is clear once the building has moved away (the straight flight misses it too).
+    origin = np.array([[[0.0, 0.0, 0.5 * hi[2]]]], np.float32)
+    assert unmoved.move_collides(start, origin)[0].all()
+    assert not placed._pose_collides(origin).any()
+
+
+def test_placements_are_drawn_per_reset_and_kept_in_the_state(nbv_dataset):
+    env = BatchedNBVEnv(nbv_dataset, "train", num_envs=3, seed=0, offset_m=2.0, yaw_deg=180.0, **SMALL)
+    env.reset(seed=4)
+    drawn = env.placements.copy()
+    assert np.abs(drawn[:, :2]).max() <= 2.0 and len(np.unique(drawn[:, 2])) == 3
+    state = env.get_state()
+    env.reset(seed=5)
+    assert not np.array_equal(env.placements, drawn)
+    env.set_state(state)
+    assert np.array_equal(env.placements, drawn)
+    # A state saved before placements existed reads as the dataset's placement.
+    del state["placements"]
+    env.set_state(state)
+    assert not env.placements.any()
+    with pytest.raises(ValueError, match="placements must be 3"):
+        env.reset(placements=np.zeros((2, 3)))
