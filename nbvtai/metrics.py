@@ -302,6 +302,9 @@ class EpisodeMetrics:
     """Chamfer L1 after 10 views, metres."""
     chamfer_l1_m_at_20_views: float | None = None
     """Chamfer L1 after 20 views, metres."""
+    placement: list[float] | None = None
+    """Where the episode placed the building, (x_m, y_m, yaw_rad) (``env.scene``, docs/design.md); None for the
+    dataset's own placement. The poses are in the world frame, so a replay needs it."""
 
     def to_dict(self) -> dict[str, Any]:
         """A JSON-ready dict."""
@@ -319,6 +322,7 @@ def episode_metrics(
     seed: int | None = None,
     flown_m: float | None = None,
     reconstructed_at_views: Mapping[int, np.ndarray] | None = None,
+    placement: Sequence[float] | None = None,
 ) -> EpisodeMetrics:
     """All metrics of one episode.
 
@@ -335,6 +339,7 @@ def episode_metrics(
             action flies arcs); default: the straight segments between the poses.
         reconstructed_at_views: the reconstruction after each budget of :data:`BUDGET_VIEWS` up to T, by its
             number of views, for the Chamfer L1 at that budget (with ``gt_points``; a budget left out is None).
+        placement: (x_m, y_m, yaw_rad) where the episode placed the building; kept where it is not the identity.
     """
     distances = Chamfer(math.nan, math.nan, math.nan, math.nan)
     quality: dict[str, float | None] = dict.fromkeys(QUALITY_FIELDS)
@@ -373,6 +378,7 @@ def episode_metrics(
         poses_m_rad=np.asarray(poses, dtype=np.float32).astype(str).astype(np.float64).tolist(),
         **quality,
         **budgets,
+        placement=[float(v) for v in placement] if placement is not None and any(placement) else None,
     )
 
 

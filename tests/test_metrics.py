@@ -168,9 +168,11 @@ def test_episode_quality_and_budgets_by_hand():
     # No reconstruction: nothing measured.
     bare = episode_metrics(curve, 4, poses[:4])
     assert all(getattr(bare, name) is None for name in OPTIONAL_FIELDS)
-    # The dataclass's fields after the poses are exactly the named optional fields, in their order.
+    # The dataclass's fields after the poses are exactly the named optional fields, in their order, and the
+    # placement (None for the dataset's own).
     names = list(EpisodeMetrics.__dataclass_fields__)
-    assert names[names.index("poses_m_rad") + 1 :] == [*QUALITY_FIELDS, *BUDGET_FIELDS]
+    assert names[names.index("poses_m_rad") + 1 :] == [*QUALITY_FIELDS, *BUDGET_FIELDS, "placement"]
+    assert bare.placement is None and episode_metrics(curve, 4, poses[:4], placement=np.zeros(3)).placement is None
     assert QUALITY_FIELDS[:3] == ("precision_5cm", "recall_5cm", "fscore_5cm")
     assert BUDGET_FIELDS[-1] == "chamfer_l1_m_at_20_views"
 

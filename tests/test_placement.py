@@ -1,5 +1,6 @@
 """Placement randomization: a building moved and turned by an episode (``scene.offset_m``, ``scene.yaw_deg``)."""
 
+import gzip
 import math
 
 import numpy as np
@@ -146,3 +147,34 @@ def test_placements_are_drawn_per_reset_and_kept_in_the_state(nbv_dataset):
     assert not env.placements.any()
     with pytest.raises(ValueError, match="placements must be 3"):
         env.reset(placements=np.zeros((2, 3)))
+
+
+def test_an_evaluation_records_each_placement_and_its_replay_flies_it(nbv_dataset, tmp_path):
+    from typer.testing import CliRunner
+
+    from cli.main import app
+    from nbvtai.reporting.reports import PLACEMENT_COLUMNS, episodes_path, read_report
+    from nbvtai.reporting.show import replay_episode
+
+    config = tmp_path / "placed.yaml"
+    config.write_text(
+        "camera: {depth_width: 48, depth_height: 48, gray_size: 16}\ncoverage: {voxel_size_m: 0.4}\n"
+        "scene: {offset_m: 3.0, yaw_deg: 180.0}\n"
+    )
+    out = tmp_path / "placed.json"
+    args = ["eval", "--policy", "uniform-hemisphere", "--dataset", str(nbv_dataset), "--views", "5", "--out", str(out),
+            "--config", str(config)]  # fmt: skip
+    result = CliRunner().invoke(app, args)
+    assert result.exit_code == 0, result.output
+    report = read_report(out)
+    header = gzip.decompress(episodes_path(out).read_bytes()).decode().splitlines()[0].split(",")
+    assert tuple(header[-3:]) == PLACEMENT_COLUMNS
+    placements = np.array([episode["placement"] for episode in report["episodes"]])
+    assert placements.shape == (len(report["episodes"]), 3)
+    assert np.abs(placements[:, :2]).max() <= 3.0 and len(np.unique(placements[:, 2])) == len(placements)
+    # The replay flies the recorded world poses about the placed building: the report's curve comes back.
+    episode = report["episodes"][0]
+    replay = replay_episode(report, episode)
+    np.testing.assert_array_equal(replay.coverage_curve, episode["coverage_curve"])
+    world = np.asarray(episode["poses_m_rad"], np.float32)
+    np.testing.assert_allclose(replay.poses, poses_to_scene(world, placements[0]), atol=1e-6)

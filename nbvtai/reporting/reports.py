@@ -47,6 +47,9 @@ OPTIONAL_COLUMNS = OPTIONAL_FIELDS
 """The last columns of the episodes' CSV where its report has them: precision, recall and F-score at 5 and 10 cm,
 completeness, and coverage and Chamfer L1 after 5, 10 and 20 views (:data:`nbvtai.metrics.OPTIONAL_FIELDS`);
 an empty cell is a value not measured (a budget beyond T) or undefined (no reconstruction)."""
+PLACEMENT_COLUMNS = ("placement_x_m", "placement_y_m", "placement_yaw_rad")
+"""The CSV's last columns where some episode placed its building elsewhere than the dataset does
+(:attr:`nbvtai.metrics.EpisodeMetrics.placement`); empty cells for an episode that did not."""
 POSE_FIELDS = ("x_m", "y_m", "z_m", "pitch_rad", "yaw_rad")
 """The five numbers of a pose (docs/design.md), in the order of ``poses_m_rad``."""
 SETTINGS = ("policy", "split", "views", "seeds", "num_scenes", "depth_resolution", "coverage_voxel_m", "gt", "config")
@@ -59,17 +62,19 @@ def episodes_path(report_path: str | Path) -> Path:
     return Path(report_path).with_suffix(EPISODES_SUFFIX)
 
 
-def episode_columns(views: int, drones: int, optional: bool = False) -> list[str]:
+def episode_columns(views: int, drones: int, optional: bool = False, placed: bool = False) -> list[str]:
     """The CSV's columns for a report of ``views`` views (T) flown by ``drones`` drones.
 
     :data:`EPISODE_COLUMNS`, then the coverage ratio after each view, ``cr_1`` ... ``cr_T``, then each view's
     pose of each drone, ``pose_V_D_x_m`` ... ``pose_V_D_yaw_rad`` (view V, drone D, both from 1), then, with
-    ``optional``, :data:`OPTIONAL_COLUMNS`. An episode that ended before T views leaves the cells of the later
-    views empty (its curve and poses as recorded); a report without poses (``drones`` 0) has no pose columns.
+    ``optional``, :data:`OPTIONAL_COLUMNS`, and with ``placed``, :data:`PLACEMENT_COLUMNS`. An episode that
+    ended before T views leaves the cells of the later views empty (its curve and poses as recorded); a report
+    without poses (``drones`` 0) has no pose columns.
     """
     numbers = range(1, views + 1)
     poses = [f"pose_{v}_{d}_{field}" for v in numbers for d in range(1, drones + 1) for field in POSE_FIELDS]
-    return [*EPISODE_COLUMNS, *(f"cr_{v}" for v in numbers), *poses, *(OPTIONAL_COLUMNS if optional else ())]
+    last = (*(OPTIONAL_COLUMNS if optional else ()), *(PLACEMENT_COLUMNS if placed else ()))
+    return [*EPISODE_COLUMNS, *(f"cr_{v}" for v in numbers), *poses, *last]
 
 
 def _cell(value: Any) -> str:
@@ -105,9 +110,10 @@ def episodes_csv(report: dict[str, Any]) -> str:
     """The report's episodes as the text of its CSV (:func:`episode_columns`)."""
     views, drones = int(report["views"]), _drones(report)
     optional = any(e.get(key) is not None for e in report["episodes"] for key in OPTIONAL_COLUMNS)
+    placed = any(e.get("placement") is not None for e in report["episodes"])
     buffer = io.StringIO()
     writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(episode_columns(views, drones, optional))
+    writer.writerow(episode_columns(views, drones, optional, placed))
     for e in report["episodes"]:
         curve = list(e["coverage_curve"])
         if not 1 <= len(curve) <= views:
@@ -120,6 +126,8 @@ def episodes_csv(report: dict[str, Any]) -> str:
         row += [""] * (drones * len(POSE_FIELDS) * (views - len(poses)))
         if optional:
             row += [_cell(e.get(key)) for key in OPTIONAL_COLUMNS]
+        if placed:
+            row += [_cell(v) for v in (e.get("placement") or [None] * len(PLACEMENT_COLUMNS))]
         writer.writerow(row)
     return buffer.getvalue()
 
@@ -193,30 +201,39 @@ def _read_episodes(path: Path, report: dict[str, Any]) -> list[dict[str, Any]]:
     rows = list(csv.reader(io.StringIO(data.decode("utf-8"))))
     views = int(report["views"])
     header, rows = (rows[0], rows[1:]) if rows else ([], [])
-    optional = tuple(header[-len(OPTIONAL_COLUMNS) :]) == OPTIONAL_COLUMNS
-    pose_cells = len(header) - len(episode_columns(views, 0, optional))
+    placed = tuple(header[-len(PLACEMENT_COLUMNS) :]) == PLACEMENT_COLUMNS
+    before = header[: len(header) - len(PLACEMENT_COLUMNS)] if placed else header
+    optional = tuple(before[-len(OPTIONAL_COLUMNS) :]) == OPTIONAL_COLUMNS
+    pose_cells = len(header) - len(episode_columns(views, 0, optional, placed))
     drones = pose_cells // (views * len(POSE_FIELDS)) if pose_cells > 0 else 0
-    if header != episode_columns(views, drones, optional):
+    if header != episode_columns(views, drones, optional, placed):
         raise ValueError(f"{path}: its columns are not a report's of {views} views (see nbvtai.reporting.reports)")
     if len(rows) != report["num_episodes"]:
         raise ValueError(f"{path}: {len(rows)} episodes, but its report has {report['num_episodes']}")
-    return [_episode(row, header, views, drones, optional, f"{path}, line {n}") for n, row in enumerate(rows, start=2)]
+    return [
+        _episode(row, header, views, drones, optional, f"{path}, line {n}", placed)
+        for n, row in enumerate(rows, start=2)
+    ]
 
 
-def _episode(row: list[str], header: list[str], views: int, drones: int, optional: bool, where: str) -> dict[str, Any]:
+def _episode(
+    row: list[str], header: list[str], views: int, drones: int, optional: bool, where: str, placed: bool = False
+) -> dict[str, Any]:
     """One CSV row as an episode's dict (the key order of :class:`nbvtai.metrics.EpisodeMetrics`; each of
-    :data:`OPTIONAL_COLUMNS` None where the CSV has not got it)."""
+    :data:`OPTIONAL_COLUMNS` None where the CSV has not got it, the placement None where it is empty)."""
     if len(row) != len(header):
         raise ValueError(f"{where}: {len(row)} cells, not {len(header)}")
     try:
         cells = dict(zip(header, row))
+        placement = [float(cells[key]) for key in PLACEMENT_COLUMNS] if placed and cells[PLACEMENT_COLUMNS[0]] else None
         number = {
             key: None if cells.get(key, "") == "" else (int if key in _INTEGERS else float)(cells[key])
             for key in (*EPISODE_COLUMNS[2:], *OPTIONAL_COLUMNS)
         }
         curve = [float(c) for c in row[len(EPISODE_COLUMNS) : len(EPISODE_COLUMNS) + views] if c != ""]
         per_view = drones * len(POSE_FIELDS)
-        pose_cells = row[len(EPISODE_COLUMNS) + views : len(row) - (len(OPTIONAL_COLUMNS) if optional else 0)]
+        last = (len(OPTIONAL_COLUMNS) if optional else 0) + (len(PLACEMENT_COLUMNS) if placed else 0)
+        pose_cells = row[len(EPISODE_COLUMNS) + views : len(row) - last]
         poses = [
             np.reshape([float(c) for c in pose_cells[v * per_view : (v + 1) * per_view]], (drones, -1)).tolist()
             for v in range(len(curve) if drones else 0)
@@ -232,6 +249,7 @@ def _episode(row: list[str], header: list[str], views: int, drones: int, optiona
         "chamfer_squared_m2": number["chamfer_squared_m2"], "path_length_m": number["path_length_m"],
         "collisions": number["collisions"], "num_views": views, "scene": cells["scene"], "seed": number["seed"],
         "coverage_curve": curve, "poses_m_rad": poses, **{key: number[key] for key in OPTIONAL_COLUMNS},
+        "placement": placement,
     }  # fmt: skip
 
 

@@ -21,6 +21,7 @@ from nbvtai.data import Dataset
 from nbvtai.envs.registry import make_env
 from nbvtai.geometry.camera import camera_basis, focal_length_px
 from nbvtai.geometry.mesh import Mesh
+from nbvtai.geometry.placement import IDENTITY, poses_to_scene
 from nbvtai.reporting.plotting import save_figure
 
 POSES_KEY = "poses_m_rad"
@@ -43,7 +44,8 @@ class EpisodeReplay:
     scene: str
     seed: int
     poses: np.ndarray
-    """(V, A, 5) float32 poses of the V views (x, y, z metres, pitch, yaw radians), as the report holds them."""
+    """(V, A, 5) float32 poses of the V views (x, y, z metres, pitch, yaw radians) in the mesh's frame: as the
+    report holds them, but moved with the building where the episode placed it elsewhere (its ``placement``)."""
     coverage_curve: np.ndarray
     """(V,) float64 coverage ratio after each replayed view."""
     gt_points: np.ndarray
@@ -122,9 +124,12 @@ def replay_episode(report: dict[str, Any], episode: dict[str, Any], dataset: str
     curve = np.zeros(len(poses), np.float64)
     gt_points = env.gt_points(0)
     first_view = np.full(len(gt_points), -1, np.int32)
+    # A placed building: the views are flown in the world, the scene is rendered and scored in its own frame.
+    placement = np.asarray(episode.get("placement") or IDENTITY, np.float64)
     for view, pose in enumerate(poses):
-        frame = env.renderer.render(pose[None], env.scene_ids)
-        env.coverage.update(frame, pose[None], env.scene_ids)
+        local = poses_to_scene(pose[None], placement)
+        frame = env.renderer.render(local, env.scene_ids)
+        env.coverage.update(frame, local, env.scene_ids)
         curve[view] = env.coverage.ratio()[0]
         # Observed voxels stay observed, so a point's first view is the first after which it reads covered.
         first_view[(first_view < 0) & env.coverage.observed_points(0, gt_points)] = view
@@ -132,7 +137,7 @@ def replay_episode(report: dict[str, Any], episode: dict[str, Any], dataset: str
     return EpisodeReplay(
         scene=scene,
         seed=int(episode["seed"]),
-        poses=poses,
+        poses=poses_to_scene(poses, placement),
         coverage_curve=curve,
         gt_points=gt_points,
         covered=first_view >= 0,

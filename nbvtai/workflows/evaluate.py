@@ -195,6 +195,7 @@ def run_episodes(
                 seed=int(seed),
                 flown_m=float(env.flown_m[k].sum()),
                 reconstructed_at_views=snapshots[k],
+                placement=env.placements[k],
             )
             episodes.append(episode)
             if export is not None:
