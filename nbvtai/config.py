@@ -809,6 +809,10 @@ class ScorerConfig:
     """Width of the scorer's two hidden layers."""
     move_cost_per_m: Annotated[float, AtLeast(0.0)] = 0.0
     """Score subtracted per metre of the move (in units of the scores' spread: 0 ignores the path)."""
+    surface_features: bool = False
+    """Add two features of the surface still to see: the unknown voxels next to an occupied one (a surface's
+    unexplored edge, a wall seen from one side only) that each candidate's fan would reach, as a share of the
+    best candidate's and as a log count (``nbvtai.policies.scorer.SURFACE_FEATURES``)."""
 
 
 @dataclass

@@ -44,9 +44,17 @@ def set_log_odds(grid: OccupancyGrid, log_odds: np.ndarray) -> None:
     grid._log_odds.from_numpy(np.ascontiguousarray(log_odds, dtype=F32))
 
 
-def reference_gains(grid: OccupancyGrid, poses: np.ndarray, fan: int, fov_deg: float, unknown_depth: int = 0):
-    """(N, C) distinct unknown voxels per candidate: the kernel's rule along the same rays, in plain numpy."""
+def reference_gains(grid: OccupancyGrid, poses: np.ndarray, fan: int, fov_deg: float, unknown_depth: int = 0,
+                    next_to_occupied: bool = False):  # fmt: skip
+    """(N, C) distinct unknown voxels per candidate (with ``next_to_occupied`` only those with an occupied face
+    neighbour): the kernel's rule along the same rays, in plain numpy."""
     log_odds = grid.log_odds()
+    occupied = log_odds > grid.occupied_threshold
+    padded = np.pad(occupied, ((0, 0), (1, 1), (1, 1), (1, 1)))
+    beside = np.zeros_like(occupied)
+    for axis in (1, 2, 3):
+        for shift in (-1, 1):
+            beside |= np.roll(padded, shift, axis=axis)[:, 1:-1, 1:-1, 1:-1]
     n, c = poses.shape[:2]
     shape = grid.shape
     range_m = F32(ray_range_m(poses, grid.bounds))
@@ -71,7 +79,8 @@ def reference_gains(grid: OccupancyGrid, poses: np.ndarray, fan: int, fov_deg: f
                     if value > grid.occupied_threshold:
                         break
                     if value >= grid.free_threshold:
-                        seen.add(v)
+                        if not next_to_occupied or beside[(e, *v)]:
+                            seen.add(v)
                         unknown += 1
                         if unknown_depth and unknown >= unknown_depth:
                             break
@@ -127,8 +136,8 @@ def test_uniform_hemisphere_poses_lie_on_the_hemisphere_and_look_at_the_centre(s
 # ------------------------------------------------------------------------------------ information gain
 
 
-@pytest.mark.parametrize("unknown_depth", [0, 1])
-def test_information_gain_counts_match_numpy_reference_on_random_grid(unknown_depth):
+@pytest.mark.parametrize("unknown_depth, next_to_occupied", [(0, False), (1, False), (0, True)])
+def test_information_gain_counts_match_numpy_reference_on_random_grid(unknown_depth, next_to_occupied):
     rng = np.random.default_rng(3)
     shape = (7, 6, 5)
     bounds = np.array([[[-3.5, -3.0, 0.0], [3.5, 3.0, 5.0]], [[-2.0, -4.0, 0.0], [5.0, 2.0, 4.0]]])
@@ -142,11 +151,15 @@ def test_information_gain_counts_match_numpy_reference_on_random_grid(unknown_de
     positions[0, 0] = [0.3, -0.2, 2.0]  # a camera inside the grid
     poses = look_at_pose(positions, rng.uniform(-1.0, 1.0, (2, 5, 3)) + [0, 0, 2])
     fan = 6
-    ig = InformationGain(grid, 5, fan_width=fan, fan_height=fan, fov_deg=80.0, unknown_depth=unknown_depth)
+    ig = InformationGain(grid, 5, fan_width=fan, fan_height=fan, fov_deg=80.0, unknown_depth=unknown_depth,
+                         next_to_occupied=next_to_occupied)  # fmt: skip
     counts = ig.gains(poses)
-    expected = reference_gains(grid, poses, fan, 80.0, unknown_depth)
+    expected = reference_gains(grid, poses, fan, 80.0, unknown_depth, next_to_occupied)
     np.testing.assert_array_equal(counts, expected)
     assert expected.min() > 0 and expected.max() > 5
+    if next_to_occupied:  # a strict subset of the unknown voxels seen
+        every_unknown = reference_gains(grid, poses, fan, 80.0)
+        assert (expected <= every_unknown).all() and (expected < every_unknown).any()
     np.testing.assert_array_equal(ig.gains(poses), counts)  # deterministic, bitsets cleared between calls
     np.testing.assert_array_equal(grid.log_odds(), states)  # read only
 

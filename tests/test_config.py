@@ -320,6 +320,8 @@ SHIPPED_SETTINGS = {
                               "train_sources": ("data/default:train", "data/shapes:train"),
                               "env.camera.depth_width": 200, "env.coverage.voxel_size_m": 0.2},
     "train_scorer_houses_objects_cpu.yaml": {"rounds": 2, "train_sources": ("data/default:train",)},
+    "train_scorer_surface_cpu.yaml": {"rounds": 2, "train_sources": ("data/default:train",),
+                                      "scorer.surface_features": True},
     "train_paper.yaml": {"num_envs": 256, "total_timesteps": 32_768_000, "checkpoint_every": 1_000_000,
                          "env.camera.depth_width": 400, "ppo.batch_size": 128, "ppo.gamma": 0.99,
                          "ppo.ent_coef": 0.01, "policy.head_layers": (256, 256, 256)},

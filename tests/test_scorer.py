@@ -99,6 +99,38 @@ def test_a_scorer_file_gives_the_same_scores_and_refuses_other_features(tmp_path
         load_policy(tmp_path / "other.safetensors")
 
 
+def test_surface_features_count_the_unknown_next_to_the_seen_surface_and_travel_in_the_file(nbv_dataset, tmp_path):
+    import torch
+
+    from nbvtai.envs.registry import make_env
+    from nbvtai.policies.base import PolicyEnv
+    from nbvtai.policies.learned import load_policy
+    from nbvtai.policies.scorer import SURFACE_FEATURES, feature_names
+
+    settings = from_dict(ScorerConfig, {**SMALL_SCORER, "surface_features": True})
+    names = feature_names(settings)
+    assert names == FEATURES + SURFACE_FEATURES
+    torch.manual_seed(0)
+    policy = ScorerPolicy(settings, ViewScorer(len(names), hidden=8))
+    config = resolve_config(from_dict(type(resolve_config()), SMALL_ENV))
+    env = make_env(nbv_dataset, "train", num_envs=2, config=config)
+    view = PolicyEnv(env)
+    env.reset(seed=0, scene_ids=[0, 1])
+    policy.reset(view, seed=0)
+    features = policy.features(view)
+    assert features.shape[-1] == len(names)
+    plain = dict(zip(names, np.moveaxis(features, -1, 0)))
+    # After the first view some surface is known: its unexplored edge is a part of the unknown voxels each sees.
+    surface, unknown = policy._surface.gains(policy.candidates), policy._unknown.gains(policy.candidates)
+    assert surface.max() > 0 and (surface <= unknown).all() and (surface < unknown).any()
+    np.testing.assert_allclose(plain["surface_share"], surface / surface.max(axis=1, keepdims=True), rtol=1e-6)
+    # The file states the features it was trained on; one of the plain twelve loads as before.
+    path = save_scorer(tmp_path / "surface.safetensors", policy.network, settings)
+    loaded, _ = load_policy(path)
+    assert loaded.features_used == names
+    np.testing.assert_allclose(loaded.scores(features), policy.scores(features), rtol=1e-6)
+
+
 def _fly(env, policy, views: int) -> np.ndarray:
     from nbvtai.policies.base import PolicyEnv
 

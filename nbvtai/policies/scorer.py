@@ -65,6 +65,16 @@ FEATURES: tuple[str, ...] = (
     "map_unknown",  # share of the map's voxels still unknown
 )
 """Per-candidate features, in the order of the network's input (the context repeats them, averaged)."""
+SURFACE_FEATURES: tuple[str, ...] = (
+    "surface_share",  # unknown voxels next to an occupied one in view / the best candidate's
+    "log_surface",  # log(1 + those voxels) / log(1 + map voxels)
+)
+"""Features added after :data:`FEATURES` with ``ScorerConfig.surface_features``."""
+
+
+def feature_names(settings: ScorerConfig) -> tuple[str, ...]:
+    """The features of a scorer of ``settings``, in the order of its network's input."""
+    return FEATURES + (SURFACE_FEATURES if settings.surface_features else ())
 
 OFF_CENTRE_DISTANCES = (0.6, 0.8)
 """Distances of the off-centre candidates from their look-at point, as fractions of the hemisphere radius."""
@@ -153,12 +163,17 @@ class ScorerPolicy(GreedyCandidatePlanner):
         self.settings = settings or ScorerConfig()
         super().__init__(self.settings.elevations, self.settings.azimuths, top_azimuths=self.settings.top_azimuths,
                          move_cost_per_m=self.settings.move_cost_per_m)  # fmt: skip
-        self.network = network if network is not None else ViewScorer(hidden=self.settings.hidden)
+        self.features_used = feature_names(self.settings)
+        """The names of :meth:`features`' columns (:func:`feature_names`)."""
+        if network is None:
+            network = ViewScorer(len(self.features_used), hidden=self.settings.hidden)
+        self.network = network
         self.network.eval()
         self.name = name
         self._map: OccupancyGrid | None = None
         self._unknown: InformationGain | None = None
         self._frontier: InformationGain | None = None
+        self._surface: InformationGain | None = None
 
     # ------------------------------------------------------------------ episode bookkeeping
 
@@ -192,6 +207,9 @@ class ScorerPolicy(GreedyCandidatePlanner):
             self._map = grid
             self._unknown = InformationGain(grid, c, size, size, fov, unknown_depth=0)
             self._frontier = InformationGain(grid, c, size, size, fov, unknown_depth=1)
+            self._surface = None
+            if self.settings.surface_features:
+                self._surface = InformationGain(grid, c, size, size, fov, unknown_depth=0, next_to_occupied=True)
 
     def observe(self, env: PolicyEnv) -> None:
         """Integrate the env's newest views into the scorer's map, once per step (a second call is a no-op)."""
@@ -207,7 +225,7 @@ class ScorerPolicy(GreedyCandidatePlanner):
     # ------------------------------------------------------------------ features and scores
 
     def features(self, env: PolicyEnv) -> np.ndarray:
-        """(N, C, F) float32 features of every candidate (:data:`FEATURES`), from the map and the poses flown."""
+        """(N, C, F) float32 features of every candidate (:attr:`features_used`), from the map and the poses flown."""
         self.observe(env)
         cand = self.candidates.astype(np.float64)
         n, c = cand.shape[:2]
@@ -242,6 +260,9 @@ class ScorerPolicy(GreedyCandidatePlanner):
             np.broadcast_to(progress[:, None], (n, c)),
             np.broadcast_to(unknown_share[:, None], (n, c)),
         ]
+        if self._surface is not None:
+            surface = self._surface.gains(self.candidates).astype(np.float64)
+            columns += [surface / np.maximum(surface.max(axis=1, keepdims=True), 1.0), np.log1p(surface) / log_scale]
         return np.stack(columns, axis=-1).astype(np.float32)
 
     def allowed(self, env: PolicyEnv, drone: int = 0) -> np.ndarray:
@@ -296,7 +317,7 @@ def save_scorer(path: str | Path, network: ViewScorer, settings: ScorerConfig, f
     header = {
         "format": SCORER_FORMAT,
         "scorer": json.dumps(to_dict(settings)),
-        "features": json.dumps(list(FEATURES)),
+        "features": json.dumps(list(feature_names(settings))),
         "facts": json.dumps(facts or {}),
     }
     path = Path(path)
@@ -311,9 +332,10 @@ def load_scorer(path: str | Path, header: dict[str, str], tensors: dict[str, tor
         features = json.loads(header["features"])
     except KeyError as error:
         raise ValueError(f"{path}: the header has no {error.args[0]!r} entry") from None
-    if tuple(features) != FEATURES:
-        raise ValueError(f"{path}: the scorer was trained on features {features}, this version computes {FEATURES}")
-    network = ViewScorer(hidden=settings.hidden)
+    names = feature_names(settings)
+    if tuple(features) != names:
+        raise ValueError(f"{path}: the scorer was trained on features {features}, this version computes {names}")
+    network = ViewScorer(len(names), hidden=settings.hidden)
     stored = {name.removeprefix("scorer/"): t.float() for name, t in tensors.items() if name.startswith("scorer/")}
     expected = network.state_dict()
     if set(stored) != set(expected) or any(stored[k].shape != expected[k].shape for k in expected):

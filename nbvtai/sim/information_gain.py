@@ -14,7 +14,9 @@ A voxel counts once per candidate however many rays reach it ("distinct unknown 
 (:func:`nbvtai.sim.voxel_funcs.set_bit_once`), and only the thread that flips a bit adds 1 to the
 candidate's integer count. The counts therefore do not depend on thread order. ``unknown_depth``
 limits how many unknown voxels a ray counts before it stops (0: all of them; 1: only the frontier
-voxel, the first unknown one along the ray).
+voxel, the first unknown one along the ray). With ``next_to_occupied`` a ray counts only the unknown voxels
+that have an occupied voxel among their six face neighbours: where a known surface runs into the unknown
+(the edge of a wall seen so far, the far side of a roof), which is where most of the surface still to see lies.
 
 All envs x candidates x rays run in one kernel launch (its first loop clears the bitsets).
 """
@@ -54,8 +56,10 @@ class InformationGain:
         fan_width, fan_height: rays per candidate across and down the field of view (a pinhole "image"
             of this resolution, with the conventions of docs/design.md).
         fov_deg: horizontal field of view of the fan in degrees.
-        unknown_depth: unknown voxels a ray counts before it stops (0: every unknown voxel up to the
+        unknown_depth: unknown voxels a ray passes before it stops (0: every unknown voxel up to the
             first occupied one or the grid's boundary; 1: only the first unknown voxel).
+        next_to_occupied: count only the unknown voxels with an occupied face neighbour (the ray still passes
+            the others).
     """
 
     def __init__(
@@ -66,6 +70,7 @@ class InformationGain:
         fan_height: int = 24,
         fov_deg: float = 90.0,
         unknown_depth: int = 0,
+        next_to_occupied: bool = False,
     ) -> None:
         backend.ensure_initialized()
         if int(max_candidates) < 1:
@@ -81,6 +86,7 @@ class InformationGain:
         self.fov_deg = float(fov_deg)
         self.focal_px = focal_length_px(self.fan_width, self.fov_deg)
         self.unknown_depth = int(unknown_depth)
+        self.next_to_occupied = bool(next_to_occupied)
         self.grid_shape = tuple(grid.shape)
         voxels = self.grid_shape[0] * self.grid_shape[1] * self.grid_shape[2]
         self._words = -(-voxels // 32)
@@ -89,7 +95,8 @@ class InformationGain:
         fields.finalize()
 
     def gains(self, poses: Any) -> np.ndarray:
-        """(N, C) int64 distinct unknown voxels each candidate pose would see in its env's grid.
+        """(N, C) int64 distinct unknown voxels (with ``next_to_occupied``, those next to an occupied voxel) each
+        candidate pose would see in its env's grid.
 
         Args:
             poses: (N, C, 5) candidate poses (x, y, z in metres, pitch and yaw in radians), C <= max_candidates.
@@ -110,6 +117,7 @@ class InformationGain:
             self.grid.occupied_threshold,
             self.grid.free_threshold,
             counts,
+            self.next_to_occupied,
         )
         return counts.astype(np.int64)
 
@@ -123,12 +131,13 @@ class InformationGain:
         occupied: ti.f32,
         free: ti.f32,
         counts: ti.types.ndarray(dtype=ti.i32, ndim=2),
+        next_to_occupied: ti.template(),
     ):
         num_envs, num_candidates = cameras.shape[0], cameras.shape[1]
         for w in range(num_envs * num_candidates * self._words):
             self._seen[w] = 0
         height, width = self.fan_height, self.fan_width
-        ny, nz = ti.static(self.grid_shape[1], self.grid_shape[2])
+        nx, ny, nz = ti.static(self.grid_shape[0], self.grid_shape[1], self.grid_shape[2])
         log_odds = ti.static(self.grid.log_odds_field)
         # One launch over all envs x candidates x rays: the outermost loop is the parallel one.
         for e, c, i, j in ti.ndrange(num_envs, num_candidates, height, width):
@@ -144,8 +153,18 @@ class InformationGain:
                     if state == VOXEL_OCCUPIED:
                         break
                     if state == VOXEL_UNKNOWN:
-                        if set_bit_once(self._seen, base, (v[0] * ny + v[1]) * nz + v[2]) != 0:
-                            ti.atomic_add(counts[e, c], 1)
+                        counted = True
+                        if ti.static(next_to_occupied):
+                            counted = False
+                            for axis, sign in ti.static([(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)]):
+                                w = v
+                                w[axis] += sign
+                                if w[axis] >= 0 and w[axis] < ti.static((nx, ny, nz)[axis]):
+                                    if voxel_state(log_odds[e, w[0], w[1], w[2]], occupied, free) == VOXEL_OCCUPIED:
+                                        counted = True
+                        if counted:
+                            if set_bit_once(self._seen, base, (v[0] * ny + v[1]) * nz + v[2]) != 0:
+                                ti.atomic_add(counts[e, c], 1)
                         unknown_seen += 1
                         if unknown_depth > 0 and unknown_seen >= unknown_depth:
                             break

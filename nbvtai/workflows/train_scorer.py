@@ -40,7 +40,7 @@ from nbvtai.files import write_atomically, write_json_atomically, write_npz_atom
 from nbvtai.policies.base import GroundTruth, PolicyEnv
 from nbvtai.policies.baselines import candidate_renderer
 from nbvtai.policies.registry import make_planner
-from nbvtai.policies.scorer import FEATURES, ScorerPolicy, ViewScorer, save_scorer
+from nbvtai.policies.scorer import ScorerPolicy, ViewScorer, feature_names, save_scorer
 from nbvtai.workflows.run_state import write_yaml
 
 ROUND_TEACHERS = ("uniform-hemisphere", "random-hemisphere", "greedy-ig")
@@ -133,7 +133,7 @@ def collect_states(config: ScorerTrainConfig, round_index: int, scorer: ScorerPo
             done += len(chunk)
             if progress is not None:
                 progress(done, total)
-    c, f, k = scorer.candidates.shape[1], len(FEATURES), config.label_candidates
+    c, f, k = scorer.candidates.shape[1], len(scorer.features_used), config.label_candidates
     return {
         "features": np.stack(features) if features else np.zeros((0, c, f), np.float32),
         "candidates": np.stack(candidates) if candidates else np.zeros((0, k), np.int16),
@@ -251,7 +251,7 @@ def train_scorer(config: ScorerTrainConfig, out: str | Path, resume: bool = Fals
         raise ValueError(f"{out}: not empty and holds no scorer run ({LOG})")
     write_yaml(out / "config.yaml", settings)
     torch.manual_seed(config.seed)
-    scorer = ScorerPolicy(config.scorer, ViewScorer(hidden=config.scorer.hidden))
+    scorer = ScorerPolicy(config.scorer, ViewScorer(len(feature_names(config.scorer)), hidden=config.scorer.hidden))
     states: dict[str, list[np.ndarray]] = {"features": [], "candidates": [], "gains": [], "allowed": []}
     for entry in log["rounds"]:
         with np.load(out / f"round_{entry['round']}.npz", allow_pickle=False) as saved:
@@ -275,7 +275,7 @@ def train_scorer(config: ScorerTrainConfig, out: str | Path, resume: bool = Fals
             states[key].append(collected[key])
         joined = {key: np.concatenate(value) for key, value in states.items()}
         # The network goes on from the round before's (a copy: that round's file keeps its weights).
-        network = ViewScorer(hidden=config.scorer.hidden)
+        network = ViewScorer(len(feature_names(config.scorer)), hidden=config.scorer.hidden)
         if round_index > 0:
             network.load_state_dict(scorer.network.state_dict())
         losses = fit_scorer(network, joined, config, seed=config.seed + round_index,
