@@ -353,7 +353,7 @@ def test_config_training_presets_are_the_settings_the_shipped_policies_trained_w
 
 
 def test_config_the_scorer_preset_is_the_settings_the_shipped_scorer_trained_with():
-    preset = to_dict(load_config(CONFIGS / "train_scorer_houses_objects_cpu.yaml", ScorerTrainConfig))
+    preset = to_dict(load_config(CONFIGS / "train_scorer_surface_cpu.yaml", ScorerTrainConfig))
     trained = to_dict(load_config(PRETRAINED / "training_view_scorer" / "config.yaml", ScorerTrainConfig))
     assert preset == trained
 

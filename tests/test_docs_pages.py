@@ -161,3 +161,16 @@ def test_the_committed_pages_and_readme_are_what_the_records_give():
     templates = sorted(p.name for p in (ROOT / "results" / "pages").glob("*.md"))
     index = (ROOT / "docs" / "studies" / "index.md").read_text()
     assert templates and all(f"]({name})" in index for name in templates)  # every study page is listed
+
+
+def test_the_best_policy_leaves_out_the_planners_that_read_the_ground_truth(tmp_path):
+    from nbvtai.reporting.reports import read_report, write_report
+
+    folder = tmp_path / "reports"
+    for name in ("uniform-hemisphere", "greedy-ig", "random"):
+        report = read_report(ROOT / REPORTS / f"{name}.json")
+        if name == "greedy-ig":  # the best AUC of the three, now under a privileged planner's name
+            report["policy"] = "oracle-beam"
+        write_report(report, folder / f"{name}.json")
+    assert render_template('{{ best_policy("' + REPORTS + '*.json") }}', Records(ROOT), "test") == "greedy-ig"
+    assert render_template('{{ best_policy("reports/*.json") }}', Records(tmp_path), "test") == "uniform-hemisphere"

@@ -13,7 +13,7 @@ PRETRAINED = Path(__file__).parent.parent / "nbvtai" / "policies" / "pretrained"
 
 # The orbit policy (configs/train_cpu.yaml), the box policy (configs/train_box_cpu.yaml, the paper's
 # teleport rule, which its evaluation config names), Scan-RL (configs/train_scan_rl_cpu.yaml) and the learned
-# view scorer (configs/train_scorer_houses_objects_cpu.yaml).
+# view scorer (configs/train_scorer_surface_cpu.yaml).
 @pytest.mark.parametrize("name, rule", [("gennbv_cpu", "path"), ("gennbv_box_cpu", "pose"), ("scan_rl_cpu", "path"),
                                         ("view_scorer_cpu", "path")])  # fmt: skip
 def test_shipped_policy_evaluates_with_its_training_config(nbv_dataset, tmp_path, name, rule):

@@ -363,6 +363,18 @@ def page_functions(records: Records) -> dict[str, Callable[..., Any]]:
                 return 100.0 * float(row[metric][split])
         raise ValueError(f"{path}: no variant {variant!r}")
 
+    def best_policy(*patterns: str) -> str:
+        """The policy with the largest mean AUC among the reports the glob ``patterns`` match that does not read
+        the ground truth (a planner registered as privileged is left out)."""
+        from nbvtai.policies.registry import policy_entry, policy_names
+
+        privileged = {name for name in policy_names("planner") if policy_entry(name).privileged}
+        reports = [records.report(path) for path in records.expand(patterns)]
+        rivals = [r for r in reports if r["policy"] not in privileged]
+        if not rivals:
+            raise ValueError(f"{', '.join(patterns)}: no report of a policy that does not read the ground truth")
+        return max(rivals, key=lambda r: report_mean(r, "auc"))["policy"]
+
     def report_count(*patterns: str) -> int:
         """The number of reports the glob ``patterns`` match."""
         return len(records.expand(patterns))
@@ -401,6 +413,7 @@ def page_functions(records: Records) -> dict[str, Callable[..., Any]]:
         "experiment_mean": experiment_mean,
         "record": record,
         "report_count": report_count,
+        "best_policy": best_policy,
         "hardest_for": hardest_for,
         "hardest_category": of_report(hardest_category),
         "report": records.report,

@@ -11,13 +11,14 @@ scorer:
   fan_size: 32
   hidden: 64
   move_cost_per_m: 0.0
+  surface_features: true
 train_sources:
 - data/default:train
 eval_dataset: data/default
 eval_split: val
 eval_views: 30
 num_envs: 16
-rounds: 4
+rounds: 2
 scenes_per_round: 96
 label_image_size: 64
 label_candidates: 48
@@ -114,4 +115,7 @@ env:
     sdf_cell_m: 0.25
   drones:
     min_separation_m: 2.0
+  scene:
+    offset_m: 0.0
+    yaw_deg: 0.0
   task: nbv
