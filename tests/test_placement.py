@@ -69,19 +69,49 @@ def test_draws_stay_in_their_bounds_and_zero_bounds_draw_nothing():
         resolve_config(None, yaw_deg=200.0)
 
 
-def _env(dataset, start_deg, **kwargs):
+def _env(dataset, start_deg, num_envs=1, **kwargs):
     config = merge(resolve_config(None, **SMALL), {"episode": {"start_pose": list(start_deg)}})
-    return BatchedNBVEnv(dataset, "train", num_envs=1, seed=0, config=config, **kwargs)
+    return BatchedNBVEnv(dataset, "train", num_envs=num_envs, seed=0, config=config, **kwargs)
 
 
-def test_a_placed_building_gives_what_the_unmoved_one_gives_from_the_scene_pose(nbv_dataset):
-    placed = _env(nbv_dataset, START_DEG)
-    placed.reset(scene_ids=[0], placements=[PLACEMENT])
-    world = placed.poses.astype(np.float64)
-    scene = poses_to_scene(world, PLACEMENT)[0, 0].astype(np.float64)
-    unmoved = _env(nbv_dataset, (*scene[:3], math.degrees(scene[3]), math.degrees(scene[4])))
+def _start_of(scene_deg, placement):
+    """The world start pose (degrees) whose pose in the frame of a building placed at ``placement`` is
+    ``scene_deg``."""
+    x, y, z, pitch, yaw = scene_deg
+    wx, wy, _ = points_to_world(np.array([x, y, z]), placement)
+    return (float(wx), float(wy), z, pitch, yaw + math.degrees(placement[2]))
+
+
+SHIFT = np.array([2.5, -1.5, 0.0])
+"""A placement that moves the building without turning it."""
+
+
+@pytest.fixture(scope="module")
+def unmoved(nbv_dataset):
+    """The dataset's placement, first view from START_DEG."""
+    return _env(nbv_dataset, START_DEG)
+
+
+@pytest.fixture(scope="module")
+def placed(nbv_dataset):
+    """Two envs whose first view is START_DEG in the frame of a building placed at PLACEMENT; placements are
+    drawn within 2 m and any yaw where a reset names none."""
+    return _env(nbv_dataset, _start_of(START_DEG, PLACEMENT), num_envs=2, offset_m=2.0, yaw_deg=180.0)
+
+
+@pytest.fixture(scope="module")
+def shifted(nbv_dataset):
+    """First view from START_DEG in the frame of a building moved by SHIFT."""
+    return _env(nbv_dataset, _start_of(START_DEG, SHIFT))
+
+
+def test_a_placed_building_gives_what_the_unmoved_one_gives_from_the_scene_pose(placed, unmoved):
+    placed.reset(scene_ids=[0, 0], placements=[PLACEMENT, PLACEMENT])
     unmoved.reset(scene_ids=[0])
-    a, b = placed.last_frame, unmoved.last_frame
+    world = placed.poses[:1].astype(np.float64)
+    np.testing.assert_allclose(poses_to_scene(world, PLACEMENT)[0, 0, :3], START_DEG[:3], atol=1e-4)
+    a = {key: value[:1] for key, value in placed.last_frame.items() if isinstance(value, np.ndarray)}
+    b = unmoved.last_frame
     assert (b["hit_kind"] == 2).mean() > 0.05  # the view sees the building
     # The same picture, but for pixels on an edge that the poses' rounding moves across.
     assert (a["hit_kind"] == b["hit_kind"]).mean() > 0.995
@@ -101,52 +131,44 @@ def test_a_placed_building_gives_what_the_unmoved_one_gives_from_the_scene_pose(
     assert np.all(inside >= lo - step) and np.all(inside <= hi + step)
 
 
-def test_an_offset_alone_shifts_the_grid_and_nothing_else(nbv_dataset):
-    shift = np.array([2.5, -1.5, 0.0])
-    placed = _env(nbv_dataset, START_DEG)
-    placed.reset(scene_ids=[0], placements=[shift])
-    x, y, *rest = START_DEG
-    unmoved = _env(nbv_dataset, (x - shift[0], y - shift[1], *rest))
+def test_an_offset_alone_shifts_the_grid_and_nothing_else(shifted, unmoved):
+    shifted.reset(scene_ids=[0], placements=[SHIFT])
     unmoved.reset(scene_ids=[0])
-    assert np.allclose(placed.occupancy.bounds[0] - unmoved.occupancy.bounds[0], [shift, shift])
-    same = (placed.occupancy.states()[0] == unmoved.occupancy.states()[0]).mean()
+    assert np.allclose(shifted.occupancy.bounds[0] - unmoved.occupancy.bounds[0], [SHIFT, SHIFT])
+    same = (shifted.occupancy.states()[0] == unmoved.occupancy.states()[0]).mean()
     assert same > 0.999
 
 
-def test_collisions_follow_the_moved_building(nbv_dataset):
-    placed = _env(nbv_dataset, START_DEG)
-    unmoved = _env(nbv_dataset, START_DEG)
+def test_collisions_follow_the_moved_building(shifted, unmoved):
     far = np.array([6.0, 5.0, 0.0])
-    placed.reset(scene_ids=[0], placements=[far])
+    shifted.reset(scene_ids=[0], placements=[far])
     unmoved.reset(scene_ids=[0])
-    lo, hi = unmoved.scene_bounds[0]
-    middle = np.array([(far[0] + 0.0), far[1] + 0.0, 0.5 * hi[2]])  # the moved building's middle
-    start = placed.poses[..., :3].copy()
-    end = middle[None, None].astype(np.float32)
-    assert placed.move_collides(start, end)[0].all()
-    assert not unmoved.move_collides(start, end)[0].any()  # nothing stands there in the dataset's placement
-    # The dataset's own middle is clear once the building has moved away (the straight flight misses it too).
+    hi = unmoved.scene_bounds[0, 1]
+    middle = np.array([[[far[0], far[1], 0.5 * hi[2]]]], np.float32)  # the moved building's middle
+    start = np.array([[[-11.0, -11.0, 11.0]]], np.float32)
+    assert shifted.move_collides(start, middle)[0].all()
+    assert not unmoved.move_collides(start, middle)[0].any()  # nothing stands there in the dataset's placement
+    # The dataset's own middle is clear once the building has moved away.
     origin = np.array([[[0.0, 0.0, 0.5 * hi[2]]]], np.float32)
     assert unmoved.move_collides(start, origin)[0].all()
-    assert not placed._pose_collides(origin).any()
+    assert not shifted.move_collides(start, origin)[0].any()
 
 
-def test_placements_are_drawn_per_reset_and_kept_in_the_state(nbv_dataset):
-    env = BatchedNBVEnv(nbv_dataset, "train", num_envs=3, seed=0, offset_m=2.0, yaw_deg=180.0, **SMALL)
-    env.reset(seed=4)
-    drawn = env.placements.copy()
-    assert np.abs(drawn[:, :2]).max() <= 2.0 and len(np.unique(drawn[:, 2])) == 3
-    state = env.get_state()
-    env.reset(seed=5)
-    assert not np.array_equal(env.placements, drawn)
-    env.set_state(state)
-    assert np.array_equal(env.placements, drawn)
+def test_placements_are_drawn_per_reset_and_kept_in_the_state(placed):
+    placed.reset(seed=4)
+    drawn = placed.placements.copy()
+    assert np.abs(drawn[:, :2]).max() <= 2.0 and len(np.unique(drawn[:, 2])) == 2
+    state = placed.get_state()
+    placed.reset(seed=5)
+    assert not np.array_equal(placed.placements, drawn)
+    placed.set_state(state)
+    assert np.array_equal(placed.placements, drawn)
     # A state saved before placements existed reads as the dataset's placement.
     del state["placements"]
-    env.set_state(state)
-    assert not env.placements.any()
-    with pytest.raises(ValueError, match="placements must be 3"):
-        env.reset(placements=np.zeros((2, 3)))
+    placed.set_state(state)
+    assert not placed.placements.any()
+    with pytest.raises(ValueError, match="placements must be 2"):
+        placed.reset(placements=np.zeros((3, 3)))
 
 
 def test_an_evaluation_records_each_placement_and_its_replay_flies_it(nbv_dataset, tmp_path):
