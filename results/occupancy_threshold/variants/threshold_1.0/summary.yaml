@@ -1,0 +1,24 @@
+steps: 100352
+steps_this_run: 100352
+wall_time_s: 1920.4777641296387
+steps_per_second: 52.253664100859595
+eval_split: val
+final_eval:
+  step: 100352
+  auc: 0.8793908281571664
+  final_coverage: 0.9558535379655616
+  time_s: 1987.921860218048
+best_auc: 0.8793908281571664
+provenance:
+  commit: db49cc0be3edb8ef24f07e684404b1d4087364e3
+  dirty: false
+  command: nbv experiment configs/experiments/occupancy_threshold.yaml --out /work/main/runs/occupancy_threshold
+    --budget 100000
+  versions:
+    python: 3.11.7
+    nbvtai: 0.1.0
+    taichi: 1.7.4
+    torch: 2.13.0+cpu
+    numpy: 2.4.6
+    stable_baselines3: 2.9.2
+    open3d: 0.20.0
