@@ -320,13 +320,14 @@ class BatchedNBVEnv:
     def _take_views(self, env_mask: np.ndarray) -> np.ndarray:
         """Take the views of the ``env_mask`` envs (render, coverage, grids, image stacks); return the (N,) gain."""
         clock = time.perf_counter()
-        frame = self._render(env_mask)
+        local = self.scene_poses(self.poses)  # what the renderer and the coverage tracker are given
+        frame = self._render(env_mask, local)
         clock = self._tick("render", clock)
-        view_voxels = self._view_voxels(frame) if self.num_drones > 1 else None
+        view_voxels = self._view_voxels(frame, local) if self.num_drones > 1 else None
         # One pass over the depth pixels for both coverage and the occupancy grids.
         gain = self.coverage.update(
             frame,
-            self.scene_poses(self.poses),
+            local,
             self.scene_ids,
             env_mask=env_mask,
             occupancy=self.occupancy,
@@ -347,24 +348,25 @@ class BatchedNBVEnv:
         self._tick("observation", clock)
         return gain
 
-    def _view_voxels(self, frame: dict[str, Any]) -> np.ndarray:
+    def _view_voxels(self, frame: dict[str, Any], local: np.ndarray) -> np.ndarray:
         """(N, A) GT voxels each env will have observed after each drone's view of ``frame``, the views counted
         in drone order: the observed voxels before plus the union of the sets drones 0..a newly see
-        (``CoverageTracker.candidate_voxels``, the tracker's own cells), taken before the views are counted."""
+        (``CoverageTracker.candidate_voxels``, the tracker's own cells), taken before the views are counted;
+        ``local`` are the frame's poses in the scene frames (:meth:`scene_poses`)."""
         unassigned = np.flatnonzero(self.coverage.scene_ids < 0)
         if unassigned.size:  # as coverage.update would assign them, before the candidate kernel needs it
             self.coverage.reset(unassigned, self.scene_ids[unassigned])
-        sets = self.coverage.candidate_voxels(frame, self.scene_poses(self.poses))  # (N, A, W) each view's new voxels
+        sets = self.coverage.candidate_voxels(frame, local)  # (N, A, W) new voxels of each view alone
         union = np.bitwise_count(np.bitwise_or.accumulate(sets, axis=1)).sum(axis=-1, dtype=np.int64)
         return self.coverage.observed_voxels()[:, None] + union
 
-    def _render(self, env_mask: np.ndarray) -> dict[str, Any]:
+    def _render(self, env_mask: np.ndarray, local: np.ndarray) -> dict[str, Any]:
         """The frame of every env's current poses, rendering only the ``env_mask`` envs where that suffices.
 
         The frame is kept as ``_last_frame``, with the scenes it shows; its ``poses`` are the world poses (the
-        renderer is given them in the scene frames, :meth:`scene_poses`). A partial reset takes views in a few
-        envs only; the others' latest frame was rendered from their current poses, scenes and placements
-        (checked here), so it is reused instead of rendered again.
+        renderer is given ``local``, the same poses in the scene frames, :meth:`scene_poses`). A partial reset
+        takes views in a few envs only; the others' latest frame was rendered from their current poses, scenes
+        and placements (checked here), so it is reused instead of rendered again.
         """
         last = self._last_frame
         idx = np.flatnonzero(env_mask)
@@ -376,10 +378,9 @@ class BatchedNBVEnv:
             or not np.array_equal(self._last_scene_ids[others], self.scene_ids[others])
             or not np.array_equal(self._last_placements[others], self.placements[others])
         ):
-            frame = self.renderer.render(self.scene_poses(self.poses), self.scene_ids)
+            frame = self.renderer.render(local, self.scene_ids)
         else:
-            local = poses_to_scene(self.poses[idx], self.placements[idx, None])
-            part = self.renderer.render(local, self.scene_ids[idx])
+            part = self.renderer.render(local[idx], self.scene_ids[idx])
             frame = dict(part)
             for key, value in part.items():
                 if isinstance(value, np.ndarray):
@@ -624,8 +625,10 @@ class BatchedNBVEnv:
             raise ValueError("env state belongs to an env over other scenes (dataset or split differ)")
         for name in self._state_arrays:
             current = getattr(self, name)
-            # States saved before placements existed placed every building as the dataset does.
-            value = np.asarray(state[name]) if name in state or name != "placements" else np.zeros_like(current)
+            if name == "placements" and name not in state:
+                value = np.zeros_like(current)  # saved before placements existed: the dataset's own placement
+            else:
+                value = np.asarray(state[name])
             if value.shape != current.shape:
                 raise ValueError(f"env state: {name} has shape {value.shape}, this env's is {current.shape}")
             setattr(self, name, value.astype(current.dtype, copy=True))

@@ -76,6 +76,7 @@ def feature_names(settings: ScorerConfig) -> tuple[str, ...]:
     """The features of a scorer of ``settings``, in the order of its network's input."""
     return FEATURES + (SURFACE_FEATURES if settings.surface_features else ())
 
+
 OFF_CENTRE_DISTANCES = (0.6, 0.8)
 """Distances of the off-centre candidates from their look-at point, as fractions of the hemisphere radius."""
 OFF_CENTRE_ELEVATIONS_DEG = (15.0, 40.0)
@@ -232,8 +233,11 @@ class ScorerPolicy(GreedyCandidatePlanner):
         radius = self.radius[:, None]
         unknown = self._unknown.gains(self.candidates).astype(np.float64)
         frontier = self._frontier.gains(self.candidates).astype(np.float64)
-        voxels = float(np.prod(self.settings.map_shape))
-        log_scale = math.log1p(voxels)
+        log_scale = math.log1p(float(np.prod(self.settings.map_shape)))
+
+        def relative(counts: np.ndarray) -> np.ndarray:  # a share of the state's best candidate's count
+            return counts / np.maximum(counts.max(axis=1, keepdims=True), 1.0)
+
         position = cand[..., :3]
         # The optical axis of each pose (x forward, pitch down positive: docs/design.md's pose convention).
         axis = _optical_axes(cand)
@@ -247,8 +251,8 @@ class ScorerPolicy(GreedyCandidatePlanner):
         unknown_share = (states == 0).reshape(n, -1).mean(axis=1)
         progress = np.asarray(env.step_count, np.float64) / float(env.max_steps)
         columns = [
-            unknown / np.maximum(unknown.max(axis=1, keepdims=True), 1.0),
-            frontier / np.maximum(frontier.max(axis=1, keepdims=True), 1.0),
+            relative(unknown),
+            relative(frontier),
             np.log1p(unknown) / log_scale,
             np.log1p(frontier) / log_scale,
             position[..., 2] / radius,
@@ -262,7 +266,7 @@ class ScorerPolicy(GreedyCandidatePlanner):
         ]
         if self._surface is not None:
             surface = self._surface.gains(self.candidates).astype(np.float64)
-            columns += [surface / np.maximum(surface.max(axis=1, keepdims=True), 1.0), np.log1p(surface) / log_scale]
+            columns += [relative(surface), np.log1p(surface) / log_scale]
         return np.stack(columns, axis=-1).astype(np.float32)
 
     def allowed(self, env: PolicyEnv, drone: int = 0) -> np.ndarray:

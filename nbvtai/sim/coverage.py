@@ -33,7 +33,16 @@ from nbvtai.config import CoverageConfig
 from nbvtai.geometry.cells import DEFAULT_COVERAGE_ORIGIN_M, POINT_DEDUP_M, PointAccumulator, voxel_cells
 from nbvtai.sim.camera import pixel_direction
 from nbvtai.sim.fields import FieldGroup
-from nbvtai.sim.frame import HIT_BUILDING, check_env_idx, check_frame, env_mask_array, pixel_ray, view_camera
+from nbvtai.sim.frame import (
+    HIT_BUILDING,
+    camera_frames,
+    check_env_idx,
+    check_frame,
+    check_frame_poses,
+    env_mask_array,
+    pixel_ray,
+    view_camera,
+)
 from nbvtai.sim.voxel_funcs import bit_is_set, set_bit_once
 
 _MAX_KEY = 2**31 - 1
@@ -263,8 +272,8 @@ class CoverageTracker:
         before = self._counts.copy()
         mask = env_mask_array(env_mask, num_envs)
         grid_cameras = checked.cameras
-        if occupancy_poses is not None:
-            grid_cameras = check_frame(frame, occupancy_poses, self.num_envs).cameras
+        if occupancy_poses is not None:  # the frame is checked already: only the second set of poses is new
+            grid_cameras = camera_frames(check_frame_poses(occupancy_poses, checked.depth.shape))
         grid_args = (False, None, 0, 0, 0.0)
         if occupancy is not None:
             grid_args = (True, occupancy, int(occupancy.integrate_ground), int(occupancy.carve_misses))

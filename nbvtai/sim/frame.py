@@ -79,19 +79,26 @@ def check_frame(frame: Any, poses: Any, num_envs: int | None) -> CheckedFrame:
         )
     if hit_kind.size and int(hit_kind.max()) > HIT_BUILDING:
         raise ValueError(f"frame['hit_kind'] holds {int(hit_kind.max())}; expected 0 sky, 1 ground, 2 building")
-    poses = np.ascontiguousarray(poses, dtype=np.float32)
-    if poses.shape != (*depth.shape[:2], 5):
-        raise ValueError(
-            f"poses must have shape (N, A, 5) = {(*depth.shape[:2], 5)} to match the frame, got {poses.shape}"
-        )
-    if not np.all(np.isfinite(poses)):
-        raise ValueError("poses contain NaN or infinity")
+    poses = check_frame_poses(poses, depth.shape)
     try:
         fov_deg = float(frame["fov_deg"])
         focal_px = focal_length_px(depth.shape[3], fov_deg)
     except (TypeError, ValueError) as error:
         raise ValueError(f"frame['fov_deg'] is not a usable field of view: {error}") from None
     return CheckedFrame(depth, hit_kind, poses, fov_deg, focal_px, camera_frames(poses))
+
+
+def check_frame_poses(poses: Any, depth_shape: tuple[int, ...]) -> np.ndarray:
+    """(N, A, 5) float32 poses of a frame whose depth is ``depth_shape`` (N, A, H, W); a one-line ``ValueError``
+    for another shape or a NaN or infinite value."""
+    poses = np.ascontiguousarray(poses, dtype=np.float32)
+    if poses.shape != (*depth_shape[:2], 5):
+        raise ValueError(
+            f"poses must have shape (N, A, 5) = {(*depth_shape[:2], 5)} to match the frame, got {poses.shape}"
+        )
+    if not np.all(np.isfinite(poses)):
+        raise ValueError("poses contain NaN or infinity")
+    return poses
 
 
 def camera_frames(poses: np.ndarray) -> np.ndarray:

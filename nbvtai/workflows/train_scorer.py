@@ -40,7 +40,7 @@ from nbvtai.files import write_atomically, write_json_atomically, write_npz_atom
 from nbvtai.policies.base import GroundTruth, PolicyEnv
 from nbvtai.policies.baselines import candidate_renderer
 from nbvtai.policies.registry import make_planner
-from nbvtai.policies.scorer import ScorerPolicy, ViewScorer, feature_names, save_scorer
+from nbvtai.policies.scorer import ScorerPolicy, ViewScorer, save_scorer
 from nbvtai.workflows.run_state import write_yaml
 
 ROUND_TEACHERS = ("uniform-hemisphere", "random-hemisphere", "greedy-ig")
@@ -251,7 +251,7 @@ def train_scorer(config: ScorerTrainConfig, out: str | Path, resume: bool = Fals
         raise ValueError(f"{out}: not empty and holds no scorer run ({LOG})")
     write_yaml(out / "config.yaml", settings)
     torch.manual_seed(config.seed)
-    scorer = ScorerPolicy(config.scorer, ViewScorer(len(feature_names(config.scorer)), hidden=config.scorer.hidden))
+    scorer = ScorerPolicy(config.scorer)  # a fresh network of the settings' features and width
     states: dict[str, list[np.ndarray]] = {"features": [], "candidates": [], "gains": [], "allowed": []}
     for entry in log["rounds"]:
         with np.load(out / f"round_{entry['round']}.npz", allow_pickle=False) as saved:
@@ -275,7 +275,7 @@ def train_scorer(config: ScorerTrainConfig, out: str | Path, resume: bool = Fals
             states[key].append(collected[key])
         joined = {key: np.concatenate(value) for key, value in states.items()}
         # The network goes on from the round before's (a copy: that round's file keeps its weights).
-        network = ViewScorer(len(feature_names(config.scorer)), hidden=config.scorer.hidden)
+        network = ViewScorer(len(scorer.features_used), hidden=config.scorer.hidden)
         if round_index > 0:
             network.load_state_dict(scorer.network.state_dict())
         losses = fit_scorer(network, joined, config, seed=config.seed + round_index,
