@@ -23,9 +23,15 @@ Breakdown per rollout + update (wrappers around the training loop's own objects,
 copies, forward (``evaluate_actions``), backward and the optimizer step (gradient clipping and losses in
 "rest").
 
+Several ``--config`` presets are measured in turn in one process and summed up in a last table per
+network: its parameters, the update's GFLOP and seconds per rollout, the rollout's seconds and the training
+rate. ``--experiment FILE`` measures the training configs of an experiment's variants instead, such as the
+network sizes of ``configs/experiments/cpu_network.yaml``.
+
 Run: ``PYTHONPATH=$PWD .venv/bin/python benchmarks/train_step.py [--dataset data/default] [--rollouts 3]
-[--config configs/train_cpu.yaml]`` (a couple of minutes on an idle 2-core machine at the default three
-timed rollouts). The wrappers, ``torch.Tensor.backward``'s among them, stay in place until the process ends.
+[--config configs/train_cpu.yaml ... | --experiment configs/experiments/cpu_network.yaml]`` (a couple of
+minutes per preset on an idle 2-core machine at the default three timed rollouts).
+The wrappers, ``torch.Tensor.backward``'s among them, stay in place until the process ends.
 """
 
 from __future__ import annotations
@@ -204,6 +210,7 @@ def training_rate(config, rollouts: int) -> tuple[float, dict[str, float], dict]
     compute = {
         "minibatches": timers.calls["update: forward"] / rollouts,
         "minibatch_flops": minibatch_flops(models[0].policy, config.ppo.batch_size),
+        "parameters": sum(parameter.numel() for parameter in models[0].policy.parameters()),
     }
     seconds = {name: value / rollouts for name, value in timers.seconds.items()}
     cycle = seconds["rollout"] + seconds["update"]
@@ -222,7 +229,14 @@ def training_rate(config, rollouts: int) -> tuple[float, dict[str, float], dict]
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--config", default=str(ROOT / "configs" / "train_cpu.yaml"))
+    parser.add_argument(
+        "--config", nargs="+", default=[str(ROOT / "configs" / "train_cpu.yaml")],
+        help="training presets, measured in turn in this process (a network variant against the shipped one)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--experiment", type=Path, default=None,
+        help="an experiment file: measure each of its variants' training configs instead of --config",
+    )  # fmt: skip
     parser.add_argument("--dataset", default="data/default")
     parser.add_argument("--rollouts", type=int, default=3, help="timed rollouts (after one warm-up)")
     parser.add_argument("--env-steps", type=int, default=64, help="VecEnv steps of the env-only rate")
@@ -232,28 +246,54 @@ def main() -> None:
     # when it loads.
     from nbvtai import backend  # isort: skip
 
+    from nbvtai.config import TrainConfig, load_config
+    from nbvtai.policies.precision import EXTRACTOR_PRECISIONS
+
+    if args.experiment is None:
+        presets = {Path(path).name: load_config(path, TrainConfig) for path in args.config}
+    else:
+        from nbvtai.workflows.experiment_spec import load_experiment
+
+        presets = {variant.name: variant.config for variant in load_experiment(args.experiment).variants}
+    print(f"Taichi arch: {backend.init(next(iter(presets.values())).env.arch)}; host: {backend.host_description()}")
+    rates = {dtype: matmul_rate(dtype) for dtype in EXTRACTOR_PRECISIONS}
+    summary = [measure(name, config, args, rates) for name, config in presets.items()]
+    if len(summary) > 1:
+        print("\nper network (the same rollouts of the same env):")
+        print(
+            f"{'preset':32s} {'parameters':>11s} {'GFLOP/update':>13s} {'update s':>9s} {'rollout s':>10s} "
+            f"{'env-steps/s':>12s}"
+        )
+        for row in summary:
+            print(
+                f"{row['preset']:32s} {row['parameters']:>11,d} {row['update_gflop']:>13.0f} {row['update_s']:>9.2f} "
+                f"{row['rollout_s']:>10.2f} {row['rate']:>12.1f}"
+            )
+
+
+def measure(name: str, config, args, rates: dict[str, float]) -> dict:
+    """Measure one preset and print its block; returns its row of the per-network summary."""
     import torch
 
-    from nbvtai.config import TrainConfig, load_config
-    from nbvtai.policies.precision import EXTRACTOR_PRECISIONS, native_bfloat16
+    from nbvtai.policies.precision import native_bfloat16
 
-    config = load_config(args.config, TrainConfig)
     config.dataset = args.dataset
     config.eval_every = 0
     config.eval_scenes = min(2, config.num_envs)  # train()'s final evaluation, outside the timing
     config.checkpoint_every = 10**12
-    print(f"Taichi arch: {backend.init(config.env.arch)}; host: {backend.host_description()}")
-    cam, ppo = config.env.camera, config.ppo
-    print(f"preset {Path(args.config).name}: {config.num_envs} envs x {config.num_drones} drones, "
+    cam, ppo, net = config.env.camera, config.ppo, config.policy
+    print(f"--- {name}")
+    print(f"preset {name}: {config.num_envs} envs x {config.num_drones} drones, "
           f"{cam.depth_width} x {cam.depth_height} depth, {config.env.action.kind} action, n_steps {ppo.n_steps}, "
-          f"batch {ppo.batch_size}, {ppo.n_epochs} epochs, extractor in {config.policy.extractor_precision}"
+          f"batch {ppo.batch_size}, {ppo.n_epochs} epochs, extractor in {net.extractor_precision}, network "
+          f"{net.network} (grid channels {tuple(net.grid_channels)}, gray channels {tuple(net.gray_channels)}, "
+          f"embedding {net.embed_dim})"
           )  # fmt: skip
 
     env_rate = env_only_rate(config, args.env_steps)
     train_rate, seconds, compute = training_rate(config, args.rollouts)
     # The extractor holds nearly all of the FLOPs: at its precision's rate the bound stays an upper bound.
-    precision = config.policy.extractor_precision
-    rates = {dtype: matmul_rate(dtype) for dtype in EXTRACTOR_PRECISIONS}
+    precision = net.extractor_precision
     peak = rates[precision]
     steps = ppo.n_steps * config.num_envs * config.num_drones
     cycle = steps / train_rate
@@ -280,8 +320,17 @@ def main() -> None:
         + f" (native bfloat16: {'yes' if native_bfloat16('cpu') else 'no, emulated'})"
     )
     print(f"\nper rollout + update ({cycle:.2f} s):")
-    for name in sorted(seconds, key=lambda n: (not n.startswith("rollout"), n)):
-        print(f"  {name:55s} {seconds[name]:7.2f} s  {100 * seconds[name] / cycle:5.1f} %")
+    for stage in sorted(seconds, key=lambda n: (not n.startswith("rollout"), n)):
+        print(f"  {stage:55s} {seconds[stage]:7.2f} s  {100 * seconds[stage] / cycle:5.1f} %")
+    update_s = sum(value for name, value in seconds.items() if name.startswith("update"))
+    return {
+        "preset": name,
+        "parameters": compute["parameters"],
+        "update_gflop": update_flops / 1e9,
+        "update_s": update_s,
+        "rollout_s": cycle - update_s,
+        "rate": train_rate,
+    }
 
 
 if __name__ == "__main__":

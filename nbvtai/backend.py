@@ -1,4 +1,5 @@
-"""The one place where Taichi is initialised (and where torch's OpenMP threads are told to sleep when idle).
+"""The one place where Taichi is initialised (and where torch's OpenMP threads are told to sleep when idle, and
+glibc to keep the memory of large tensors for reuse).
 
 ``ti.init`` may run only once per process: a second call destroys every Taichi field that exists,
 so every scene bank, grid and buffer would silently become garbage. :func:`init` therefore
@@ -9,6 +10,7 @@ Every class that owns Taichi fields calls :func:`ensure_initialized` in its cons
 
 from __future__ import annotations
 
+import ctypes
 import os
 import sys
 
@@ -18,6 +20,37 @@ import sys
 # sleeping threads. libgomp reads the policy once, when torch loads it, so it is set here, before any
 # module of nbvtai imports torch; a value the user exported wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+MMAP_THRESHOLD_BYTES = 256 * 2**20
+"""Allocations up to this size come from glibc's heap and are reused (its default: over 128 KiB, mapped afresh)."""
+TRIM_THRESHOLD_BYTES = 2**30
+"""Free memory at the heap's top that glibc keeps for reuse before it returns it to the system."""
+
+
+def _keep_freed_memory_for_reuse() -> None:
+    """Let glibc reuse the memory of torch's large tensors instead of mapping it afresh for each.
+
+    Every PPO minibatch allocates tensors of tens of MB (a batch of 256 occupancy-grid observations is 33 MB)
+    and frees them again. With glibc's defaults each such block is a fresh mapping (or heap the next trim
+    returns to the system), so every allocation page-faults all its pages in again: the extractor's forward
+    and backward pass took about a third longer on a 2-core CPU than with the memory kept
+    (results/benchmarks/cpu-2core.txt). The arithmetic is unchanged. Only on glibc (Linux); a threshold the
+    user set in glibc's own variables (MALLOC_MMAP_THRESHOLD_, MALLOC_TRIM_THRESHOLD_) wins.
+    """
+    if not sys.platform.startswith("linux") or any(
+        name in os.environ for name in ("MALLOC_MMAP_THRESHOLD_", "MALLOC_TRIM_THRESHOLD_")
+    ):
+        return
+    try:
+        mallopt = ctypes.CDLL(None).mallopt  # the process's C library
+    except (OSError, AttributeError):  # not glibc (musl has no mallopt)
+        return
+    mallopt(_M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES)
+    mallopt(_M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES)
+
+
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's malloc.h
+_keep_freed_memory_for_reuse()
 
 import taichi as ti  # noqa: E402
 

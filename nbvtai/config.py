@@ -738,6 +738,11 @@ class PolicyConfig:
     """Action-history branch."""
     embed_dim: Annotated[int, AtLeast(1)] = 256
     """Width of every branch and of the mixed state."""
+    grid_channels: Annotated[tuple[int, int], AtLeast(1)] = (16, 32)
+    """Channels of f^G's two Conv3d layers (the released network's 16 and 32). Fewer channels also shrink the
+    flattened map before its Linear: the update's cost on a CPU (benchmarks/train_step.py)."""
+    gray_channels: Annotated[tuple[int, int], AtLeast(1)] = (16, 32)
+    """Channels of f^S's two Conv2d layers (the released network's 16 and 32)."""
     head_layers: Annotated[tuple[int, ...], AtLeast(1)] = (256, 256, 256)
     """Hidden layers of the policy and value heads (a 3-layer MLP in the paper)."""
     pose_encoding: Literal["sincos", "distinct"] = "distinct"

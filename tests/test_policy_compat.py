@@ -54,6 +54,26 @@ def test_the_extractor_precision_travels_with_the_policy_file(tmp_path):
     assert read_policy_file(path).build().features_extractor.precision == "float32"
 
 
+def test_the_convolution_widths_travel_with_the_policy_file(tmp_path):
+    settings = PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,), grid_channels=(3, 5))
+    network = build_network(settings, _space(True), spaces.Box(-1.0, 1.0, (5,), np.float32))
+    convolutions = [m for m in network.features_extractor.grid_net if m.__class__.__name__ == "Conv3d"]
+    assert [c.out_channels for c in convolutions] == [3, 5]
+    # The flattened map feeds the Linear: a 4^3 grid is 1^3 after two stride-2 layers, 5 channels.
+    assert network.features_extractor.grid_head[0].in_features == 5
+    path = save_policy(tmp_path / "p.safetensors", network, settings)
+    assert read_policy_file(path).settings.grid_channels == (3, 5)
+    # A file written before the setting existed holds the released network's widths.
+    default = build_network(
+        PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,)), _space(True), spaces.Box(-1.0, 1.0, (5,), np.float32)
+    )
+    path = save_policy(tmp_path / "old.safetensors", default, PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,)))
+    _drop_network_setting(path, "grid_channels")
+    _drop_network_setting(path, "gray_channels")
+    assert read_policy_file(path).settings.grid_channels == (16, 32)
+    read_policy_file(path).build()  # the tensors fit the released widths
+
+
 def _drop_network_setting(path, key: str) -> None:
     """Rewrite a policy file as one written before the network setting ``key`` existed."""
     from safetensors.torch import load_file, save_file

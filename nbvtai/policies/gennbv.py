@@ -119,9 +119,11 @@ class GenNBVExtractor(BaseFeaturesExtractor):
             self.grid_head = nn.Sequential(nn.Linear(flat, embed_dim), nn.ReLU())
             # Per-channel scale of the observation: the voxel-centre coordinates, then the state unchanged.
             # A buffer, not a parameter, and not saved: policy files hold the same tensors as before.
+            # It is tiled over the voxels: a product whose inner dimension is 4 channels long runs about
+            # 2.5 x slower on a CPU than the same products along one flat row per observation.
             scale = torch.ones(c)
             scale[:3] = GRID_COORDINATE_SCALE
-            self.register_buffer("grid_scale", scale, persistent=False)
+            self.register_buffer("grid_scale", scale.repeat(x * y * z), persistent=False)
             branches += 1
         if use_gray:
             m, h, w = spaces["gray"].shape
@@ -179,7 +181,8 @@ class GenNBVExtractor(BaseFeaturesExtractor):
             # One multiply scales the coordinates and keeps the state (x 1.0 is exact), with no slice or
             # concatenation copies. The (N, X, Y, Z, C) observation permuted to (N, C, X, Y, Z) is already
             # channels-last in memory, the layout oneDNN's 3D convolutions are fastest in.
-            grid = (observations["grid"].float() * self.grid_scale).permute(0, 4, 1, 2, 3)
+            grid = observations["grid"].float()
+            grid = (grid.reshape(grid.shape[0], -1) * self.grid_scale).view(grid.shape).permute(0, 4, 1, 2, 3)
             parts.append(self.grid_head(self.grid_net(grid)))
         if self.use_gray:
             # SB3 already scales uint8 image spaces to [0, 1] (normalize_images=True). Channels-last input
@@ -201,6 +204,8 @@ def gennbv_extractor(settings: PolicyConfig) -> tuple[type[GenNBVExtractor], dic
         "use_gray": settings.use_gray,
         "use_poses": settings.use_poses,
         "embed_dim": settings.embed_dim,
+        "grid_channels": tuple(settings.grid_channels),
+        "gray_channels": tuple(settings.gray_channels),
         "pose_encoding": settings.pose_encoding,
         "precision": settings.extractor_precision,
     }
