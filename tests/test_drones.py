@@ -95,6 +95,7 @@ def test_a_greedy_drone_does_not_take_a_candidate_too_close_to_one_taken_before_
         config=config,
         pose_space=PoseSpace(config),
         poses=np.array([[[9.0, 0.0, 5.0, 0.3, math.pi], [-9.0, 0.0, 5.0, 0.3, 0.0]]], np.float32),
+        orbit_centres=lambda: None,  # the dataset's placement
     )
     chosen = env.poses.copy()
     chosen[0, 0, :3] = (0.0, 9.0, 5.0)  # drone 0 takes (0, 9, 5) in this step

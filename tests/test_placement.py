@@ -75,10 +75,10 @@ def _env(dataset, start_deg, num_envs=1, **kwargs):
 
 
 def _start_of(scene_deg, placement):
-    """The world start pose (degrees) whose pose in the frame of a building placed at ``placement`` is
-    ``scene_deg``."""
+    """The start pose (degrees) whose pose in the frame of a building placed at ``placement`` is ``scene_deg``:
+    ``episode.start_pose`` is read from the moved building's footprint centre."""
     x, y, z, pitch, yaw = scene_deg
-    wx, wy, _ = points_to_world(np.array([x, y, z]), placement)
+    wx, wy, _ = points_to_world(np.array([x, y, z]), placement) - [placement[0], placement[1], 0.0]
     return (float(wx), float(wy), z, pitch, yaw + math.degrees(placement[2]))
 
 
@@ -200,3 +200,46 @@ def test_an_evaluation_records_each_placement_and_its_replay_flies_it(nbv_datase
     np.testing.assert_array_equal(replay.coverage_curve, episode["coverage_curve"])
     world = np.asarray(episode["poses_m_rad"], np.float32)
     np.testing.assert_allclose(replay.poses, poses_to_scene(world, placements[0]), atol=1e-6)
+
+
+def test_a_moved_building_is_flown_and_seen_as_the_unmoved_one(nbv_dataset):
+    # The orbit action circles the footprint centre, the start pose is read from it, and the observation's
+    # voxel centres and pose history are relative to it: moved without a turn, the building is flown and seen
+    # as the unmoved one, shifted (to the rounding of float32 poses).
+    from nbvtai.policies.base import PolicyEnv
+    from nbvtai.policies.registry import make_planner
+
+    # Bounds wide enough that no move of either env reaches them (the workspace does not move with the building).
+    config = merge(resolve_config(None, **SMALL), {"action": {"kind": "orbit", "x_m": [-20, 20], "y_m": [-20, 20]}})
+    moved = BatchedNBVEnv(nbv_dataset, "train", num_envs=1, seed=0, config=config)
+    unmoved = BatchedNBVEnv(nbv_dataset, "train", num_envs=1, seed=0, config=config)
+    moved.reset(scene_ids=[0], placements=[SHIFT])
+    unmoved.reset(scene_ids=[0])
+    np.testing.assert_allclose(moved.footprint_centres, [SHIFT])
+    assert unmoved.orbit_centres() is None
+    actions = np.random.default_rng(3).uniform(-1.0, 1.0, size=(4, 1, 1, 5))
+    for action in actions:
+        moved.step(action)
+        unmoved.step(action)
+        np.testing.assert_allclose(moved.poses[..., :3] - SHIFT, unmoved.poses[..., :3], atol=1e-4)
+        np.testing.assert_allclose(moved.poses[..., 3:], unmoved.poses[..., 3:], atol=1e-5)
+        assert moved.coverage.ratio()[0] == pytest.approx(unmoved.coverage.ratio()[0], abs=2e-3)
+        a, b = moved.observations()["drone_0"], unmoved.observations()["drone_0"]
+        np.testing.assert_allclose(a["grid"][..., :3], b["grid"][..., :3], atol=1e-4)
+        assert (a["grid"][..., 3] == b["grid"][..., 3]).mean() > 0.995
+        np.testing.assert_allclose(a["poses"], b["poses"], atol=1e-5)
+    assert not moved.collided.any() and moved.step_count[0] == 5
+    # The action that reaches a pose is the unmoved one's for the shifted pose.
+    target = unmoved.poses.copy()
+    target[..., 0] += 1.0
+    shifted_target = target.copy()
+    shifted_target[..., :3] += SHIFT.astype(np.float32)
+    np.testing.assert_allclose(moved.to_action(shifted_target), unmoved.to_action(target), atol=1e-4)
+    # The hemisphere baselines fly their schedule about the moved centre.
+    schedules = []
+    for env in (moved, unmoved):
+        planner = make_planner("uniform-hemisphere")
+        planner.reset(PolicyEnv(env))
+        schedules.append(planner.schedules)
+    np.testing.assert_allclose(schedules[0][..., :3] - SHIFT, schedules[1][..., :3], atol=1e-5)
+    np.testing.assert_allclose(schedules[0][..., 3:], schedules[1][..., 3:], atol=1e-6)

@@ -64,10 +64,9 @@ def test_the_convolution_widths_travel_with_the_policy_file(tmp_path):
     path = save_policy(tmp_path / "p.safetensors", network, settings)
     assert read_policy_file(path).settings.grid_channels == (3, 5)
     # A file written before the setting existed holds the released network's widths.
-    default = build_network(
-        PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,)), _space(True), spaces.Box(-1.0, 1.0, (5,), np.float32)
-    )
-    path = save_policy(tmp_path / "old.safetensors", default, PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,)))
+    released = PolicyConfig(use_gray=False, embed_dim=8, head_layers=(8,))
+    default = build_network(released, _space(True), spaces.Box(-1.0, 1.0, (5,), np.float32))
+    path = save_policy(tmp_path / "old.safetensors", default, released)
     _drop_network_setting(path, "grid_channels")
     _drop_network_setting(path, "gray_channels")
     assert read_policy_file(path).settings.grid_channels == (16, 32)

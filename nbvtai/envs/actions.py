@@ -26,13 +26,16 @@ class PoseSpace:
     Three action kinds reach the same poses. 'continuous' (the paper) maps Box [-1, 1]^5 linearly to
     the bounds of (x, y, z, pitch, yaw); 'multidiscrete' (the released code) indexes a grid in them.
     'orbit' reads Box [-1, 1]^5 as (azimuth step, elevation, radius, pitch offset, yaw offset) about
-    the footprint centre at ground level: the new position lies at the current azimuth plus the step,
+    the footprint centre at ground level (the origin, or ``centre`` where a placement moved the building):
+    the new position lies at the current azimuth plus the step,
     at the given elevation and at radius x the scene's hemisphere radius (clipped to the bounds), and
     the camera looks at the centre turned by the two offsets. In the paper's box the zero action sits
     inside the building and most actions look away from it; in the orbit box every action looks at the
     building and the zero action circles it at the uniform baseline's step, which is what lets a policy
     trained for a CPU budget (under 1 M steps against the paper's 32.8 M) learn in time. The orbit maps
-    need the drones' current poses and the scenes' hemisphere radii (``current``, ``radius``).
+    need the drones' current poses and the scenes' hemisphere radii (``current``, ``radius``), and where a
+    building was moved, its footprint centre (``centre``, (..., 3) metres broadcast to the poses; None: the
+    origin, the dataset's placement, whose arithmetic stays exactly that of no centre).
     'hemisphere' (Scan-RL's "3-dim hemisphere space") reads Box [-1, 1]^3 as (azimuth over the full
     circle from -180 degrees, elevation, radius scale) with the orbit's elevation and radius ranges: an
     absolute view on the hemisphere looking at the footprint centre; it needs ``radius`` only.
@@ -97,22 +100,26 @@ class PoseSpace:
         return spaces.MultiDiscrete(self.nvec.astype(np.int64))
 
     def to_pose(
-        self, actions: np.ndarray, current: np.ndarray | None = None, radius: np.ndarray | None = None
+        self,
+        actions: np.ndarray,
+        current: np.ndarray | None = None,
+        radius: np.ndarray | None = None,
+        centre: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Map actions (..., :attr:`action_dims`) to poses (..., 5) float32 (radians); also return which were
         clipped.
 
         ``current`` (..., 5) poses and ``radius`` (broadcast to ``actions[..., 0]``, metres) are the
         orbit action's context: the drones' poses before the move and their scenes' hemisphere radii (the
-        hemisphere action reads ``radius`` only).
+        hemisphere action reads ``radius`` only); ``centre`` (..., 3) the footprint centre both fly about.
         """
         actions = np.asarray(actions, dtype=np.float64)
         if self.kind == "hemisphere":
             clipped = np.any((actions < -1.0) | (actions > 1.0), axis=-1)
-            return self._hemisphere_to_pose(np.clip(actions, -1.0, 1.0), radius), clipped
+            return self._hemisphere_to_pose(np.clip(actions, -1.0, 1.0), radius, centre), clipped
         if self.kind == "orbit":
             clipped = np.any((actions < -1.0) | (actions > 1.0), axis=-1)
-            return self._orbit_to_pose(np.clip(actions, -1.0, 1.0), current, radius), clipped
+            return self._orbit_to_pose(np.clip(actions, -1.0, 1.0), current, radius, centre), clipped
         if self.kind == "continuous":
             clipped = np.any((actions < -1.0) | (actions > 1.0), axis=-1)
             unit = (np.clip(actions, -1.0, 1.0) + 1.0) / 2.0
@@ -125,7 +132,11 @@ class PoseSpace:
         return poses.astype(np.float32), clipped
 
     def to_action(
-        self, poses: np.ndarray, current: np.ndarray | None = None, radius: np.ndarray | None = None
+        self,
+        poses: np.ndarray,
+        current: np.ndarray | None = None,
+        radius: np.ndarray | None = None,
+        centre: np.ndarray | None = None,
     ) -> np.ndarray:
         """The action (..., :attr:`action_dims`) that reaches ``poses`` (..., 5) in radians; yaw is wrapped into
         its range first.
@@ -135,9 +146,9 @@ class PoseSpace:
         (clipped to its ranges), which looks at the centre whatever the pose's pitch and yaw.
         """
         if self.kind == "hemisphere":
-            return self._pose_to_hemisphere(poses, radius)
+            return self._pose_to_hemisphere(poses, radius, centre)
         if self.kind == "orbit":
-            return self._pose_to_orbit(poses, current, radius)
+            return self._pose_to_orbit(poses, current, radius, centre)
         poses = np.asarray(poses, dtype=np.float64).copy()
         poses[..., 4] = self._wrap_yaw(poses[..., 4])
         if self.kind == "continuous":
@@ -157,55 +168,71 @@ class PoseSpace:
         high = np.array([math.pi, self.orbit_high[1], self.orbit_high[2]])
         return low, high
 
-    def _hemisphere_to_pose(self, actions: np.ndarray, radius: np.ndarray | None) -> np.ndarray:
+    def _hemisphere_to_pose(
+        self, actions: np.ndarray, radius: np.ndarray | None, centre: np.ndarray | None
+    ) -> np.ndarray:
         if radius is None:
             raise ValueError("the hemisphere action needs the scenes' hemisphere radii")
         low, high = self._hemisphere_ranges()
         azimuth, elevation, scale = np.moveaxis(low + (actions + 1.0) / 2.0 * (high - low), -1, 0)
-        position = spherical_to_position(scale * np.asarray(radius, np.float64), elevation, azimuth)
-        return self._looking_at_centre(np.clip(position, self.low[:3], self.high[:3]))
+        offset = spherical_to_position(scale * np.asarray(radius, np.float64), elevation, azimuth)
+        position = _from_centre(offset, centre)
+        return self._looking_at_centre(np.clip(position, self.low[:3], self.high[:3]), centre)
 
-    def _pose_to_hemisphere(self, poses: np.ndarray, radius: np.ndarray | None) -> np.ndarray:
+    def _pose_to_hemisphere(
+        self, poses: np.ndarray, radius: np.ndarray | None, centre: np.ndarray | None
+    ) -> np.ndarray:
         if radius is None:
             raise ValueError("the hemisphere action needs the scenes' hemisphere radii")
-        distance, elevation, azimuth = position_to_spherical(np.asarray(poses, np.float64)[..., :3])
+        distance, elevation, azimuth = position_to_spherical(_to_centre(np.asarray(poses, np.float64)[..., :3], centre))
         low, high = self._hemisphere_ranges()
         azimuth = np.mod(azimuth + math.pi, 2.0 * math.pi) - math.pi
         values = np.stack([azimuth, elevation, distance / np.asarray(radius, np.float64)], axis=-1)
         return np.clip((values - low) / (high - low) * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
 
     def _looking_at_centre(
-        self, position: np.ndarray, pitch_offset: np.ndarray | float = 0.0, yaw_offset: np.ndarray | float = 0.0
+        self,
+        position: np.ndarray,
+        centre: np.ndarray | None,
+        pitch_offset: np.ndarray | float = 0.0,
+        yaw_offset: np.ndarray | float = 0.0,
     ) -> np.ndarray:
-        """Poses (..., 5) float32 at ``position`` (..., 3) looking at the footprint centre at ground level, turned
-        by the offsets (radians); pitch is clipped to its bounds, yaw wrapped into them."""
-        look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
+        """Poses (..., 5) float32 at ``position`` (..., 3) looking at the footprint centre at ground level (the
+        origin where ``centre`` is None), turned by the offsets (radians); pitch is clipped to its bounds, yaw
+        wrapped into them."""
+        look = look_at_pose(position, _centre_like(position, centre)).astype(np.float64)
         pitch = np.clip(look[..., 3] + pitch_offset, self.low[3], self.high[3])
         yaw = self._wrap_yaw(look[..., 4] + yaw_offset)
         return np.concatenate([position, pitch[..., None], yaw[..., None]], axis=-1).astype(np.float32)
 
-    def _orbit_context(self, current: np.ndarray | None, radius: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    def _orbit_context(
+        self, current: np.ndarray | None, radius: np.ndarray | None, centre: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
         if current is None or radius is None:
             raise ValueError("the orbit action needs the current poses and the scenes' hemisphere radii")
-        current = np.asarray(current, np.float64)
+        current = _to_centre(np.asarray(current, np.float64)[..., :3], centre)
         return np.arctan2(current[..., 1], current[..., 0]), np.asarray(radius, np.float64)
 
-    def _orbit_to_pose(self, actions: np.ndarray, current: np.ndarray | None, radius: np.ndarray | None) -> np.ndarray:
-        azimuth_now, radius = self._orbit_context(current, radius)
+    def _orbit_to_pose(
+        self, actions: np.ndarray, current: np.ndarray | None, radius: np.ndarray | None, centre: np.ndarray | None
+    ) -> np.ndarray:
+        azimuth_now, radius = self._orbit_context(current, radius, centre)
         unit = (actions + 1.0) / 2.0
         step, elevation, scale, pitch_offset, yaw_offset = np.moveaxis(
             self.orbit_low + unit * (self.orbit_high - self.orbit_low), -1, 0
         )
-        position = spherical_to_position(scale * radius, elevation, azimuth_now + step)
+        position = _from_centre(spherical_to_position(scale * radius, elevation, azimuth_now + step), centre)
         position = np.clip(position, self.low[:3], self.high[:3])
-        return self._looking_at_centre(position, pitch_offset, yaw_offset)
+        return self._looking_at_centre(position, centre, pitch_offset, yaw_offset)
 
-    def _pose_to_orbit(self, poses: np.ndarray, current: np.ndarray | None, radius: np.ndarray | None) -> np.ndarray:
-        azimuth_now, radius = self._orbit_context(current, radius)
+    def _pose_to_orbit(
+        self, poses: np.ndarray, current: np.ndarray | None, radius: np.ndarray | None, centre: np.ndarray | None
+    ) -> np.ndarray:
+        azimuth_now, radius = self._orbit_context(current, radius, centre)
         poses = np.asarray(poses, np.float64)
         position = poses[..., :3]
-        look = look_at_pose(position, np.zeros_like(position)).astype(np.float64)
-        distance, elevation, azimuth = position_to_spherical(position)
+        look = look_at_pose(position, _centre_like(position, centre)).astype(np.float64)
+        distance, elevation, azimuth = position_to_spherical(_to_centre(position, centre))
         step = self._azimuth_step(azimuth_now, azimuth)
         scale = distance / radius
         pitch_offset = poses[..., 3] - look[..., 3]
@@ -220,16 +247,18 @@ class PoseSpace:
         lowest = -math.pi if self.kind == "hemisphere" else self.orbit_low[0]
         return lowest + np.mod(azimuth_to - azimuth_from - lowest, 2.0 * math.pi)
 
-    def orbit_path(self, start: np.ndarray, end: np.ndarray, segments: int = 12) -> np.ndarray:
+    def orbit_path(
+        self, start: np.ndarray, end: np.ndarray, segments: int = 12, centre: np.ndarray | None = None
+    ) -> np.ndarray:
         """Waypoints (..., segments + 1, 3) of an orbit move from ``start`` to ``end`` positions (..., 3), metres.
 
         An orbit move flies around the building, not through it: azimuth (by the step the action took; a
-        hemisphere move the shorter way round), elevation and distance from the footprint centre change
-        linearly along the way.
+        hemisphere move the shorter way round), elevation and distance from the footprint centre (``centre``
+        (..., 3), None: the origin) change linearly along the way.
         """
         start, end = np.asarray(start, np.float64), np.asarray(end, np.float64)
-        distance0, elevation0, azimuth0 = position_to_spherical(start)
-        distance1, elevation1, azimuth1 = position_to_spherical(end)
+        distance0, elevation0, azimuth0 = position_to_spherical(_to_centre(start, centre))
+        distance1, elevation1, azimuth1 = position_to_spherical(_to_centre(end, centre))
         step = self._azimuth_step(azimuth0, azimuth1)
         s = np.linspace(0.0, 1.0, segments + 1)
         path = spherical_to_position(
@@ -237,22 +266,46 @@ class PoseSpace:
             elevation0[..., None] + s * (elevation1 - elevation0)[..., None],
             azimuth0[..., None] + s * step[..., None],
         )
+        if centre is not None:
+            path = path + np.asarray(centre, np.float64)[..., None, :]
         path = np.clip(path, self.low[:3], self.high[:3])
         path[..., 0, :], path[..., -1, :] = start, end
         return path
 
-    def move_path(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    def move_path(self, start: np.ndarray, end: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
         """Waypoints (..., W, 3) metres of the moves from ``start`` to ``end`` positions (..., 3): the straight
-        segment (W = 2) for the box and grid actions, the arc around the building (:meth:`orbit_path`) for the
-        orbit and hemisphere actions."""
+        segment (W = 2) for the box and grid actions, the arc around the building (:meth:`orbit_path`, about
+        ``centre``) for the orbit and hemisphere actions."""
         if self.kind not in ("orbit", "hemisphere"):
             return np.stack([np.asarray(start, np.float64), np.asarray(end, np.float64)], axis=-2)
-        return self.orbit_path(start, end)
+        return self.orbit_path(start, end, centre=centre)
 
-    def normalize(self, poses: np.ndarray) -> np.ndarray:
-        """Poses (..., 5) in radians to [-1, 1] over the bounds (the observation's pose history)."""
-        unit = (np.asarray(poses, np.float64) - self.low) / (self.high - self.low)
+    def normalize(self, poses: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
+        """Poses (..., 5) in radians to [-1, 1] over the bounds (the observation's pose history); with ``centre``
+        (..., 3) their positions relative to the footprint centre, so that a moved building's history reads
+        as the unmoved one's."""
+        poses = np.asarray(poses, np.float64)
+        if centre is not None:
+            poses = np.concatenate([_to_centre(poses[..., :3], centre), poses[..., 3:]], axis=-1)
+        unit = (poses - self.low) / (self.high - self.low)
         return np.clip(unit * 2.0 - 1.0, -1.0, 1.0).astype(np.float32)
+
+
+def _to_centre(position: np.ndarray, centre: np.ndarray | None) -> np.ndarray:
+    """Positions (..., 3) relative to the footprint centre; unchanged (not even a subtraction) for None."""
+    return position if centre is None else position - np.asarray(centre, np.float64)
+
+
+def _from_centre(offset: np.ndarray, centre: np.ndarray | None) -> np.ndarray:
+    """Offsets (..., 3) from the footprint centre back to positions; unchanged for None."""
+    return offset if centre is None else offset + np.asarray(centre, np.float64)
+
+
+def _centre_like(position: np.ndarray, centre: np.ndarray | None) -> np.ndarray:
+    """The look-at target of each position (..., 3): the footprint centre, or the origin for None."""
+    if centre is None:
+        return np.zeros_like(position)
+    return np.broadcast_to(np.asarray(centre, np.float64), np.shape(position))
 
 
 def closest_approach_m(path: np.ndarray, other: np.ndarray) -> np.ndarray:
@@ -294,12 +347,13 @@ class SeparationRule:
         self.check = config.collision.check
         self.pose_space = pose_space
 
-    def paths(self, start: np.ndarray, end: np.ndarray) -> np.ndarray:
+    def paths(self, start: np.ndarray, end: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:
         """Waypoints (..., W, 3) metres that moves from ``start`` to ``end`` (..., 3) are checked along: the flown
-        path ('path'), or the new position alone (W = 1, 'pose')."""
+        path ('path', an arc about ``centre`` for the orbit and hemisphere actions), or the new position alone
+        (W = 1, 'pose')."""
         if self.check == "pose":
             return np.asarray(end, np.float64)[..., None, :]
-        return self.pose_space.move_path(start, end)
+        return self.pose_space.move_path(start, end, centre)
 
     def holding(self, position: np.ndarray, waypoints: int) -> np.ndarray:
         """The path (..., W, 3) of a drone that holds ``position`` (..., 3) while others fly W waypoints."""
@@ -315,11 +369,14 @@ class SeparationRule:
         distance = closest_approach_m(paths[:, :, None], others[:, None])  # (N, C, B)
         return (distance < self.min_separation_m).any(axis=-1)
 
-    def blocked(self, start: np.ndarray, end: np.ndarray, moving: np.ndarray) -> np.ndarray:
+    def blocked(
+        self, start: np.ndarray, end: np.ndarray, moving: np.ndarray, centre: np.ndarray | None = None
+    ) -> np.ndarray:
         """(N, A) the moves from ``start`` to ``end`` (N, A, 3) metres that the rule blocks, drone by drone in
-        index order; ``moving`` (N, A) says which drones move at all (the others hold ``start``)."""
+        index order; ``moving`` (N, A) says which drones move at all (the others hold ``start``); ``centre``
+        as in :meth:`paths`."""
         n, a = np.shape(moving)
-        paths = self.paths(start, end)
+        paths = self.paths(start, end, centre)
         held = self.holding(start, paths.shape[-2])
         resolved = np.where(np.asarray(moving)[..., None, None], paths, held)
         blocked = np.zeros((n, a), bool)

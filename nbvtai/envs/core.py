@@ -235,18 +235,39 @@ class BatchedNBVEnv:
         """(N, 2, 3) world axis-aligned box of each env's building as its episode placed it, metres."""
         return bounds_to_world(self.scene_bounds[self.scene_ids], self.placements)
 
+    @property
+    def footprint_centres(self) -> np.ndarray:
+        """(N, 3) world point about which each env's orbit and hemisphere views fly and look, metres: the placed
+        building's footprint centre at ground level (the dataset's meshes are centred on the origin,
+        ``nbvtai.geometry.mesh.normalize``), the origin where no placement is drawn. The centre of
+        :attr:`building_bounds` at z = 0: nothing a policy is not given already."""
+        centres = np.zeros((self.num_envs, 3), np.float64)
+        centres[:, :2] = self.placements[:, :2]
+        return centres
+
+    def orbit_centres(self) -> np.ndarray | None:
+        """(N, 1, 3) :attr:`footprint_centres` to broadcast over drones or candidates, or None where no env's
+        building is moved: what ``PoseSpace``'s orbit and hemisphere maps take as ``centre``, so that at the
+        dataset's placement their arithmetic stays exactly that of no centre."""
+        return self.footprint_centres[:, None] if self.placements[:, :2].any() else None
+
     def scene_poses(self, poses: np.ndarray) -> np.ndarray:
         """World poses (N, C, 5) of the N envs (metres, radians) in each env's scene frame, float32: what the
         renderer and the coverage tracker are given (the poses themselves where no placement is drawn)."""
         return poses_to_scene(poses, self.placements[:, None])
 
     def _start_poses(self, env_idx: np.ndarray) -> np.ndarray:
+        """The (K, A, 5) start poses of the envs ``env_idx``: ``episode.start_pose`` read from the footprint centre
+        of a moved building (as given, like the unmoved one's), on a ring for several drones, or drawn
+        (``random_start``)."""
         ep = self.config.episode
         start = np.array(ep.start_pose, np.float64)
         start[3:] = np.radians(start[3:])
         poses = np.repeat(np.repeat(start[None, None], len(env_idx), 0), self.num_drones, 1)
         if self.num_drones > 1:
             poses[..., :3] += self._start_ring()
+        if self.placements[env_idx, :2].any():
+            poses[..., :3] += self.footprint_centres[env_idx, None]
         if ep.random_start:
             poses = self._random_free_poses(env_idx)
         return poses.astype(np.float32)
@@ -300,12 +321,13 @@ class BatchedNBVEnv:
         of the move's path in metres.
 
         ``collision.check`` 'path': box actions fly the straight segment, orbit and hemisphere actions an arc
-        around the building (``PoseSpace.orbit_path``), and a move collides where its path touches the building or the
-        ground. 'pose': the drone is teleported, and only the new pose is tested (:meth:`_pose_collides`);
+        around the building (``PoseSpace.orbit_path``, about :attr:`footprint_centres`), and a move collides
+        where its path touches the building or the ground. 'pose': the drone is teleported, and only the new
+        pose is tested (:meth:`_pose_collides`);
         the length is still that of the path, the distance between the poses the reports compare.
         """
         n, a = start.shape[:2]
-        path = self.pose_space.move_path(start, end)
+        path = self.pose_space.move_path(start, end, self.orbit_centres())
         length = np.linalg.norm(np.diff(path, axis=-2), axis=-1).sum(axis=-1)
         if self.config.collision.check == "pose":
             return self._pose_collides(end), length
@@ -477,7 +499,8 @@ class BatchedNBVEnv:
                 until they are reset.
         """
         acts = self._parse_actions(actions)
-        new_poses, clipped = self.pose_space.to_pose(acts, self.poses, self._orbit_radius())
+        centres = self.orbit_centres()
+        new_poses, clipped = self.pose_space.to_pose(acts, self.poses, self._orbit_radius(), centres)
         active = ~self.episode_over
         new_poses = np.where(active[:, None, None], new_poses, self.poses)
         clipped &= active[:, None]
@@ -488,7 +511,7 @@ class BatchedNBVEnv:
         if self.num_drones > 1:
             # Drones apart from one another: a move too close to another drone is blocked like a colliding one.
             moving = active[:, None] & ~collided
-            self.too_close = self.separation.blocked(self.poses[..., :3], new_poses[..., :3], moving)
+            self.too_close = self.separation.blocked(self.poses[..., :3], new_poses[..., :3], moving, centres)
             collided |= self.too_close
         # A refused move is not flown (the drone never left); inactive envs did not move.
         self.flown_m += np.where(collided | ~active[:, None], 0.0, move_m)
@@ -646,7 +669,13 @@ class BatchedNBVEnv:
 
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
         grid = self._grid_obs
-        history = self.pose_space.normalize(self.pose_history)
+        centres = self.orbit_centres()
+        if centres is not None:
+            # A moved building's grid and poses read as if the drones flew about the unmoved one: the voxel
+            # centres and the positions relative to the footprint centre (the workspace's edges still clip).
+            grid = grid.copy()
+            grid[..., :3] -= centres[:, :, None, None].astype(np.float32)
+        history = self.pose_space.normalize(self.pose_history, None if centres is None else centres[:, :, None])
         slots = np.arange(self.max_steps)[None, :] < np.minimum(self.step_count, self.max_steps)[:, None]
         history = np.where(slots[:, None, :, None], history, 0.0).astype(np.float32)
         pose_mask = slots.astype(np.float32)
@@ -705,7 +734,7 @@ class BatchedNBVEnv:
 
     def to_action(self, poses: np.ndarray) -> np.ndarray:
         """The (N, A, D) actions that move the drones from their current poses to ``poses`` (N, A, 5) radians."""
-        return self.pose_space.to_action(poses, self.poses, self._orbit_radius())
+        return self.pose_space.to_action(poses, self.poses, self._orbit_radius(), self.orbit_centres())
 
     def _orbit_radius(self) -> np.ndarray:
         """(N, 1) hemisphere radius of each env's scene in metres (the orbit action's unit of distance)."""

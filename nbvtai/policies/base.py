@@ -150,6 +150,8 @@ class PolicyEnv:
     """(K, 2, 3) bounding box of every scene's building in its own frame, metres (its size)."""
     building_bounds: np.ndarray = _EnvAttribute()
     """(N, 2, 3) world bounding box of each env's building as the episode placed it, metres."""
+    footprint_centres: np.ndarray = _EnvAttribute()
+    """(N, 3) each placed building's footprint centre at ground level, metres (the centre of its box at z = 0)."""
 
     def observation_space(self, agent: str | None = None) -> spaces.Dict:
         """The observation space of one drone (unbatched)."""
@@ -170,6 +172,11 @@ class PolicyEnv:
     def hemisphere_radius(self, scene: int, minimum_m: float = HEMISPHERE_MIN_RADIUS_M) -> float:
         """The hemisphere baselines' radius for scene ``scene``, metres (``BatchedNBVEnv.hemisphere_radius``)."""
         return self.__env.hemisphere_radius(scene, minimum_m)
+
+    def orbit_centres(self) -> np.ndarray | None:
+        """(N, 1, 3) footprint centres the hemisphere is drawn about, or None: none moved
+        (``BatchedNBVEnv.orbit_centres``)."""
+        return self.__env.orbit_centres()
 
 
 def policy_inputs(policy: Policy, env: BatchedNBVEnv) -> tuple[PolicyEnv, GroundTruth | None]:

@@ -53,11 +53,24 @@ def hemisphere_radius(env: PolicyEnv, scene: int, minimum_m: float = HEMISPHERE_
     return float(min(radius, cap))
 
 
-def hemisphere_pose(radius_m: float, elevation: np.ndarray, azimuth: np.ndarray) -> np.ndarray:
-    """Poses (..., 5) on the hemisphere of ``radius_m`` around the origin, looking at the origin (radians)."""
+def hemisphere_pose(
+    radius_m: float, elevation: np.ndarray, azimuth: np.ndarray, centre: np.ndarray | None = None
+) -> np.ndarray:
+    """Poses (..., 5) on the hemisphere of ``radius_m`` around ``centre`` (3,) metres, looking at it (radians);
+    None: the origin, the footprint centre of a building where the dataset put it."""
     elevation, azimuth = np.broadcast_arrays(np.asarray(elevation, np.float64), np.asarray(azimuth, np.float64))
     position = spherical_to_position(np.asarray(radius_m, np.float64), elevation, azimuth)
-    return look_at_pose(position, np.zeros_like(position))
+    if centre is None:
+        return look_at_pose(position, np.zeros_like(position))
+    centre = np.asarray(centre, np.float64)
+    return look_at_pose(position + centre, np.broadcast_to(centre, position.shape))
+
+
+def env_centres(env: PolicyEnv) -> list[np.ndarray | None]:
+    """Each env's footprint centre (3,) metres, or None for every env where no building is moved
+    (``PolicyEnv.orbit_centres``)."""
+    centres = env.orbit_centres()
+    return [None] * env.num_envs if centres is None else list(centres[:, 0])
 
 
 def uniform_hemisphere_schedule(heights: int, azimuths: int, descending: bool = False) -> tuple[np.ndarray, np.ndarray]:
@@ -91,7 +104,7 @@ def _clear_and_apart(env: PolicyEnv, end: np.ndarray) -> np.ndarray:
     ok = _clear(env, env.poses, end)
     if env.num_drones > 1:
         rule = SeparationRule(env.config, env.pose_space)
-        ok &= ~rule.blocked(env.poses[..., :3], end[..., :3], ok)
+        ok &= ~rule.blocked(env.poses[..., :3], end[..., :3], ok, env.orbit_centres())
     return ok
 
 
@@ -104,8 +117,9 @@ def _apart(env: PolicyEnv, drone: int, candidates: np.ndarray, chosen: np.ndarra
         return np.ones((n, c), bool)
     rule = SeparationRule(env.config, env.pose_space)
     start = np.broadcast_to(env.poses[:, drone : drone + 1, :3], (n, c, 3))
-    paths = rule.paths(start, candidates[..., :3])
-    earlier = rule.paths(env.poses[:, :drone, :3], chosen[:, :drone, :3])
+    centres = env.orbit_centres()
+    paths = rule.paths(start, candidates[..., :3], centres)
+    earlier = rule.paths(env.poses[:, :drone, :3], chosen[:, :drone, :3], centres)
     later = rule.holding(env.poses[:, drone + 1 :, :3], paths.shape[-2])
     return ~rule.too_close(paths, np.concatenate([earlier, later], axis=1))
 
@@ -155,8 +169,8 @@ class RandomHemispherePlanner(HemispherePlanner):
         lo, hi = math.sin(math.radians(MIN_ELEVATION_DEG)), math.sin(math.radians(MAX_ELEVATION_DEG))
         elevation = np.arcsin(self.rng.uniform(lo, hi, size=(n, a)))  # uniform in area on the sphere
         azimuth = self.rng.uniform(-math.pi, math.pi, size=(n, a))
-        radii = self.radii(env)
-        return np.stack([hemisphere_pose(radii[i], elevation[i], azimuth[i]) for i in range(n)])
+        radii, centres = self.radii(env), env_centres(env)
+        return np.stack([hemisphere_pose(radii[i], elevation[i], azimuth[i], centres[i]) for i in range(n)])
 
     def next_poses(self, env: PolicyEnv) -> np.ndarray:
         poses = self._sample(env)
@@ -197,11 +211,15 @@ class UniformHemispherePlanner(HemispherePlanner):
         count = len(self.elevation)
         self.visited = np.zeros((env.num_envs, count), bool)
         """(N, V) the poses of the schedule that a drone of the env has flown to."""
-        self.schedules = np.stack([self.schedule(env, int(s)) for s in env.scene_ids])  # (N, V, 5)
+        # (N, V, 5)
+        self.schedules = np.stack([
+            self.schedule(env, int(s), centre) for s, centre in zip(env.scene_ids, env_centres(env))
+        ])  # fmt: skip
 
-    def schedule(self, env: PolicyEnv, scene: int) -> np.ndarray:
-        """All (heights x azimuths, 5) poses of the schedule for a scene, in flying order."""
-        return hemisphere_pose(hemisphere_radius(env, scene), self.elevation, self.azimuth)
+    def schedule(self, env: PolicyEnv, scene: int, centre: np.ndarray | None = None) -> np.ndarray:
+        """All (heights x azimuths, 5) poses of the schedule for a scene about ``centre`` (None: the origin), in
+        flying order."""
+        return hemisphere_pose(hemisphere_radius(env, scene), self.elevation, self.azimuth, centre)
 
     def next_poses(self, env: PolicyEnv) -> np.ndarray:
         count = len(self.elevation)
@@ -285,8 +303,10 @@ class GreedyCandidatePlanner(HemispherePlanner):
 
     def reset(self, env: PolicyEnv, seed: int = 0, ground_truth: GroundTruth | None = None) -> None:
         super().reset(env, seed, ground_truth)
-        radii = self.radii(env)
-        self.candidates = np.stack([hemisphere_pose(r, self.elevation, self.azimuth) for r in radii])  # (N, C, 5)
+        # (N, C, 5)
+        self.candidates = np.stack([
+            hemisphere_pose(r, self.elevation, self.azimuth, c) for r, c in zip(self.radii(env), env_centres(env))
+        ])  # fmt: skip
         self.visited = np.zeros((env.num_envs, self.num_candidates), bool)
         self.last_gains: np.ndarray | None = None
 

@@ -43,7 +43,7 @@ from nbvtai.files import write_atomically
 from nbvtai.geometry.camera import look_at_pose
 from nbvtai.geometry.spherical import spherical_to_position
 from nbvtai.policies.base import GroundTruth, Planner, PolicyEnv
-from nbvtai.policies.baselines import GreedyCandidatePlanner, _clear, hemisphere_pose
+from nbvtai.policies.baselines import GreedyCandidatePlanner, _clear, env_centres, hemisphere_pose
 from nbvtai.sim.information_gain import InformationGain
 from nbvtai.sim.occupancy import OccupancyGrid
 
@@ -86,7 +86,7 @@ OFF_CENTRE_TARGET_SHARE = 0.5
 
 
 def scorer_candidates(radius_m: float, building: np.ndarray, settings: ScorerConfig, low: np.ndarray,
-                      high: np.ndarray) -> np.ndarray:  # fmt: skip
+                      high: np.ndarray, centre: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
     """(C, 5) candidate poses of one scene (metres, radians).
 
     The hemisphere views of the greedy baselines (``candidate_angles``) and, with ``settings.off_centre``,
@@ -98,11 +98,13 @@ def scorer_candidates(radius_m: float, building: np.ndarray, settings: ScorerCon
     Args:
         radius_m: the scene's hemisphere radius.
         building: (2, 3) the building's world bounding box (min, max corner), metres.
+        centre: (3,) the footprint centre the hemisphere views circle (``PolicyEnv.orbit_centres``); None: the
+            origin, where the dataset put the building.
     """
     from nbvtai.policies.baselines import candidate_angles
 
     elevation, azimuth = candidate_angles(settings.elevations, settings.azimuths, top_azimuths=settings.top_azimuths)
-    poses = [hemisphere_pose(radius_m, elevation, azimuth)]
+    poses = [hemisphere_pose(radius_m, elevation, azimuth, centre)]
     if settings.off_centre:
         lo, hi = np.asarray(building, np.float64)
         height = max(float(hi[2]), 1.0)
@@ -187,7 +189,8 @@ class ScorerPolicy(GreedyCandidatePlanner):
         radii = self.radii(env)
         self.radius = radii
         self.candidates = np.stack([
-            scorer_candidates(r, bounds, self.settings, low, high) for r, bounds in zip(radii, env.building_bounds)
+            scorer_candidates(r, bounds, self.settings, low, high, centre)
+        for r, bounds, centre in zip(radii, env.building_bounds, env_centres(env))
         ])  # fmt: skip
         self.visited = np.zeros(self.candidates.shape[:2], bool)
         self._ensure_map(env)
