@@ -243,3 +243,22 @@ def test_a_moved_building_is_flown_and_seen_as_the_unmoved_one(nbv_dataset):
         schedules.append(planner.schedules)
     np.testing.assert_allclose(schedules[0][..., :3] - SHIFT, schedules[1][..., :3], atol=1e-5)
     np.testing.assert_allclose(schedules[0][..., 3:], schedules[1][..., 3:], atol=1e-6)
+
+
+def test_the_hemisphere_of_a_moved_building_stays_in_the_workspace(shifted):
+    # The workspace does not move with the building: the views of the hemisphere about the moved centre that
+    # would leave it are moved into it, still looking at the centre, so that a planner checks the move it flies.
+    from nbvtai.geometry.camera import look_at_pose
+    from nbvtai.policies.base import PolicyEnv
+    from nbvtai.policies.registry import make_planner
+
+    far = np.array([5.0, -4.0, 0.0])
+    shifted.reset(scene_ids=[0], placements=[far])
+    planner = make_planner("uniform-hemisphere")
+    planner.reset(PolicyEnv(shifted))
+    positions = planner.schedules[0, :, :3]
+    low, high = shifted.pose_space.low[:3], shifted.pose_space.high[:3]
+    assert np.all(positions >= low - 1e-9) and np.all(positions <= high + 1e-9)
+    assert np.isclose(positions[:, 0], high[0]).any()  # some views were moved in from beyond x = 12 m
+    expected = look_at_pose(positions, np.broadcast_to(far, positions.shape))
+    np.testing.assert_allclose(planner.schedules[0], expected, atol=1e-6)

@@ -92,6 +92,11 @@ class PoseSpace:
         self.nvec = counts
         self.action_dims = 3 if self.kind == "hemisphere" else 5
 
+    @property
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(:attr:`low`, :attr:`high`), the pose bounds (metres, radians)."""
+        return self.low, self.high
+
     def action_space(self) -> spaces.Space:
         """One drone's action space: Box [-1, 1]^5 ('continuous', 'orbit'), Box [-1, 1]^3 ('hemisphere') or
         MultiDiscrete(``nvec``)."""

@@ -54,16 +54,27 @@ def hemisphere_radius(env: PolicyEnv, scene: int, minimum_m: float = HEMISPHERE_
 
 
 def hemisphere_pose(
-    radius_m: float, elevation: np.ndarray, azimuth: np.ndarray, centre: np.ndarray | None = None
+    radius_m: float,
+    elevation: np.ndarray,
+    azimuth: np.ndarray,
+    centre: np.ndarray | None = None,
+    bounds: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> np.ndarray:
     """Poses (..., 5) on the hemisphere of ``radius_m`` around ``centre`` (3,) metres, looking at it (radians);
-    None: the origin, the footprint centre of a building where the dataset put it."""
+    None: the origin, the footprint centre of a building where the dataset put it, whose hemisphere
+    :func:`hemisphere_radius` keeps inside the pose bounds. About a moved building's centre the hemisphere may
+    reach past them (they stay where they are): with ``bounds`` (the pose bounds' low and high ends, metres
+    first), such a view is moved into them, as the env would clip it, and still looks at the centre, so that
+    the move a planner checks is the one flown."""
     elevation, azimuth = np.broadcast_arrays(np.asarray(elevation, np.float64), np.asarray(azimuth, np.float64))
     position = spherical_to_position(np.asarray(radius_m, np.float64), elevation, azimuth)
     if centre is None:
         return look_at_pose(position, np.zeros_like(position))
     centre = np.asarray(centre, np.float64)
-    return look_at_pose(position + centre, np.broadcast_to(centre, position.shape))
+    position = position + centre
+    if bounds is not None:
+        position = np.clip(position, np.asarray(bounds[0])[:3], np.asarray(bounds[1])[:3])
+    return look_at_pose(position, np.broadcast_to(centre, position.shape))
 
 
 def env_centres(env: PolicyEnv) -> list[np.ndarray | None]:
@@ -170,7 +181,9 @@ class RandomHemispherePlanner(HemispherePlanner):
         elevation = np.arcsin(self.rng.uniform(lo, hi, size=(n, a)))  # uniform in area on the sphere
         azimuth = self.rng.uniform(-math.pi, math.pi, size=(n, a))
         radii, centres = self.radii(env), env_centres(env)
-        return np.stack([hemisphere_pose(radii[i], elevation[i], azimuth[i], centres[i]) for i in range(n)])
+        return np.stack([
+            hemisphere_pose(radii[i], elevation[i], azimuth[i], centres[i], env.pose_space.bounds) for i in range(n)
+        ])  # fmt: skip
 
     def next_poses(self, env: PolicyEnv) -> np.ndarray:
         poses = self._sample(env)
@@ -219,7 +232,8 @@ class UniformHemispherePlanner(HemispherePlanner):
     def schedule(self, env: PolicyEnv, scene: int, centre: np.ndarray | None = None) -> np.ndarray:
         """All (heights x azimuths, 5) poses of the schedule for a scene about ``centre`` (None: the origin), in
         flying order."""
-        return hemisphere_pose(hemisphere_radius(env, scene), self.elevation, self.azimuth, centre)
+        radius = hemisphere_radius(env, scene)
+        return hemisphere_pose(radius, self.elevation, self.azimuth, centre, env.pose_space.bounds)
 
     def next_poses(self, env: PolicyEnv) -> np.ndarray:
         count = len(self.elevation)
@@ -305,7 +319,8 @@ class GreedyCandidatePlanner(HemispherePlanner):
         super().reset(env, seed, ground_truth)
         # (N, C, 5)
         self.candidates = np.stack([
-            hemisphere_pose(r, self.elevation, self.azimuth, c) for r, c in zip(self.radii(env), env_centres(env))
+            hemisphere_pose(r, self.elevation, self.azimuth, c, env.pose_space.bounds)
+            for r, c in zip(self.radii(env), env_centres(env))
         ])  # fmt: skip
         self.visited = np.zeros((env.num_envs, self.num_candidates), bool)
         self.last_gains: np.ndarray | None = None

@@ -104,7 +104,7 @@ def scorer_candidates(radius_m: float, building: np.ndarray, settings: ScorerCon
     from nbvtai.policies.baselines import candidate_angles
 
     elevation, azimuth = candidate_angles(settings.elevations, settings.azimuths, top_azimuths=settings.top_azimuths)
-    poses = [hemisphere_pose(radius_m, elevation, azimuth, centre)]
+    poses = [hemisphere_pose(radius_m, elevation, azimuth, centre, (low, high))]
     if settings.off_centre:
         lo, hi = np.asarray(building, np.float64)
         height = max(float(hi[2]), 1.0)
