@@ -26,10 +26,10 @@ copies, forward (``evaluate_actions``), backward and the optimizer step (gradien
 Several ``--config`` presets are measured in turn in one process and summed up in a last table per
 network: its parameters, the update's GFLOP and seconds per rollout, the rollout's seconds and the training
 rate. ``--experiment FILE`` measures the training configs of an experiment's variants instead, such as the
-network sizes of ``configs/experiments/cpu_network.yaml``.
+network sizes of ``configs/experiments/cpu_recipe.yaml``.
 
 Run: ``PYTHONPATH=$PWD .venv/bin/python benchmarks/train_step.py [--dataset data/default] [--rollouts 3]
-[--config configs/train_cpu.yaml ... | --experiment configs/experiments/cpu_network.yaml]`` (a couple of
+[--config configs/train_cpu.yaml ... | --experiment configs/experiments/cpu_recipe.yaml]`` (a couple of
 minutes per preset on an idle 2-core machine at the default three timed rollouts).
 The wrappers, ``torch.Tensor.backward``'s among them, stay in place until the process ends.
 """

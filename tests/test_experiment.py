@@ -58,14 +58,14 @@ def _digests(folder: Path) -> dict[str, tuple[str, int]]:
 @pytest.mark.parametrize("path", sorted(EXPERIMENTS.glob("*.yaml")), ids=lambda p: p.stem)
 def test_shipped_experiments_load_with_the_published_figures(path):
     # The paper's studies carry its figures; nbvtai's own studies (orbit_teacher, training_set,
-    # training_camera, pose_encoding, beam_teacher and cpu_network, selected on val alone) carry none and claim none.
+    # training_camera, pose_encoding, beam_teacher and cpu_recipe, selected on val alone) carry none and claim none.
     experiment = load_experiment(path)
     paper_studies = {
         "ablation", "occupancy_threshold", "occupancy_ratio", "training_objects", "gray_history",
         "scan_rl_representation"}  # fmt: skip
     assert {path.stem for path in EXPERIMENTS.glob("*.yaml")} == {
         *paper_studies, "orbit_teacher", "training_set", "training_camera", "pose_encoding", "beam_teacher",
-        "cpu_network",
+        "cpu_recipe",
     }  # fmt: skip
     for variant in experiment.variants:
         assert variant.eval_config is not None and variant.eval_config.camera.depth_width == 200
