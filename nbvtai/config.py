@@ -301,10 +301,11 @@ class SceneConfig:
 
     At every reset the building is moved by an offset drawn uniformly in x and y within +-``offset_m`` and
     turned about the vertical axis through the world origin by a yaw drawn uniformly within +-``yaw_deg``
-    (world = R(yaw) scene + offset). The drones, their actions, the occupancy grid and every observation are
-    in the world frame; the ground is the same plane. 0 and 0 (the default) is the dataset's own placement:
-    the building's footprint centred on the origin, as the orbit and hemisphere actions and the fixed start
-    pose assume."""
+    (world = R(yaw) scene + offset). The drones, their actions and the occupancy grid are in the world frame;
+    the ground is the same plane. The start pose, the orbit and hemisphere actions and the observation's
+    positions are read from the moved footprint's centre (``BatchedNBVEnv.footprint_centres``); the pose
+    bounds stay where they are. 0 and 0 (the default) is the dataset's own placement: the building's
+    footprint centred on the origin."""
 
     offset_m: Annotated[float, AtLeast(0.0)] = 0.0
     """Bound of the building's offset in metres, x and y each drawn uniformly in [-offset_m, offset_m]."""
