@@ -113,6 +113,33 @@ def plot_training_command(
     console.print(f"wrote {path}")
 
 
+@app.command("plot-time-to-quality")
+def plot_time_to_quality_command(
+    runs: list[Path] = typer.Argument(..., help="Run folders of nbv train (each with its eval.csv)."),
+    out: Path = typer.Option(Path("time_to_quality.png"), "--out", help="Picture to write (PNG)."),
+    target_auc: float = typer.Option(
+        None, "--target-auc", help="An AUC (%) to draw, and to print each run's wall minutes to."
+    ),
+    label: list[str] = typer.Option(
+        None, "--label", help="A legend label per run, in order (default: the folders' names)."
+    ),
+) -> None:
+    """Plot the periodic evaluations' AUC of several training runs against wall time (minutes), to compare two
+    recipes timed in turn on one machine; with --target-auc, print when each run first reached it."""
+    from nbvtai.reporting.plotting import minutes_to_auc, plot_time_to_quality
+
+    try:
+        path = plot_time_to_quality(runs, out, target_auc, label or None)
+        if target_auc is not None:
+            for run in runs:
+                minutes = minutes_to_auc(run, target_auc)
+                reached = "never" if minutes is None else f"after {minutes:.1f} min"
+                console.print(f"{run}: {target_auc:.2f} % AUC {reached}")
+    except ValueError as error:
+        raise fail(str(error)) from error
+    console.print(f"wrote {path}")
+
+
 @app.command("export-policy")
 def export_policy_command(
     checkpoint: Path = typer.Argument(..., help="A checkpoint of nbv train (e.g. RUN/best.safetensors)."),

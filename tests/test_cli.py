@@ -47,6 +47,7 @@ BAD_INPUTS = {
     "show": lambda tmp: ["show", _bad_report(tmp), "--scene", "house", "--out", str(tmp / "s.png")],
     "train": lambda tmp: ["train", "--config", str(tmp / "missing.yaml"), "--out", str(tmp / "run")],
     "plot-training": lambda tmp: ["plot-training", str(tmp / "no_run"), "--out", str(tmp / "t.png")],
+    "plot-time-to-quality": lambda tmp: ["plot-time-to-quality", str(tmp / "no_run"), "--out", str(tmp / "q.png")],
     "export-policy": lambda tmp: ["export-policy", str(tmp / "missing.zip"), "--out", str(tmp / "p.zip")],
     "table": lambda tmp: ["table", _bad_report(tmp)],
     "docs": lambda tmp: ["docs", "--check", "--root", str(tmp)],

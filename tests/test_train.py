@@ -2,6 +2,7 @@
 
 import json
 
+import numpy as np
 import pytest
 import yaml
 from typer.testing import CliRunner
@@ -201,3 +202,25 @@ def test_the_training_rollout_buffer_samples_what_sb3s_does_without_aliasing_its
     stored = buffers[1].observations["grid"].copy()
     gathered[0].observations["grid"].fill_(7.0)
     assert np.array_equal(buffers[1].observations["grid"], stored)
+
+
+def test_time_to_quality_stitches_a_resumed_runs_clock(tmp_path):
+    from nbvtai.reporting.plotting import minutes_to_auc, periodic_evaluations
+
+    run = tmp_path / "run"
+    run.mkdir()
+    # Two segments: the second's clock restarts at its resume (time_s falls from 240 to 30).
+    (run / "eval.csv").write_text(
+        "step,auc,final_coverage,time_s\n100,0.80,0.90,60\n200,0.85,0.92,240\n300,0.84,0.93,30\n400,0.88,0.95,90\n"
+    )
+    evaluations = periodic_evaluations(run)
+    np.testing.assert_allclose(evaluations["minutes"], [1.0, 4.0, 4.5, 5.5])
+    assert evaluations["step"].tolist() == [100, 200, 300, 400]
+    assert minutes_to_auc(run, 85.0) == 4.0 and minutes_to_auc(run, 86.0) == 5.5
+    assert minutes_to_auc(run, 90.0) is None
+    picture = tmp_path / "q.png"
+    result = runner.invoke(
+        app, ["plot-time-to-quality", str(run), "--target-auc", "86", "--label", "recipe", "--out", str(picture)]
+    )
+    assert result.exit_code == 0, result.output
+    assert "86.00 % AUC after 5.5 min" in result.output and picture.stat().st_size > 0

@@ -7,7 +7,8 @@
 # (more progress per update) and with minibatches twice as large (half the optimizer steps per update).
 # Each trains with the same seed and training set and is chosen on val like any other hyper-parameter: the
 # measure is the val AUC reached per minute of wall time (the periodic evaluations' time_s in each run's
-# eval.csv), not per env step.
+# eval.csv), not per env step: `nbv plot-time-to-quality runs/cpu_recipe/variants/*
+# nbvtai/policies/pretrained/training --target-auc 89.485` draws the curves and prints when each got there.
 # Update cost of each: `PYTHONPATH=$PWD .venv/bin/python benchmarks/train_step.py --experiment
 # configs/experiments/cpu_recipe.yaml`. CPU study: `nbv experiment configs/experiments/cpu_recipe.yaml
 # --out runs/cpu_recipe --budget 409600` on 2 idle cores, the shipped run's budget to 89.49 % val AUC.

@@ -184,3 +184,72 @@ def plot_training(run_dir: str | Path, out: str | Path) -> Path:
     right.set_ylim(0, 100)
     right.grid(True, alpha=0.3)
     return save_figure(figure, out, dpi=110)
+
+
+def periodic_evaluations(run_dir: str | Path) -> dict[str, np.ndarray]:
+    """The periodic evaluations of a ``nbv train`` run (its ``eval.csv``): ``step`` (env steps), ``auc`` and
+    ``final_coverage`` (fractions) and ``minutes``, the wall time since the run started when each was written.
+
+    A resumed run's clock starts again at every segment (``time_s`` falls): each segment's times are added to
+    the previous segment's last one, so that the time between a segment's last evaluation and its stop, and
+    the resume's start-up, are not counted.
+    """
+    import csv
+
+    path = Path(run_dir) / "eval.csv"
+    if not path.is_file():
+        raise ValueError(f"{path}: no periodic evaluations (is {run_dir} a run folder of nbv train?)")
+    with open(path) as handle:
+        rows = list(csv.DictReader(handle))
+    if not rows or "time_s" not in rows[0]:
+        raise ValueError(f"{path}: no evaluation rows with a time_s column")
+    seconds = np.array([float(row["time_s"]) for row in rows])
+    offset, previous, stitched = 0.0, -np.inf, []
+    for value in seconds:
+        if value < previous:  # a new segment: its clock restarted
+            offset = stitched[-1]
+        stitched.append(offset + value)
+        previous = value
+    return {
+        "step": np.array([int(float(row["step"])) for row in rows]),
+        "auc": np.array([float(row["auc"]) for row in rows]),
+        "final_coverage": np.array([float(row["final_coverage"]) for row in rows]),
+        "minutes": np.array(stitched) / 60.0,
+    }
+
+
+def minutes_to_auc(run_dir: str | Path, auc_percent: float) -> float | None:
+    """Wall minutes until a run's periodic evaluation first reached ``auc_percent`` % AUC; None if it never did."""
+    evaluations = periodic_evaluations(run_dir)
+    reached = np.flatnonzero(100.0 * evaluations["auc"] >= auc_percent)
+    return float(evaluations["minutes"][reached[0]]) if reached.size else None
+
+
+def plot_time_to_quality(
+    runs: list[str | Path], out: str | Path, target_auc: float | None = None, labels: list[str] | None = None
+) -> Path:
+    """Periodic evaluations' AUC (%) of several ``nbv train`` runs against wall minutes, with an optional target.
+
+    Runs on the same machine, in turn, compare: the x axis is their own clock (:func:`periodic_evaluations`).
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = labels or [Path(run).name for run in runs]
+    if len(labels) != len(runs):
+        raise ValueError(f"labels: {len(labels)} for {len(runs)} runs")
+    figure, axis = plt.subplots(figsize=(7.5, 4.5))
+    for run, label in zip(runs, labels):
+        evaluations = periodic_evaluations(run)
+        axis.plot(evaluations["minutes"], 100 * evaluations["auc"], "o-", label=label)
+    if target_auc is not None:
+        axis.axhline(target_auc, color="gray", linestyle="--", linewidth=1, label=f"{target_auc:.2f} % AUC")
+    axis.set_xlabel("wall time (minutes, periodic evaluations included)")
+    axis.set_ylabel("AUC on the evaluation split (%)")
+    axis.set_xlim(left=0)
+    axis.grid(True, alpha=0.3)
+    axis.legend(loc="lower right", fontsize=8)
+    axis.set_title("Time to quality")
+    return save_figure(figure, out, dpi=110)
