@@ -1,5 +1,6 @@
 """The radiance-field planners: the field's depth on a toy box, its uncertainty, ActiveRMap's travel term, nbv eval."""
 
+import dataclasses
 
 import numpy as np
 import pytest
@@ -57,10 +58,10 @@ def box_views(elevation_deg, azimuth_deg, radius_m: float = 8.0, side: int = 64)
     return view_rays(poses[None], side, 90.0)
 
 
-def fitted_field(elevation_deg, azimuth_deg, iterations: int) -> RadianceField:
+def fitted_field(elevation_deg, azimuth_deg, iterations: int, config: RadianceFieldConfig = TOY_BOX_FIELD):
     origins, directions = box_views(elevation_deg, azimuth_deg)
     _, gray, _ = trace_box(origins, directions)
-    field = RadianceField(FIELD_BOX, TOY_BOX_FIELD, torch.Generator().manual_seed(0))
+    field = RadianceField(FIELD_BOX, config, torch.Generator().manual_seed(0))
     field.add_views(origins, directions, gray[..., None])
     field.fit(iterations)
     return field
@@ -85,9 +86,11 @@ def test_a_field_holding_the_true_box_renders_its_depth_within_a_cell():
     assert np.median(np.abs(depth - true)[~box & np.isfinite(true)]) < 1e-3
 
 
-def test_the_fitted_field_renders_the_toy_box_depth_of_held_out_views():
+@pytest.mark.parametrize("kind", ["grid", "vm"])
+def test_the_fitted_field_renders_the_toy_box_depth_of_held_out_views(kind):
     # 8 views around the box at two heights, then 3 views none of them took.
-    field = fitted_field([50.0, 25.0] * 4, np.arange(8) * 45.0, iterations=300)
+    config = dataclasses.replace(TOY_BOX_FIELD, kind=kind)
+    field = fitted_field([50.0, 25.0] * 4, np.arange(8) * 45.0, iterations=300, config=config)
     origins, directions = box_views([35.0, 35.0, 60.0], [22.5, 200.0, 300.0])
     true, gray, box = trace_box(origins, directions)
     out = field.render(origins, directions)
@@ -100,9 +103,11 @@ def test_the_fitted_field_renders_the_toy_box_depth_of_held_out_views():
     assert np.abs(out["colour"].numpy()[..., 0] - gray).mean() < 0.05
 
 
-def test_a_candidate_looking_at_an_unseen_side_is_more_uncertain():
+@pytest.mark.parametrize("kind", ["grid", "vm"])
+def test_a_candidate_looking_at_an_unseen_side_is_more_uncertain(kind):
     # Views of the +x half only: the -x faces are never seen.
-    field = fitted_field([50.0, 25.0] * 3, [-50.0, -50.0, 0.0, 0.0, 50.0, 50.0], iterations=150)
+    config = dataclasses.replace(TOY_BOX_FIELD, kind=kind)
+    field = fitted_field([50.0, 25.0] * 3, [-50.0, -50.0, 0.0, 0.0, 50.0, 50.0], iterations=150, config=config)
     entropy = {}
     for name, azimuth in (("seen", 20.0), ("unseen", 180.0)):
         origins, directions = box_views([35.0], [azimuth], side=12)
@@ -193,8 +198,10 @@ def test_nbv_eval_takes_the_fields_settings_as_a_policy_option(nbv_dataset, smal
     assert planner.field_config == RadianceFieldConfig(resolution=8, initial_density_per_m=0.1)
 
 
-def test_a_held_out_views_psnr_rises_as_views_are_added():
+@pytest.mark.parametrize("kind", ["grid", "vm"])
+def test_a_held_out_views_psnr_rises_as_views_are_added(kind):
     """The field predicts a view it never took better from more views: PSNR against the analytic render."""
+    config = dataclasses.replace(TOY_BOX_FIELD, kind=kind)
     origins, directions = box_views([40.0, 40.0], [112.5, 292.5], side=32)
     _, gray, _ = trace_box(origins, directions)
 
@@ -202,7 +209,10 @@ def test_a_held_out_views_psnr_rises_as_views_are_added():
         colour = field.render(origins, directions)["colour"].numpy()[..., 0]
         return float(-10.0 * np.log10(np.mean((colour - gray) ** 2)))
 
-    psnr = [held_out_psnr(fitted_field([45.0] * n, np.arange(n) * 360.0 / n, iterations=40 * n)) for n in (1, 2, 8)]
+    psnr = [
+        held_out_psnr(fitted_field([45.0] * n, np.arange(n) * 360.0 / n, iterations=40 * n, config=config))
+        for n in (1, 2, 8)
+    ]
     assert psnr[0] < psnr[1] < psnr[2], psnr
     assert psnr[2] > psnr[0] + 3.0, psnr
 

@@ -1,10 +1,14 @@
-"""A small explicit-grid radiance field in torch (host side): one field per env, fitted to its views.
+"""A small radiance field in torch (host side): one field per env, fitted to its views.
 
 The radiance-field planners (:mod:`nbvtai.policies.radiance`) need, per scene, a field that is optimised
 further after every view and that says how uncertain it is along any ray. The paper's baselines used
-TensoRF on a GPU; on a CPU this is the simplest field of the same family (DVGO/Plenoxels-style dense
-voxel grids): a density grid and a ``channels``-channel colour grid of ``resolution``^3 cells each over the
-scene's box, sampled trilinearly with ``torch.nn.functional.grid_sample``, rendered by standard volume
+TensoRF on a GPU. Two fields of that family run here (``RadianceFieldConfig.kind``): 'grid', the simplest
+(DVGO/Plenoxels-style dense voxel grids: a density grid and a ``channels``-channel colour grid of
+``resolution``^3 cells each over the scene's box, sampled trilinearly with
+``torch.nn.functional.grid_sample``), and 'vm', TensoRF's vector-matrix factorisation (Chen et al. 2022):
+each quantity a sum over ``vm_rank`` components of a plane times a line along the third axis, for the three
+axes, at ``resolution`` cells per side, the colour's components mapped to the channels by a learned basis.
+Both are rendered by standard volume
 rendering (NeRF's quadrature, Mildenhall et al. 2020; density = exp(grid value), Instant-NGP's
 activation, so that Adam's steps scale the density and a surface becomes opaque in tens of steps), and
 fitted to the images alone (RGB-only, as the baselines are: no depth is used) by Adam on the photometric
@@ -41,6 +45,15 @@ class RadianceFieldConfig:
     """Size and fitting schedule of the per-scene radiance field (the defaults keep a view near a second on 2 cores).
 
     Attributes:
+        kind: 'grid' (dense voxel grids) or 'vm' (TensoRF's vector-matrix factorisation; the module docstring).
+        vm_rank: components of each of the three plane-line pairs of a 'vm' field, for the density and for the
+            colour alike (TensoRF's 16 and 48 on a GPU; fewer keep a CPU's fit near a second per view).
+        vm_learning_rate: Adam's step on a 'vm' field's planes and lines (TensoRF's 0.02; its colour basis
+            takes a tenth of it).
+        vm_tv_weight: weight of the total variation of a 'vm' field's density planes and lines in the loss (a
+            'grid' field's is ``density_tv_weight``). On the toy box of tests/test_radiance.py (8 views, 300
+            iterations, rank 8) its held-out depth error was 0.54 m at 1e-3, 0.40 m at 1e-2 (median 0.22, the
+            grid's 0.26) and 0.49 m at 3e-2; ranks 8 and 16 and steps of 0.02 and 0.05 were alike.
         resolution: cells per axis of the density and the colour grids (48^3: 0.35 x 0.35 x 0.19 m cells
             over a 16 x 16 x 9 m house box).
         channels: colour channels (1: the grayscale view; 3 for RGB views).
@@ -75,6 +88,7 @@ class RadianceFieldConfig:
             only in part.
     """
 
+    kind: str = "grid"
     resolution: int = 48
     channels: int = 1
     samples_per_ray: int = 48
@@ -88,6 +102,9 @@ class RadianceFieldConfig:
     torch_threads: int = 1
     sh_degree: int = 0
     initial_density_per_m: float = 100.0
+    vm_rank: int = 8
+    vm_learning_rate: float = 0.02
+    vm_tv_weight: float = 1e-2
 
 
 SH_DEGREES = (0, 1, 2)
@@ -150,12 +167,38 @@ def torch_threads(count: int) -> Iterator[None]:
 
 
 def total_variation(grid: torch.Tensor) -> torch.Tensor:
-    """Mean squared difference of neighbouring cells of grids (N, C, D, H, W), over the three axes."""
-    return (
-        (grid[:, :, 1:] - grid[:, :, :-1]).square().mean()
-        + (grid[:, :, :, 1:] - grid[:, :, :, :-1]).square().mean()
-        + (grid[:, :, :, :, 1:] - grid[:, :, :, :, :-1]).square().mean()
-    )
+    """Mean squared difference of neighbouring cells of grids (N, C, ...) over each of their spatial axes (an
+    axis of one cell adds nothing)."""
+    total = grid.new_zeros(())
+    for axis in range(2, grid.dim()):
+        if grid.shape[axis] > 1:
+            total = total + torch.diff(grid, dim=axis).square().mean()
+    return total
+
+
+FIELD_KINDS = ("grid", "vm")
+"""The fields of :class:`RadianceFieldConfig` ``kind``."""
+
+_VM_PLANES = ((0, 1), (0, 2), (1, 2))
+"""The (u, v) coordinate axes (x 0, y 1, z 2) of the vector-matrix factorisation's three planes; each pairs with
+a line along the remaining axis (2, 1, 0)."""
+
+
+def vm_features(factors: list[torch.Tensor], normalised: torch.Tensor) -> torch.Tensor:
+    """TensoRF's vector-matrix features (N, 3 R, R', S) at points (N, R', S, 3) in [-1, 1]^3: for each plane
+    (axes u, v) and the line along the third axis w, component r's plane value at (u, v) times its line value
+    at w (bilinear and linear interpolation); ``factors`` the three planes (N, R, r, r) then the three lines
+    (N, R, r, 1)."""
+    parts = []
+    for (u, v), plane, line in zip(_VM_PLANES, factors[:3], factors[3:]):
+        w = 3 - u - v
+        # grid_sample's (x, y) indexes (width, height): the plane's last axis is u, the line's rows are w.
+        at_plane = F.grid_sample(plane, normalised[..., [u, v]], mode="bilinear", padding_mode="border",
+                                 align_corners=True)  # fmt: skip
+        along = torch.stack([torch.zeros_like(normalised[..., w]), normalised[..., w]], dim=-1)
+        at_line = F.grid_sample(line, along, mode="bilinear", padding_mode="border", align_corners=True)
+        parts.append(at_plane * at_line)  # (N, R, R', S)
+    return torch.cat(parts, dim=1)
 
 
 class RadianceField:
@@ -173,18 +216,40 @@ class RadianceField:
         self.bounds = torch.as_tensor(np.asarray(bounds, np.float32))
         self.generator = generator or torch.Generator().manual_seed(0)
         n, r, c = self.bounds.shape[0], self.config.resolution, self.config.channels
-        # Layout (N, channels, z, y, x): grid_sample's coordinate (u, v, w) indexes (x, y, z).
-        self.density = torch.full((n, 1, r, r, r), math.log(self.config.initial_density_per_m)).requires_grad_()
         if self.config.sh_degree not in SH_DEGREES:
             raise ValueError(f"sh_degree must be one of {SH_DEGREES}, got {self.config.sh_degree}")
+        if self.config.kind not in FIELD_KINDS:
+            raise ValueError(f"kind must be one of {', '.join(FIELD_KINDS)}, got {self.config.kind!r}")
         k = (self.config.sh_degree + 1) ** 2
-        # Colour logits: K spherical-harmonic coefficients per channel, all 0 (sigmoid(0): mid grey).
-        self.colour = torch.zeros((n, c * k, r, r, r)).requires_grad_()
         self.sky = torch.zeros((n, c)).requires_grad_()
         self.ground = torch.zeros((n, c)).requires_grad_()
-        self.optimizer = torch.optim.Adam(
-            [self.density, self.colour, self.sky, self.ground], lr=self.config.learning_rate
-        )
+        if self.config.kind == "grid":
+            # Layout (N, channels, z, y, x): grid_sample's coordinate (u, v, w) indexes (x, y, z).
+            self.density = torch.full((n, 1, r, r, r), math.log(self.config.initial_density_per_m)).requires_grad_()
+            # Colour logits: K spherical-harmonic coefficients per channel, all 0 (sigmoid(0): mid grey).
+            self.colour = torch.zeros((n, c * k, r, r, r)).requires_grad_()
+            groups = [{"params": [self.density, self.colour, self.sky, self.ground]}]
+            self.factors: list[torch.Tensor] = [self.density]
+            """What the total-variation prior smooths: the log-density grid, or a 'vm' field's density factors."""
+        else:
+            rank = self.config.vm_rank
+            # Three planes (N, R, r, r) and three lines (N, R, r, 1) per quantity, TensoRF's small random start:
+            # the density's sum starts near 0, so the field starts at initial_density_per_m as the grid does.
+            def factors() -> list[torch.Tensor]:
+                made = [0.1 * torch.randn((n, rank, r, r), generator=self.generator) for _ in range(3)]
+                made += [0.1 * torch.randn((n, rank, r, 1), generator=self.generator) for _ in range(3)]
+                return [tensor.requires_grad_() for tensor in made]
+
+            self.density_factors, self.colour_factors = factors(), factors()
+            # The colour basis: 3 R features to K coefficients per channel (zeros: mid grey at the start).
+            self.colour_basis = torch.zeros((n, c * k, 3 * rank)).requires_grad_()
+            groups = [
+                {"params": self.density_factors + self.colour_factors, "lr": self.config.vm_learning_rate},
+                {"params": [self.colour_basis], "lr": self.config.vm_learning_rate / 10.0},
+                {"params": [self.sky, self.ground]},
+            ]
+            self.factors = self.density_factors
+        self.optimizer = torch.optim.Adam(groups, lr=self.config.learning_rate)
         self.origins = torch.zeros((n, 0, 3))
         self.directions = torch.zeros((n, 0, 3))
         self.colours = torch.zeros((n, 0, c))
@@ -215,8 +280,9 @@ class RadianceField:
                 loss = F.mse_loss(out["colour"], self.colours[rows, pick])
                 if cfg.ray_entropy_weight > 0.0:
                     loss = loss + cfg.ray_entropy_weight * out["entropy"].mean()
-                if cfg.density_tv_weight > 0.0:
-                    loss = loss + cfg.density_tv_weight * total_variation(self.density)
+                tv_weight = cfg.density_tv_weight if cfg.kind == "grid" else cfg.vm_tv_weight
+                if tv_weight > 0.0:
+                    loss = loss + tv_weight * sum(total_variation(f) for f in self.factors)
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.optimizer.step()
@@ -241,6 +307,17 @@ class RadianceField:
             ]
         return {key: torch.cat([p[key] for p in parts], dim=1) for key in parts[0]}
 
+    def _sample(self, normalised: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Log density (N, R, S) and colour logits (N, C * K, R, S) of the field at points (N, R, S, 3) in [-1, 1]^3."""
+        if self.config.kind == "grid":
+            grids = torch.cat([self.density, self.colour], dim=1)
+            sampled = F.grid_sample(grids, normalised[:, None], mode="bilinear", padding_mode="border",
+                                    align_corners=True)[:, :, 0]  # fmt: skip
+            return sampled[:, 0], sampled[:, 1:]
+        log_sigma = math.log(self.config.initial_density_per_m) + vm_features(self.density_factors, normalised).sum(1)
+        features = vm_features(self.colour_factors, normalised)  # (N, 3 R, R', S)
+        return log_sigma, torch.einsum("nkf,nfrs->nkrs", self.colour_basis, features)
+
     def _render(self, origins: torch.Tensor, directions: torch.Tensor, jitter: bool) -> dict[str, torch.Tensor]:
         """Volume rendering of rays (N, R, 3) (unit directions) through the fields and on to the ground or the sky."""
         cfg = self.config
@@ -255,12 +332,10 @@ class RadianceField:
         points = origins[..., None, :] + t[..., None] * directions[..., None, :]  # (N, R, S, 3)
         low, high = self.bounds[:, 0], self.bounds[:, 1]
         normalised = 2.0 * (points - low[:, None, None]) / (high - low)[:, None, None] - 1.0
-        grids = torch.cat([self.density, self.colour], dim=1)
-        sampled = F.grid_sample(grids, normalised[:, None], mode="bilinear", padding_mode="border", align_corners=True)
-        sampled = sampled[:, :, 0]  # (N, 1 + C, R, S)
-        sigma = torch.exp(sampled[:, 0])  # (N, R, S), 1/m
+        log_sigma, logits = self._sample(normalised)  # (N, R, S), (N, C * K, R, S)
+        sigma = torch.exp(log_sigma)  # (N, R, S), 1/m
         k = (cfg.sh_degree + 1) ** 2
-        coefficients = sampled[:, 1:].reshape(sampled.shape[0], cfg.channels, k, *sampled.shape[2:])  # (N, C, K, R, S)
+        coefficients = logits.reshape(logits.shape[0], cfg.channels, k, *logits.shape[2:])  # (N, C, K, R, S)
         basis = sh_basis(directions, cfg.sh_degree)  # (N, R, K): one direction per ray
         rgb = torch.sigmoid(torch.einsum("nckrs,nrk->nrsc", coefficients, basis))  # (N, R, S, C)
         alpha = 1.0 - torch.exp(-sigma * step[..., None])
