@@ -53,7 +53,7 @@ class RadianceFieldConfig:
         vm_tv_weight: weight of the total variation of a 'vm' field's density planes and lines in the loss (a
             'grid' field's is ``density_tv_weight``). On the toy box of tests/test_radiance.py (8 views, 300
             iterations, rank 8) its held-out depth error was 0.54 m at 1e-3, 0.40 m at 1e-2 (median 0.22, the
-            grid's 0.26) and 0.49 m at 3e-2; ranks 8 and 16 and steps of 0.02 and 0.05 were alike.
+            grid's 0.26) and 0.49 m at 3e-2; ranks 4, 8 and 16 and steps of 0.02 and 0.05 were alike.
         resolution: cells per axis of the density and the colour grids (48^3: 0.35 x 0.35 x 0.19 m cells
             over a 16 x 16 x 9 m house box).
         channels: colour channels (1: the grayscale view; 3 for RGB views).
