@@ -150,8 +150,6 @@ class PolicyEnv:
     """(K, 2, 3) bounding box of every scene's building in its own frame, metres (its size)."""
     building_bounds: np.ndarray = _EnvAttribute()
     """(N, 2, 3) world bounding box of each env's building as the episode placed it, metres."""
-    footprint_centres: np.ndarray = _EnvAttribute()
-    """(N, 3) each placed building's footprint centre at ground level, metres (the centre of its box at z = 0)."""
 
     def observation_space(self, agent: str | None = None) -> spaces.Dict:
         """The observation space of one drone (unbatched)."""

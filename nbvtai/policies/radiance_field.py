@@ -229,8 +229,8 @@ class RadianceField:
             # Colour logits: K spherical-harmonic coefficients per channel, all 0 (sigmoid(0): mid grey).
             self.colour = torch.zeros((n, c * k, r, r, r)).requires_grad_()
             groups = [{"params": [self.density, self.colour, self.sky, self.ground]}]
-            self.factors: list[torch.Tensor] = [self.density]
-            """What the total-variation prior smooths: the log-density grid, or a 'vm' field's density factors."""
+            # What the total-variation prior smooths: the log-density grid (a 'vm' field: its density factors).
+            self.smoothed: list[torch.Tensor] = [self.density]
         else:
             rank = self.config.vm_rank
             # Three planes (N, R, r, r) and three lines (N, R, r, 1) per quantity, TensoRF's small random start:
@@ -248,7 +248,7 @@ class RadianceField:
                 {"params": [self.colour_basis], "lr": self.config.vm_learning_rate / 10.0},
                 {"params": [self.sky, self.ground]},
             ]
-            self.factors = self.density_factors
+            self.smoothed = self.density_factors
         self.optimizer = torch.optim.Adam(groups, lr=self.config.learning_rate)
         self.origins = torch.zeros((n, 0, 3))
         self.directions = torch.zeros((n, 0, 3))
@@ -282,7 +282,7 @@ class RadianceField:
                     loss = loss + cfg.ray_entropy_weight * out["entropy"].mean()
                 tv_weight = cfg.density_tv_weight if cfg.kind == "grid" else cfg.vm_tv_weight
                 if tv_weight > 0.0:
-                    loss = loss + tv_weight * sum(total_variation(f) for f in self.factors)
+                    loss = loss + tv_weight * sum(total_variation(f) for f in self.smoothed)
                 self.optimizer.zero_grad(set_to_none=True)
                 loss.backward()
                 self.optimizer.step()

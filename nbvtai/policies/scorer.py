@@ -190,7 +190,7 @@ class ScorerPolicy(GreedyCandidatePlanner):
         self.radius = radii
         self.candidates = np.stack([
             scorer_candidates(r, bounds, self.settings, low, high, centre)
-        for r, bounds, centre in zip(radii, env.building_bounds, env_centres(env))
+            for r, bounds, centre in zip(radii, env.building_bounds, env_centres(env))
         ])  # fmt: skip
         self.visited = np.zeros(self.candidates.shape[:2], bool)
         self._ensure_map(env)
