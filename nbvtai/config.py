@@ -877,7 +877,11 @@ class TrainConfig:
     train_split: str = "train"
     """Split the training envs draw scenes from."""
     train_scenes: Annotated[int, AtLeast(0)] = 0
-    """Train on the first this many scenes of train_split, in the split's order (0: all of them)."""
+    """Train on the first this many training scenes, in their order (0: all of them)."""
+    train_sources: tuple[str, ...] = ()
+    """``DATASET:SPLIT`` of each set of training scenes, in order, instead of ``dataset``'s ``train_split``
+    (a dataset of random shapes may be one, as in the view scorer's training); the periodic evaluation
+    stays on ``dataset``'s ``eval_split``."""
     eval_split: str = "val"
     """Split of the periodic evaluation, which picks the best checkpoint: the validation split, so that the
     test split is measured once, after every choice (``nbv eval``)."""

@@ -186,7 +186,7 @@ def test_config_every_number_has_a_range_but_those_without_a_plain_one():
             hint, default = hints[f.name], getattr(cls(), f.name)
             if dataclasses.is_dataclass(default):
                 walk(type(default), f"{prefix}{f.name}.")
-            elif not isinstance(default, bool) and isinstance(default, int | float | tuple):
+            elif not isinstance(default, bool) and isinstance(default, int | float | tuple) and hint != tuple[str, ...]:
                 if not getattr(hint, "__metadata__", ()):
                     unchecked.append(prefix + f.name)
 

@@ -74,12 +74,15 @@ def test_shipped_experiments_load_with_the_published_figures(path):
         assert experiment.eval.splits == ("val",)
         return
     assert experiment.source and len(experiment.variants) >= 2
-    # The supplement's Table 1 and its gray study are evaluated on both test splits, the paper's tables on houses.
-    both = path.stem in ("occupancy_threshold", "occupancy_ratio", "gray_history")
+    # The supplement's Tables 1 and 2 and its gray study are evaluated on both test splits, the paper's other
+    # tables on houses.
+    both = path.stem in ("occupancy_threshold", "occupancy_ratio", "gray_history", "training_objects")
     assert experiment.eval.splits == (("val", "test", "test_objects") if both else ("val", "test"))
     for variant in experiment.variants:
         if path.stem == "gray_history" and variant.name == "gray_5":
             continue  # 5 stacked views: the full policy's history, which the supplement's study does not report
+        if path.stem == "training_objects" and variant.config.train_scenes == 0:
+            continue  # past the supplement's 256 houses: the objects and the random shapes
         assert variant.paper is not None and 0 < variant.paper.auc <= variant.paper.fcr <= 100, variant.name
 
 
@@ -123,7 +126,9 @@ def test_the_occupancy_and_training_set_studies_set_what_the_supplement_varies()
     threshold = load_experiment(EXPERIMENTS / "occupancy_threshold.yaml")
     assert [v.config.env.occupancy.occupied_threshold for v in threshold.variants] == [0.5, 1.0, 1.5, 2.5]
     objects = load_experiment(EXPERIMENTS / "training_objects.yaml")
-    assert [v.config.train_scenes for v in objects.variants] == [1, 4, 16, 64, 256]
+    assert [v.config.train_scenes for v in objects.variants] == [1, 2, 4, 8, 16, 32, 64, 128, 256, 0, 0]
+    # The last two: every scene of data/default's train split, then those and data/shapes' random shapes.
+    assert [v.config.train_sources for v in objects.variants[-2:]] == [(), ("data/default:train", "data/shapes:train")]
     gray = load_experiment(EXPERIMENTS / "gray_history.yaml")
     assert [v.config.env.episode.gray_history for v in gray.variants] == [2, 5, 6]
     assert all(not v.config.policy.use_grid and not v.config.policy.use_poses for v in gray.variants)
@@ -249,7 +254,7 @@ def test_training_scenes_are_the_first_k_of_the_split(nbv_dataset):
     from nbvtai.workflows.train import training_scenes
 
     names = Dataset(nbv_dataset).scenes("train")
-    assert training_scenes(TrainConfig(dataset=str(nbv_dataset))) is None
+    assert training_scenes(TrainConfig(dataset=str(nbv_dataset))) == names
     assert training_scenes(TrainConfig(dataset=str(nbv_dataset), train_scenes=2)) == names[:2]
     with pytest.raises(ValueError, match=f"has {len(names)} scenes"):
         training_scenes(TrainConfig(dataset=str(nbv_dataset), train_scenes=len(names) + 1))

@@ -7,10 +7,11 @@
 - :mod:`~nbvtai.data.scene`: one scene's folder, written atomically;
 - :mod:`~nbvtai.data.pipeline`: all scenes in parallel, the manifest, :func:`preprocess`;
 - :mod:`~nbvtai.data.recipes`: ``datasets/*.yaml``, loaded strictly;
-- :mod:`~nbvtai.data.dataset`: :class:`Dataset`, the reader.
+- :mod:`~nbvtai.data.dataset`: :class:`Dataset`, the reader, and :class:`SceneSources`, several datasets' splits
+  read as one training set.
 """
 
-from nbvtai.data.dataset import Dataset
+from nbvtai.data.dataset import Dataset, SceneSources, parse_source
 from nbvtai.data.downloads import FileSet, download_jobs
 from nbvtai.data.inputs import PROCEDURAL_KINDS, SceneJob, file_jobs, find_mesh_files, procedural_jobs
 from nbvtai.data.params import (
@@ -55,6 +56,7 @@ __all__ = [
     "ShapesRecipe",
     "SceneResult",
     "SceneRunner",
+    "SceneSources",
     "array_file_sha256",
     "build_recipe",
     "download_jobs",
@@ -63,6 +65,7 @@ __all__ = [
     "hash_split",
     "load_recipe",
     "local_scenes",
+    "parse_source",
     "parse_split",
     "preprocess",
     "procedural_jobs",

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -184,6 +184,79 @@ class Dataset:
     def __repr__(self) -> str:
         counts = ", ".join(f"{k}: {len(v)}" for k, v in self.manifest["splits"].items())
         return f"Dataset({str(self.path)!r}, {counts})"
+
+
+def parse_source(text: str) -> tuple[str, str]:
+    """``DATASET:SPLIT`` as (dataset folder, split); a one-line DatasetError for anything else."""
+    dataset, sep, split = text.rpartition(":")
+    if not sep or not dataset or not split:
+        raise DatasetError(f"train_sources: {text!r} is not DATASET:SPLIT (e.g. data/default:train)")
+    return dataset, split
+
+
+class SceneSources:
+    """The scenes of several datasets' splits read as one set, in order: what one training env draws from.
+
+    Each ``DATASET:SPLIT`` source (:func:`parse_source`) keeps its scenes in its own folder, so that, for
+    example, the random shapes of ``data/shapes`` train beside ``data/default``'s houses without a copy. It
+    reads scenes as :class:`Dataset` does (``load_mesh``, ``gt_points``, ``sdf``, ``meta``), each from the
+    dataset that holds it.
+
+    Raises:
+        DatasetError: no source, a source's dataset or split missing, a scene name in two sources (an env
+            tells scenes apart by name), or sources built with different ground truths ('all' and 'visible'
+            count coverage against different surfaces).
+    """
+
+    def __init__(self, sources: Sequence[str]):
+        if not sources:
+            raise DatasetError("train_sources: give at least one DATASET:SPLIT")
+        self.sources = tuple(sources)
+        self._names: list[str] = []
+        self._holder: dict[str, tuple[Dataset, str]] = {}
+        for source in self.sources:
+            folder, split = parse_source(source)
+            data = Dataset(folder)
+            for name in data.scenes(split):
+                if name in self._holder:
+                    raise DatasetError(f"train_sources: scene {name!r} is in both {self._holder[name][1]} and {source}")
+                self._holder[name] = (data, source)
+                self._names.append(name)
+        truths = {source: data.gt for data, source in self._holder.values()}
+        if len(set(truths.values())) > 1:
+            listed = ", ".join(f"{source} ({gt})" for source, gt in truths.items())
+            raise DatasetError(f"train_sources mix ground truths: {listed}; build them with the same --gt")
+        self.path = Path(parse_source(self.sources[0])[0])
+        """The first source's folder (for messages)."""
+
+    def scenes(self, split: str | None = None) -> list[str]:
+        """Every source's scenes, in the order of the sources (each source names its own split: ``split`` is
+        taken for :class:`Dataset`'s interface and not used)."""
+        return list(self._names)
+
+    def dataset_of(self, name: str) -> Dataset:
+        """The dataset that holds scene ``name``."""
+        if name not in self._holder:
+            raise DatasetError(f"train_sources {', '.join(self.sources)}: no scene {name!r}")
+        return self._holder[name][0]
+
+    def meta(self, name: str) -> dict[str, Any]:
+        return self.dataset_of(name).meta(name)
+
+    def load_mesh(self, name: str) -> Mesh:
+        return self.dataset_of(name).load_mesh(name)
+
+    def gt_points(self, name: str) -> np.ndarray:
+        return self.dataset_of(name).gt_points(name)
+
+    def sdf(self, name: str) -> tuple[np.ndarray, np.ndarray, float]:
+        return self.dataset_of(name).sdf(name)
+
+    def __len__(self) -> int:
+        return len(self._names)
+
+    def __repr__(self) -> str:
+        return f"SceneSources({list(self.sources)!r}, {len(self)} scenes)"
 
 
 def _check_scene_names(manifest_path: Path, manifest: dict[str, Any]) -> None:

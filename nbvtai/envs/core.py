@@ -34,7 +34,7 @@ import numpy as np
 from gymnasium import spaces
 
 from nbvtai.config import EnvConfig, resolve_config
-from nbvtai.data import Dataset
+from nbvtai.data import Dataset, SceneSources
 from nbvtai.envs.actions import PoseSpace, SeparationRule
 from nbvtai.geometry.placement import bounds_to_world, draw_placements, points_to_scene, poses_to_scene
 from nbvtai.geometry.spherical import HEMISPHERE_CLEARANCE_M, HEMISPHERE_MIN_RADIUS_M, hemisphere_radius_m
@@ -57,7 +57,8 @@ class BatchedNBVEnv:
     """N scenes x A drones of next-best-view reconstruction, stepped in one kernel launch per stage.
 
     Args:
-        dataset: a dataset folder written by ``nbv preprocess`` (or a :class:`nbvtai.data.Dataset`).
+        dataset: a dataset folder written by ``nbv preprocess`` (or a :class:`nbvtai.data.Dataset`), or the scenes of
+            several datasets' splits (a :class:`nbvtai.data.SceneSources`, whose sources name their splits).
         split: which split's scenes the environments draw from (``"train"``, ``"test"``...).
         num_envs: N, scenes simulated at once.
         num_drones: A, drones per scene; they share the scene's occupancy grid and coverage.
@@ -84,7 +85,7 @@ class BatchedNBVEnv:
 
     def __init__(
         self,
-        dataset: str | Path | Dataset,
+        dataset: str | Path | Dataset | SceneSources,
         split: str = "train",
         num_envs: int = 16,
         num_drones: int = 1,
@@ -102,7 +103,7 @@ class BatchedNBVEnv:
         from nbvtai import backend
 
         backend.init(self.config.arch)
-        self.dataset = dataset if isinstance(dataset, Dataset) else Dataset(dataset)
+        self.dataset = dataset if isinstance(dataset, Dataset | SceneSources) else Dataset(dataset)
         names = list(scenes) if scenes is not None else list(self.dataset.scenes(split))
         if not names:
             raise ValueError(f"{self.dataset.path}: split {split!r} has no scenes")

@@ -16,6 +16,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from nbvtai.config import EnvConfig
+from nbvtai.data import Dataset, SceneSources
 from nbvtai.envs.core import BatchedNBVEnv
 from nbvtai.envs.registry import make_env
 
@@ -32,7 +33,7 @@ class NBVVecEnv(VecEnv):
 
     def __init__(
         self,
-        dataset: str | Path | None = None,
+        dataset: str | Path | Dataset | SceneSources | None = None,
         split: str = "train",
         num_envs: int = 16,
         num_drones: int = 1,

@@ -43,7 +43,9 @@ def check_data(variants: Sequence[Variant], settings: EvalSettings) -> None:
     for variant in variants:
         config = variant.config
         data = Dataset(config.dataset)
-        for split in {config.train_split, config.eval_split, *settings.splits}:
+        # With train_sources the training scenes come from those (checked by training_scenes).
+        training_split = set() if config.train_sources else {config.train_split}
+        for split in {*training_split, config.eval_split, *settings.splits}:
             data.scenes(split)
         training_scenes(config)
 

@@ -12,7 +12,7 @@ import os
 import time
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,23 +32,51 @@ from nbvtai.workflows.run_state import (
     write_yaml,
 )
 
+if TYPE_CHECKING:
+    from stable_baselines3.common.vec_env import VecMonitor
 
-def training_scenes(config: TrainConfig) -> list[str] | None:
-    """The scenes the training envs draw from: the first ``config.train_scenes`` of the training split, or
-    None (the whole split) when ``train_scenes`` is 0.
+    from nbvtai.data import Dataset, SceneSources
+
+
+def training_data(config: TrainConfig) -> Dataset | SceneSources:
+    """Where the training scenes are read from: ``config.train_sources`` together, or ``config.dataset``."""
+    from nbvtai.data import Dataset, SceneSources
+
+    return SceneSources(config.train_sources) if config.train_sources else Dataset(config.dataset)
+
+
+def training_scenes(config: TrainConfig) -> list[str]:
+    """The scenes the training envs draw from: the first ``config.train_scenes`` of ``config.train_sources``
+    (in order) or of ``config.dataset``'s ``train_split``; all of them when ``train_scenes`` is 0.
 
     Raises:
-        ValueError: the split has fewer scenes than ``train_scenes`` asks for.
+        DatasetError: a dataset, split or source is missing.
+        ValueError: there are fewer training scenes than ``train_scenes`` asks for.
     """
-    if not config.train_scenes:
-        return None
-    from nbvtai.data import Dataset
-
-    names = Dataset(config.dataset).scenes(config.train_split)
+    names = training_data(config).scenes(config.train_split)
     if config.train_scenes > len(names):
-        raise ValueError(f"train_scenes is {config.train_scenes}, but split {config.train_split!r} of "
-                         f"{config.dataset} has {len(names)} scenes")  # fmt: skip
-    return names[: config.train_scenes]
+        where = ", ".join(config.train_sources) or f"split {config.train_split!r} of {config.dataset}"
+        raise ValueError(f"train_scenes is {config.train_scenes}, but {where} has {len(names)} scenes")
+    return names[: config.train_scenes] if config.train_scenes else names
+
+
+def training_env(config: TrainConfig) -> VecMonitor:
+    """The SB3 VecEnv that PPO trains on: ``config.num_envs`` scenes of :func:`training_scenes`, monitored
+    (episode returns, lengths and the final coverage ratio in the rollout logs)."""
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from nbvtai.envs.sb3 import NBVVecEnv
+
+    env = NBVVecEnv(
+        training_data(config),
+        config.train_split,
+        config.num_envs,
+        config.num_drones,
+        config.env,
+        config.seed,
+        scenes=training_scenes(config),
+    )
+    return VecMonitor(env, info_keywords=("coverage_ratio",))
 
 
 def _extractors(policy: Any) -> list[Any]:
@@ -149,10 +177,8 @@ def train(
         total_timesteps: override the config's budget (env steps, all sub-environments together).
     """
     from stable_baselines3.common.logger import configure
-    from stable_baselines3.common.vec_env import VecMonitor
 
     from nbvtai import backend
-    from nbvtai.envs.sb3 import NBVVecEnv
 
     out = Path(out_dir)
     if isinstance(config, str | Path):
@@ -178,18 +204,7 @@ def train(
     out.mkdir(parents=True, exist_ok=True)
     write_yaml(out / "config.yaml", to_dict(config))
     backend.init(config.env.arch)
-    vec = VecMonitor(
-        NBVVecEnv(
-            config.dataset,
-            config.train_split,
-            config.num_envs,
-            config.num_drones,
-            config.env,
-            config.seed,
-            scenes=training_scenes(config),
-        ),  # fmt: skip
-        info_keywords=("coverage_ratio",),
-    )
+    vec = training_env(config)
     model = make_model(config, vec)
     if checkpoint is not None:
         checkpoint.load_into(model.policy)

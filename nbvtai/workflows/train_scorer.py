@@ -34,7 +34,7 @@ import numpy as np
 import torch
 
 from nbvtai.config import ScorerTrainConfig, to_dict
-from nbvtai.data.dataset import Dataset
+from nbvtai.data.dataset import Dataset, parse_source
 from nbvtai.envs.registry import make_env
 from nbvtai.files import write_atomically, write_json_atomically, write_npz_atomically
 from nbvtai.policies.base import GroundTruth, PolicyEnv
@@ -46,14 +46,6 @@ from nbvtai.workflows.run_state import write_yaml
 ROUND_TEACHERS = ("uniform-hemisphere", "random-hemisphere", "greedy-ig")
 """The planners round 0 flies, one batch each in turn."""
 LOG = "log.json"
-
-
-def parse_source(text: str) -> tuple[str, str]:
-    """``DATASET:SPLIT`` as (dataset folder, split); a one-line ValueError for anything else."""
-    dataset, sep, split = text.rpartition(":")
-    if not sep or not dataset or not split:
-        raise ValueError(f"train_sources: {text!r} is not DATASET:SPLIT (e.g. data/default:train)")
-    return dataset, split
 
 
 def round_scenes(config: ScorerTrainConfig, round_index: int) -> list[tuple[str, str, list[str]]]:
