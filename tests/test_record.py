@@ -11,8 +11,11 @@ RECORD = ROOT / "results"
 FORBIDDEN_SUFFIXES = (".safetensors", ".npz", ".zip", ".pt")
 """Checkpoints, resume states and pickled models: a shipped policy lives in nbvtai/policies/pretrained/, and a
 superseded run keeps its logs, not its weights."""
-RECORD_SIZE_LIMIT_BYTES = 10_000_000
-"""The most the tracked files under results/ may weigh together (10 MB)."""
+RECORD_SIZE_LIMIT_BYTES = 15_000_000
+"""The most the tracked files under results/ may weigh together (15 MB). A study's variant keeps about 220 kB
+(its reports and per-episode tables on val and both test splits, its training log); the supplement's Tables 1
+and 2 and the gray study are 26 variants, about 6 MB, beside the 9 MB of the record before them. A training
+checkpoint alone is 47 MB, so the bound still keeps weights and bulk data out."""
 
 
 def _tracked_files() -> list[Path]:
