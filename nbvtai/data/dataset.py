@@ -214,15 +214,16 @@ class SceneSources:
         self.sources = tuple(sources)
         self._names: list[str] = []
         self._holder: dict[str, tuple[Dataset, str]] = {}
+        truths: dict[str, str] = {}
         for source in self.sources:
             folder, split = parse_source(source)
             data = Dataset(folder)
+            truths[source] = data.gt
             for name in data.scenes(split):
                 if name in self._holder:
                     raise DatasetError(f"train_sources: scene {name!r} is in both {self._holder[name][1]} and {source}")
                 self._holder[name] = (data, source)
                 self._names.append(name)
-        truths = {source: data.gt for data, source in self._holder.values()}
         if len(set(truths.values())) > 1:
             listed = ", ".join(f"{source} ({gt})" for source, gt in truths.items())
             raise DatasetError(f"train_sources mix ground truths: {listed}; build them with the same --gt")
