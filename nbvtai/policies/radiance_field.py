@@ -70,8 +70,10 @@ class RadianceFieldConfig:
             weights, which is what makes the entropy an uncertainty. Without it a seen face of the toy box kept
             3.2 nats after 150 iterations, as much as an unseen one; 2e-3 gives 2.2 against 3.0 (box rays)
             and costs 0.05 m of the toy box's depth error; 1e-2 gave 0.9 against 2.9 but doubled that error.
-        torch_threads: torch threads while fitting and rendering (restored after): the operators are small
-            (about 50k samples), and on cores busy with the simulator two threads ran 7 x slower than one.
+        torch_threads: torch threads while fitting and rendering (restored after); None: torch's own count (the
+            machine's cores). On an idle 2-core machine two threads evaluated 6 views of the first 8 val houses
+            in 60.5 s against 81.9 s with one, to the same AUC; on cores busy with another job (a training beside
+            the evaluation) two ran 7 x slower than one, so set 1 there.
         sh_degree: degree of the spherical harmonics of each cell's colour (Plenoxels' view dependence): 0, one
             colour seen alike from every direction; 1 or 2, (degree + 1)^2 coefficients per channel, so that a
             cell can look brighter from one side than another. The renderer's headlight shading makes a face's
@@ -99,7 +101,7 @@ class RadianceFieldConfig:
     uncertainty_side: int = 12
     density_tv_weight: float = 1e-3
     ray_entropy_weight: float = 2e-3
-    torch_threads: int = 1
+    torch_threads: int | None = None
     sh_degree: int = 0
     initial_density_per_m: float = 100.0
     vm_rank: int = 8
@@ -156,8 +158,11 @@ def ground_distance(origins: torch.Tensor, directions: torch.Tensor) -> torch.Te
 
 
 @contextmanager
-def torch_threads(count: int) -> Iterator[None]:
-    """Run the block with ``count`` torch threads, then restore the previous count."""
+def torch_threads(count: int | None) -> Iterator[None]:
+    """Run the block with ``count`` torch threads, then restore the previous count (None: leave torch's count)."""
+    if count is None:
+        yield
+        return
     previous = torch.get_num_threads()
     torch.set_num_threads(count)
     try:
