@@ -51,6 +51,12 @@ def experiment_command(
     ray: str | None = typer.Option(
         None, "--ray", help=ADDRESS_HELP + " Each variant a Ray task (OUT on a filesystem every node shares)."
     ),
+    status: bool = typer.Option(
+        False,
+        "--status",
+        help="Only say where each variant of OUT stands (its last checkpoint's env steps of its budget, and the AUC "
+        "of each split it is evaluated on); nothing is trained or evaluated.",
+    ),
 ) -> None:
     """Train each variant (a rerun skips finished ones and resumes a killed one), evaluate it on every split,
     and write the table (with the paper's figures beside it) and a coverage plot of all variants."""
@@ -64,6 +70,9 @@ def experiment_command(
         experiment = load_experiment(
             file, budget=budget, base=base, eval_config=eval_config, dataset=dataset, splits=_names(splits, "--splits")
         )
+        if status:
+            _print_status(experiment, out)
+            return
         if ray is None:
             data = run_experiment(experiment, out, only=_names(only, "--only"), force=force, log=console.print)
         else:
@@ -75,3 +84,31 @@ def experiment_command(
         raise fail(str(error)) from error
     console.print(experiment_table(data), markup=False, highlight=False)
     console.print(f"wrote {out / 'table.md'}, {out / 'table.json'} and {out / 'coverage.png'}")
+
+
+def _print_status(experiment, out: Path) -> None:
+    """The table of :func:`nbvtai.workflows.experiment.variant_status`."""
+    from rich.table import Table
+
+    from nbvtai.workflows.experiment import variant_status
+
+    table = Table(title=f"{experiment.name} in {out}")
+    table.add_column("variant")
+    table.add_column("env steps", justify="right")
+    for split in experiment.eval.splits:
+        table.add_column(f"{split} AUC %", justify="right")
+    rows = variant_status(experiment, out)
+    for row in rows:
+        steps = "not started" if row["steps"] is None else f"{row['steps']:,} of {row['budget']:,}"
+        if row["finished"]:
+            steps += " (trained)"
+        aucs = [
+            "-" if auc is None else f"{100 * auc:.2f}" + ("" if row["current"][split] else " *")
+            for split, auc in row["auc"].items()
+        ]
+        table.add_row(row["variant"], steps, *aucs)
+    console.print(table)
+    done = sum(all(row["current"].values()) for row in rows)
+    console.print(f"{done} of {len(rows)} variants trained and evaluated on every split")
+    if any(auc is not None and not row["current"][split] for row in rows for split, auc in row["auc"].items()):
+        console.print("*: a report of another checkpoint, evaluation or nbvtai source; a run makes it again")

@@ -340,6 +340,33 @@ def test_a_shipped_experiment_runs_end_to_end_and_a_rerun_skips_what_is_finished
     assert result.output.count("training finished before") == 1 and result.output.count("evaluated before") == 1
     assert _digests(out / "variants") == before
 
+    # --status says where every variant stands, from the run folders alone, and changes nothing.
+    status_args = [arg for arg in args if arg not in ("--only", "ratio_40")] + ["--status"]
+    result = runner.invoke(app, status_args)
+    assert result.exit_code == 0, result.output
+    assert "1 of 4 variants trained and evaluated on every split" in result.output
+    assert _digests(out / "variants") == before
+    from nbvtai.workflows.experiment import variant_status
+    from nbvtai.workflows.experiment_spec import load_experiment
+
+    base, evaluation = _tiny_configs(tmp_path, nbv_dataset, tiny_train_config)
+    experiment = load_experiment(EXPERIMENTS / "occupancy_ratio.yaml", budget=64, base=base, eval_config=evaluation,
+                                 splits=["test"])  # fmt: skip
+    rows = {row["variant"]: row for row in variant_status(experiment, out)}
+    assert (rows["ratio_40"]["steps"], rows["ratio_40"]["budget"], rows["ratio_40"]["finished"]) == (64, 64, True)
+    assert rows["ratio_40"]["auc"] == {"test": pytest.approx(table["rows"][0]["auc"]["test"])}
+    assert rows["ratio_40"]["current"] == {"test": True}
+    assert rows["ratio_5"] == {"variant": "ratio_5", "steps": None, "budget": 64, "finished": False,
+                               "auc": {"test": None}, "current": {"test": False}}  # fmt: skip
+    # A report of another evaluation keeps its AUC in the status, marked as one a run makes again.
+    report_file = out / "variants" / "ratio_40" / "eval_test.json"
+    report = json.loads(report_file.read_text())
+    report_file.write_text(json.dumps(report | {"evaluation_key_sha256": "0" * 64}))
+    (row,) = [row for row in variant_status(experiment, out) if row["variant"] == "ratio_40"]
+    assert row["auc"]["test"] == pytest.approx(table["rows"][0]["auc"]["test"]) and row["current"] == {"test": False}
+    result = runner.invoke(app, status_args)
+    assert "0 of 4 variants" in result.output and "a run makes it again" in result.output
+
 
 @pytest.mark.slow  # three training runs with their envs (about 2 minutes on 2 busy cores); `pytest -m slow` runs it
 def test_a_killed_variant_resumes_from_its_checkpoint_and_a_finished_one_is_not_retrained(

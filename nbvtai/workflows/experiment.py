@@ -135,6 +135,50 @@ def trained_steps(run: Path) -> int | None:
     return None if summary is None else int(summary["steps"])
 
 
+def checkpoint_steps(run: Path) -> int | None:
+    """Env steps of the run's last checkpoint (its training state's step count), or None before the first."""
+    import json
+
+    from nbvtai.workflows.run_state import LAST_STATE
+
+    try:
+        return int(json.loads((run / "checkpoints" / LAST_STATE).read_text(encoding="utf-8"))["num_timesteps"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def variant_status(experiment: Experiment, out: Path) -> list[dict[str, Any]]:
+    """Where each variant of the experiment in ``out`` stands, read from its run folder; nothing is trained or
+    evaluated. Per variant: ``steps``, its last checkpoint's env steps (None before the first), ``budget``,
+    ``finished``, whether a training call reached the budget, ``auc``, per split, the mean AUC of its report
+    (None where there is none), and ``current``, per split, whether that report is of the evaluation a run
+    would make now (a report of another checkpoint, evaluation or nbvtai source is made again)."""
+    from nbvtai.reporting.reports import read_report
+
+    rows = []
+    for variant in experiment.variants:
+        run = out / "variants" / variant.name
+        auc, current = {}, {}
+        for split in experiment.eval.splits:
+            try:
+                report = read_report(report_path(run, split))
+            except (OSError, ValueError):
+                report = None
+            ours = report is not None and report.get("policy") == variant.name
+            auc[split] = _mean(report, "auc") if ours else None
+            current[split] = ours and current_report(variant, run, experiment.eval, split) is not None
+        completed = trained_steps(run)
+        rows.append({
+            "variant": variant.name,
+            "steps": checkpoint_steps(run),
+            "budget": variant.config.total_timesteps,
+            "finished": completed is not None and completed >= variant.config.total_timesteps,
+            "auc": auc,
+            "current": current,
+        })  # fmt: skip
+    return rows
+
+
 def train_variant(variant: Variant, run: Path, progress: bool = True) -> str:
     """Train a variant into its run folder unless it reached its budget; return what was done
     ('finished before', 'resumed' or 'trained')."""
