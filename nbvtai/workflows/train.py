@@ -45,15 +45,16 @@ def training_data(config: TrainConfig) -> Dataset | SceneSources:
     return SceneSources(config.train_sources) if config.train_sources else Dataset(config.dataset)
 
 
-def training_scenes(config: TrainConfig) -> list[str]:
+def training_scenes(config: TrainConfig, data: Dataset | SceneSources | None = None) -> list[str]:
     """The scenes the training envs draw from: the first ``config.train_scenes`` of ``config.train_sources``
-    (in order) or of ``config.dataset``'s ``train_split``; all of them when ``train_scenes`` is 0.
+    (in order) or of ``config.dataset``'s ``train_split``; all of them when ``train_scenes`` is 0. ``data``:
+    :func:`training_data`'s reader, when the caller has it already.
 
     Raises:
         DatasetError: a dataset, split or source is missing.
         ValueError: there are fewer training scenes than ``train_scenes`` asks for.
     """
-    names = training_data(config).scenes(config.train_split)
+    names = (data if data is not None else training_data(config)).scenes(config.train_split)
     if config.train_scenes > len(names):
         where = ", ".join(config.train_sources) or f"split {config.train_split!r} of {config.dataset}"
         raise ValueError(f"train_scenes is {config.train_scenes}, but {where} has {len(names)} scenes")
@@ -67,14 +68,15 @@ def training_env(config: TrainConfig) -> VecMonitor:
 
     from nbvtai.envs.sb3 import NBVVecEnv
 
+    data = training_data(config)
     env = NBVVecEnv(
-        training_data(config),
+        data,
         config.train_split,
         config.num_envs,
         config.num_drones,
         config.env,
         config.seed,
-        scenes=training_scenes(config),
+        scenes=training_scenes(config, data),
     )
     return VecMonitor(env, info_keywords=("coverage_ratio",))
 
