@@ -29,6 +29,14 @@ def taichi_cpu() -> str:
     # no two processes write one cache file at the same time.
     cache = cache / os.environ.get("PYTEST_XDIST_WORKER", "main")
     cache.mkdir(parents=True, exist_ok=True)
+    # Workers of pytest-xdist share the machine's cores: each takes its share for torch's operators, which
+    # otherwise run as many threads as there are cores in every worker (the radiance field's fits ran 3 x
+    # slower so).
+    workers = int(os.environ.get("PYTEST_XDIST_WORKER_COUNT", "1"))
+    if workers > 1:
+        import torch
+
+        torch.set_num_threads(max(1, (os.cpu_count() or 1) // workers))
     return backend.init("cpu", offline_cache_path=str(cache))
 
 
