@@ -2,7 +2,9 @@
 # how far more varied shapes carry it.
 # - objects_1 ... objects_256: the paper's nine counts. Each trains on the first K houses of the default
 #   dataset's training split (`train_scenes`; names sort, so its 256 houses come before its objects).
-# - objects_384: every training scene of data/default, its 128 objects of seven categories too.
+# - objects_384: every training scene of data/default, its 128 objects of seven categories too: the shipped
+#   recipe itself, the run that Table 1's threshold_0.5 and ratio_20 are (training is deterministic: those two
+#   agree on every split to the digit).
 # - objects_640: those and the 256 random shapes of data/shapes (datasets/shapes.yaml; `train_sources`
 #   reads both datasets in one env).
 # Each variant is chosen on val (data/default's houses and objects) and evaluated once on the unseen house
