@@ -242,15 +242,19 @@ class SceneSources:
         return self._holder[name][0]
 
     def meta(self, name: str) -> dict[str, Any]:
+        """:meth:`Dataset.meta` of scene ``name``, from the dataset that holds it."""
         return self.dataset_of(name).meta(name)
 
     def load_mesh(self, name: str) -> Mesh:
+        """:meth:`Dataset.load_mesh` of scene ``name``, from the dataset that holds it."""
         return self.dataset_of(name).load_mesh(name)
 
     def gt_points(self, name: str) -> np.ndarray:
+        """:meth:`Dataset.gt_points` of scene ``name``, from the dataset that holds it."""
         return self.dataset_of(name).gt_points(name)
 
     def sdf(self, name: str) -> tuple[np.ndarray, np.ndarray, float]:
+        """:meth:`Dataset.sdf` of scene ``name``, from the dataset that holds it."""
         return self.dataset_of(name).sdf(name)
 
     def __len__(self) -> int:
