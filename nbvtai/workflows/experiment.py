@@ -154,6 +154,7 @@ def variant_status(experiment: Experiment, out: Path) -> list[dict[str, Any]]:
     (None where there is none), and ``current``, per split, whether that report is of the evaluation a run
     would make now (a report of another checkpoint, evaluation or nbvtai source is made again)."""
     from nbvtai.reporting.reports import read_report
+    from nbvtai.workflows.evaluate import is_current, plan_evaluation
 
     rows = []
     for variant in experiment.variants:
@@ -166,7 +167,10 @@ def variant_status(experiment: Experiment, out: Path) -> list[dict[str, Any]]:
                 report = None
             ours = report is not None and report.get("policy") == variant.name
             auc[split] = _mean(report, "auc") if ours else None
-            current[split] = ours and current_report(variant, run, experiment.eval, split) is not None
+            # The report read above, against the evaluation a run would make now (current_report would read it again).
+            current[split] = ours and _checkpoint(run, experiment.eval).is_file() and is_current(
+                report, plan_evaluation(eval_spec(variant, run, experiment.eval, split))
+            )
         completed = trained_steps(run)
         rows.append({
             "variant": variant.name,
