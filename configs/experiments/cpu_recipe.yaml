@@ -4,7 +4,8 @@
 # (benchmarks/train_step.py), and nearly all of its FLOPs are the two convolution branches and the Linear
 # layers that read their flattened maps. The variants narrow both branches (half the channels, so the
 # flattened maps halve too) and the embedding and heads, then try that network with a larger learning rate
-# (more progress per update) and with minibatches twice as large (half the optimizer steps per update).
+# (more progress per update), with minibatches twice as large (half the optimizer steps per update) and with
+# 3 epochs over each rollout instead of 5 (three fifths of the update's passes).
 # Each trains with the same seed and training set and is chosen on val like any other hyper-parameter: the
 # measure is the val AUC reached per minute of wall time (the periodic evaluations' time_s in each run's
 # eval.csv), not per env step: `nbv plot-time-to-quality runs/cpu_recipe/variants/*
@@ -29,3 +30,7 @@ variants:
     overrides:
       policy: {grid_channels: [8, 16], gray_channels: [8, 16], embed_dim: 128, head_layers: [128, 128, 128]}
       ppo: {batch_size: 512}
+  half_width_embed_128_epochs_3:
+    overrides:
+      policy: {grid_channels: [8, 16], gray_channels: [8, 16], embed_dim: 128, head_layers: [128, 128, 128]}
+      ppo: {n_epochs: 3}
