@@ -81,7 +81,7 @@ def test_shipped_experiments_load_with_the_published_figures(path):
     for variant in experiment.variants:
         if path.stem == "gray_history" and variant.name == "gray_5":
             continue  # 5 stacked views: the full policy's history, which the supplement's study does not report
-        if path.stem == "training_objects" and variant.config.train_scenes == 0:
+        if path.stem == "training_objects" and (variant.config.train_scenes == 0 or variant.config.train_sources):
             continue  # past the supplement's 256 houses: the objects and the random shapes
         assert variant.paper is not None and 0 < variant.paper.auc <= variant.paper.fcr <= 100, variant.name
 
@@ -126,9 +126,13 @@ def test_the_occupancy_and_training_set_studies_set_what_the_supplement_varies()
     threshold = load_experiment(EXPERIMENTS / "occupancy_threshold.yaml")
     assert [v.config.env.occupancy.occupied_threshold for v in threshold.variants] == [0.5, 1.0, 1.5, 2.5]
     objects = load_experiment(EXPERIMENTS / "training_objects.yaml")
-    assert [v.config.train_scenes for v in objects.variants] == [1, 2, 4, 8, 16, 32, 64, 128, 256, 0, 0]
-    # The last two: every scene of data/default's train split, then those and data/shapes' random shapes.
-    assert [v.config.train_sources for v in objects.variants[-2:]] == [(), ("data/default:train", "data/shapes:train")]
+    assert [v.config.train_scenes for v in objects.variants] == [1, 2, 4, 8, 16, 32, 64, 128, 256, 0, 0, 1408, 0]
+    # Past 256: every scene of data/default's train split, then those and data/shapes' 256 random shapes, then
+    # those and the first 1,024 or all 4,096 of data/shapes_large.
+    large = ("data/default:train", "data/shapes_large:train")
+    assert [v.config.train_sources for v in objects.variants[-4:]] == [
+        (), ("data/default:train", "data/shapes:train"), large, large
+    ]
     gray = load_experiment(EXPERIMENTS / "gray_history.yaml")
     assert [v.config.env.episode.gray_history for v in gray.variants] == [2, 5, 6]
     assert all(not v.config.policy.use_grid and not v.config.policy.use_poses for v in gray.variants)

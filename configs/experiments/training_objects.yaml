@@ -7,11 +7,16 @@
 #   agree on every split to the digit).
 # - objects_640: those and the 256 random shapes of data/shapes (datasets/shapes.yaml; `train_sources`
 #   reads both datasets in one env).
+# - objects_1408, objects_4480: data/default's 384 and the first 1,024 or all 4,096 random shapes of
+#   data/shapes_large (datasets/shapes_large.yaml, whose first 256 are data/shapes' training shapes). 100k
+#   env steps are about 3,300 episodes of 30 views; drawn uniformly from 4,480 scenes, about seven in ten
+#   of objects_4480's episodes meet a scene that no episode before them met.
 # Each variant is chosen on val (data/default's houses and objects) and evaluated once on the unseen house
 # families (test) and object categories (test_objects); coverage.png is the counterpart of Figure 1.
 # CPU study: `nbv experiment configs/experiments/training_objects.yaml --out runs/training_objects
 # --budget 100000` (about 25 minutes per variant on 2 idle cores, on configs/train_cpu.yaml); it needs
-# data/default and data/shapes (`nbv preprocess --recipe datasets/shapes.yaml --out data/shapes`).
+# data/default, data/shapes and data/shapes_large (`nbv preprocess --recipe datasets/shapes.yaml --out
+# data/shapes`, the same for shapes_large).
 # The published figures are on unseen OmniObject3D houses, trained on Houses3K.
 base: ../train_cpu.yaml
 eval: {config: ../eval_cpu.yaml, views: 30, splits: [val, test, test_objects], seeds: [0], scenes: 0}
@@ -48,3 +53,7 @@ variants:
     overrides: {train_scenes: 0}
   objects_640:
     overrides: {train_scenes: 0, train_sources: ["data/default:train", "data/shapes:train"]}
+  objects_1408:
+    overrides: {train_scenes: 1408, train_sources: ["data/default:train", "data/shapes_large:train"]}
+  objects_4480:
+    overrides: {train_scenes: 0, train_sources: ["data/default:train", "data/shapes_large:train"]}
