@@ -382,3 +382,21 @@ def test_core_builds_the_simulator_from_its_config(nbv_dataset):
     assert env.occupancy.miss_range_m == 30.0  # misses are carved up to the camera's far range
     assert env.coverage.voxel_size == 0.4
     assert env.collision.radius_m == pytest.approx(0.4)
+
+
+def test_scene_arrays_read_each_scene_when_asked_and_keep_none():
+    from nbvtai.envs.core import SceneArrays
+
+    reads = []
+
+    def read(name):
+        reads.append(name)
+        return np.full(3, len(reads))
+
+    arrays = SceneArrays(read, ["a", "b", "c"])
+    assert len(arrays) == 3 and reads == []
+    # One pass, as the coverage tracker and the collision checker make: each scene read once, in order.
+    assert [int(x[0]) for x in arrays] == [1, 2, 3] and reads == ["a", "b", "c"]
+    # Nothing is cached: asking again reads again.
+    assert int(arrays[1][0]) == 4 and reads[-1] == "b"
+    assert [int(x[0]) for x in arrays[1:]] == [5, 6]

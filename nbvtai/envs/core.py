@@ -27,6 +27,7 @@ The action spaces live in ``actions.py``, the keyword overrides of the config in
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +52,27 @@ START_SPACING = 1.5
 """Several drones start on a horizontal ring around ``episode.start_pose``, neighbours this many times
 ``drones.min_separation_m`` apart: clear of the bound, so that rounding of the start positions never blocks
 their first moves."""
+
+
+
+class SceneArrays(Sequence):
+    """The arrays of scenes ``names``, each read by ``read(name)`` when it is asked for and not kept.
+
+    The trackers that take one array per scene (GT points, distance fields) reduce each to what they keep
+    as they go, so with this sequence only one scene's raw arrays are in memory at a time.
+    """
+
+    def __init__(self, read: Callable[[str], Any], names: Sequence[str]):
+        self.read = read
+        self.names = list(names)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, index: Any) -> Any:
+        if isinstance(index, slice):
+            return [self.read(name) for name in self.names[index]]
+        return self.read(self.names[index])
 
 
 class BatchedNBVEnv:
@@ -132,14 +154,15 @@ class BatchedNBVEnv:
             self._occupancy_bounds(np.zeros(self.num_envs, np.int64), self.placements),
             miss_range_m=cfg.camera.far_m,
         )
-        # The GT points are voxelised by the tracker and not kept: 256 scenes x 100k points are 300 MB.
+        # The GT points are voxelised by the tracker and not kept, and read one scene at a time: 100k points
+        # are 1.2 MB a scene, 5 GB for 4,480 scenes.
         self.coverage = CoverageTracker.from_config(
-            [self.dataset.gt_points(name) for name in names],
+            SceneArrays(self.dataset.gt_points, names),
             cfg.coverage,
             num_envs=self.num_envs,
             keep_points=keep_points,
         )
-        self.collision = CollisionChecker.from_config([self.dataset.sdf(name) for name in names], cfg.collision)
+        self.collision = CollisionChecker.from_config(SceneArrays(self.dataset.sdf, names), cfg.collision)
         # The distance field is unsigned: tests of a pose alone (teleports, random starts) also ask this.
         self.interior = BuildingInterior(self.renderer, meshes)
 
