@@ -112,3 +112,20 @@ def _print_status(experiment, out: Path) -> None:
     console.print(f"{done} of {len(rows)} variants trained and evaluated on every split")
     if any(auc is not None and not row["current"][split] for row in rows for split, auc in row["auc"].items()):
         console.print("*: a report of another checkpoint, evaluation or nbvtai source; a run makes it again")
+
+
+@app.command("plot-experiment")
+def plot_experiment_command(
+    table: Path = typer.Argument(..., help="An experiment's table.json (written by nbv experiment into its --out)."),
+    out: Path = typer.Option(Path("experiment.png"), "--out", help="Picture to write (PNG)."),
+    metric: str = typer.Option("auc", "--metric", help="auc or final_coverage."),
+) -> None:
+    """Plot each variant's mean AUC (or FCR) on every split of an experiment, the paper's figures beside, the
+    variants along the x axis in the experiment file's order."""
+    from nbvtai.reporting.plotting import plot_experiment
+
+    try:
+        path = plot_experiment(table, out, metric)
+    except ValueError as error:
+        raise fail(str(error)) from error
+    console.print(f"wrote {path}")

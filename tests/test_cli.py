@@ -43,6 +43,7 @@ BAD_INPUTS = {
     "render": lambda tmp: ["render", str(tmp / "no.obj"), "--pose", *"0 0 9 90 0".split(), "--out", str(tmp / "v.npz")],
     "eval": lambda tmp: ["eval", "--dataset", str(tmp), "--out", str(tmp / "r.json")],
     "experiment": lambda tmp: ["experiment", str(tmp / "missing.yaml"), "--out", str(tmp / "study")],
+    "plot-experiment": lambda tmp: ["plot-experiment", _bad_report(tmp), "--out", str(tmp / "e.png")],
     "plot-coverage": lambda tmp: ["plot-coverage", _bad_report(tmp), "--out", str(tmp / "c.png")],
     "show": lambda tmp: ["show", _bad_report(tmp), "--scene", "house", "--out", str(tmp / "s.png")],
     "train": lambda tmp: ["train", "--config", str(tmp / "missing.yaml"), "--out", str(tmp / "run")],

@@ -419,3 +419,32 @@ def test_the_table_says_when_the_checkpoint_was_chosen_on_a_reported_split():
     assert "1 of 2 variants finished" in markdown and "biased" not in markdown
     assert "`test` columns chose it" in experiment_table({**data, "checkpoint_selected_on": "test"})
     assert "`val` columns chose it" in experiment_table({**data, "splits": ["val"]})
+
+
+def test_plot_experiment_draws_each_splits_means_and_the_papers_figures(tmp_path):
+    from nbvtai.reporting.plotting import experiment_series
+
+    table = {
+        "experiment": "toy", "budget": 1000, "splits": ["val", "test"], "source": "a paper",
+        "rows": [
+            {"variant": "a", "auc": {"val": 0.5, "test": 0.25}, "final_coverage": {"val": 0.75, "test": 0.5},
+             "paper": {"auc": 0.6, "fcr": 0.7}},
+            {"variant": "b", "auc": {"val": 0.875, "test": None}, "final_coverage": {"val": 1.0, "test": None},
+             "paper": None},
+        ],
+    }  # fmt: skip
+    series = experiment_series(table)
+    assert series["variants"] == ["a", "b"]
+    assert series["splits"] == {"val": [50.0, 87.5], "test": [25.0, None]}
+    assert series["paper"] == [60.0, None]
+    assert experiment_series(table, "final_coverage")["paper"] == [70.0, None]
+    path = tmp_path / "table.json"
+    path.write_text(json.dumps(table))
+    picture = tmp_path / "toy.png"
+    result = runner.invoke(app, ["plot-experiment", str(path), "--out", str(picture)])
+    assert result.exit_code == 0, result.output
+    assert picture.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # A file that is not an experiment's table is named in the error, and nothing is written.
+    (tmp_path / "report.json").write_text(json.dumps({"policy": "random"}))
+    result = runner.invoke(app, ["plot-experiment", str(tmp_path / "report.json"), "--out", str(tmp_path / "x.png")])
+    assert result.exit_code != 0 and "report.json" in result.output and not (tmp_path / "x.png").exists()

@@ -54,7 +54,6 @@ START_SPACING = 1.5
 their first moves."""
 
 
-
 class SceneArrays(Sequence):
     """The arrays of scenes ``names``, each read by ``read(name)`` when it is asked for and not kept.
 

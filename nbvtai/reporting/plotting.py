@@ -253,3 +253,61 @@ def plot_time_to_quality(
     axis.legend(loc="lower right", fontsize=8)
     axis.set_title("Time to quality")
     return save_figure(figure, out, dpi=110)
+
+
+def experiment_series(table: dict[str, Any], metric: str = "auc") -> dict[str, Any]:
+    """What :func:`plot_experiment` draws from an experiment's table.json: the variants in the file's order and,
+    per split, each variant's mean ``metric`` in percent (None where it has no report yet), and the paper's
+    figure of each variant (``paper``; None where the paper has none). ``metric``: ``auc`` or ``final_coverage``."""
+    if metric not in ("auc", "final_coverage"):
+        raise ValueError(f"metric must be auc or final_coverage, got {metric!r}")
+    rows = table.get("rows")
+    if not isinstance(rows, list) or not rows:
+        raise ValueError("not an experiment table with rows (table.json of nbv experiment)")
+    paper_key = "auc" if metric == "auc" else "fcr"
+
+    def percent(value: Any) -> float | None:
+        return None if value is None else 100.0 * float(value)
+
+    splits = list(table.get("splits") or rows[0][metric].keys())
+    return {
+        "variants": [row["variant"] for row in rows],
+        "splits": {split: [percent(row[metric].get(split)) for row in rows] for split in splits},
+        "paper": [percent((row.get("paper") or {}).get(paper_key)) for row in rows],
+    }
+
+
+def plot_experiment(table_path: str | Path, out: str | Path, metric: str = "auc") -> Path:
+    """Each variant's mean AUC (or FCR) on every split of an experiment (its table.json), the paper's beside.
+
+    The variants stand along the x axis in the experiment file's order, so a study of one setting reads as a
+    curve of that setting (Table 2's training counts, for one).
+    """
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    try:
+        table = json.loads(Path(table_path).read_text(encoding="utf-8"))
+        series = experiment_series(table, metric)
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as error:
+        raise ValueError(f"{table_path}: {error}") from error
+    x = np.arange(len(series["variants"]))
+    figure, axis = plt.subplots(figsize=(max(6.0, 0.75 * len(x) + 2.0), 4.5))
+    for split, values in series["splits"].items():
+        y = np.array([np.nan if v is None else v for v in values])
+        axis.plot(x, y, "o-", label=f"nbvtai, {split}")
+    if any(v is not None for v in series["paper"]):
+        y = np.array([np.nan if v is None else v for v in series["paper"]])
+        axis.plot(x, y, "kx--", label=f"paper: {table.get('source') or 'published figures'}")
+    axis.set_xticks(x, series["variants"], rotation=30, ha="right")
+    axis.set_ylabel(("AUC" if metric == "auc" else "FCR") + " (%)")
+    axis.grid(True, alpha=0.3)
+    axis.legend(fontsize=8)
+    budget = table.get("budget")
+    name = table.get("experiment") or Path(table_path).parent.name
+    axis.set_title(name + (f", {budget:,} env steps per variant" if budget else ""))
+    return save_figure(figure, out, dpi=110)
