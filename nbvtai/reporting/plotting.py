@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -302,12 +303,15 @@ def plot_experiment(table_path: str | Path, out: str | Path, metric: str = "auc"
         axis.plot(x, y, "o-", label=f"nbvtai, {split}")
     if any(v is not None for v in series["paper"]):
         y = np.array([np.nan if v is None else v for v in series["paper"]])
-        axis.plot(x, y, "kx--", label=f"paper: {table.get('source') or 'published figures'}")
+        axis.plot(x, y, "kx--", label="paper")
     axis.set_xticks(x, series["variants"], rotation=30, ha="right")
     axis.set_ylabel(("AUC" if metric == "auc" else "FCR") + " (%)")
     axis.grid(True, alpha=0.3)
-    axis.legend(fontsize=8)
+    axis.legend(fontsize=8, loc="best")
     budget = table.get("budget")
     name = table.get("experiment") or Path(table_path).parent.name
-    axis.set_title(name + (f", {budget:,} env steps per variant" if budget else ""))
+    title = name + (f", {budget:,} env steps per variant" if budget else "")
+    if table.get("source"):
+        title += "\n" + textwrap.fill(f"paper: {table['source']}", 64)
+    axis.set_title(title, fontsize=10)
     return save_figure(figure, out, dpi=110)
