@@ -26,9 +26,10 @@ FIELD_BOX = np.array([[[-2.5, -2.5, 0.0], [2.5, 2.5, 3.5]]])
 FACE_GRAY = {(0, 0): 0.4, (0, 1): 0.6, (1, 0): 0.5, (1, 1): 0.7, (2, 0): 0.2, (2, 1): 0.9}
 """Gray of each face by (axis, ray direction negative along it): a shaded, texture-less box as the renderer's."""
 GROUND_GRAY, SKY_GRAY = 0.5, 0.0
-TOY_BOX_FIELD = RadianceFieldConfig(initial_density_per_m=1.0)
+TOY_BOX_FIELD = RadianceFieldConfig(kind="grid", initial_density_per_m=1.0)
 """The field of the toy-box tests: its depth is most accurate at 1/m (RadianceFieldConfig's
-initial_density_per_m); the planners' 100/m was chosen on val houses for the views it picks."""
+initial_density_per_m); the planners' 100/m was chosen on val houses for the views it picks. The tests
+that hold for both kinds of field replace ``kind``."""
 
 
 def trace_box(origins: np.ndarray, directions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -68,7 +69,7 @@ def fitted_field(elevation_deg, azimuth_deg, iterations: int, config: RadianceFi
 
 
 def test_a_field_holding_the_true_box_renders_its_depth_within_a_cell():
-    field = RadianceField(FIELD_BOX, RadianceFieldConfig(), torch.Generator().manual_seed(0))
+    field = RadianceField(FIELD_BOX, RadianceFieldConfig(kind="grid"), torch.Generator().manual_seed(0))
     r = field.config.resolution
     axes = [torch.linspace(float(FIELD_BOX[0, 0, k]), float(FIELD_BOX[0, 1, k]), r) for k in range(3)]
     z, y, x = torch.meshgrid(axes[2], axes[1], axes[0], indexing="ij")

@@ -2,10 +2,10 @@
 
 Both follow the supplement's set-up (section 1.3): per scene, 100 candidate views on the hemisphere
 (:func:`nbvtai.policies.baselines.candidate_angles`, the greedy planners' set) and a radiance field that is
-optimised further after every view on all the views so far (:mod:`nbvtai.policies.radiance_field`, a small
-explicit grid in torch instead of the paper's TensoRF on a GPU). The training images are the env's
-grayscale views (one colour channel; the field takes more) with their poses; no depth is used, as the
-baselines are RGB-only.
+optimised further after every view on all the views so far (:mod:`nbvtai.policies.radiance_field`: TensoRF's
+vector-matrix factorisation in torch on the CPU, as the paper's TensoRF on a GPU, or dense voxel grids).
+The training images are the env's grayscale views (one colour channel; the field takes more) with their
+poses; no depth is used, as the baselines are RGB-only.
 
 Uncertainty of a candidate: Lee et al.'s ray-based volumetric uncertainty, the entropy of the ray
 termination distribution (the volume-rendering weights along the ray, with the weight that reaches the
@@ -32,14 +32,14 @@ from nbvtai.policies.radiance_field import FIELD_MARGIN_M, RadianceField, Radian
 if TYPE_CHECKING:
     from nbvtai.policies.base import GroundTruth, PolicyEnv
 
-ACTIVERMAP_INITIAL_DENSITY_PER_M = 1.0
-"""Initial density (1/m) of ActiveRMap's field: the one its travel weight was set on (below)."""
-ACTIVERMAP_TRAVEL_WEIGHT_PER_M = 0.02
+ACTIVERMAP_TRAVEL_WEIGHT_PER_M = 1e-4
 """Weight of ActiveRMap's travel term, nats of mean ray entropy per metre of the move. ActiveRMap adds the
-path length to its uncertainty objective with a weight on its own loss scale, which does not carry over
-to this field; here a move across the hemisphere (about 20 m) costs 0.4 nats, a quarter of the gap between
-the mean entropy of an unseen view (about 2 nats) and a seen one (about 0.5): travel decides between views
-of similar uncertainty and never makes a seen side win over an unseen one."""
+path length to its uncertainty objective with a weight on its own loss scale, which does not carry over to
+this field, so it was chosen on the first 8 val houses with the default field (TensoRF's, 100/m), whose
+candidates' entropies stay below about 0.12 nats, the best ten within 0.02-0.06 of each other, for moves of up to
+24 m: among 1e-4, 3e-4, 1e-3, 3e-3 and 5e-3 the AUC fell as the weight rose (86.57 % to 80.63 %) and so did the
+path (198 m to 109 m), against 87.09 % and 305 m without the term (uncertainty-nerf;
+results/radiance/val/activermap/)."""
 
 
 def field_bounds(env: PolicyEnv) -> np.ndarray:
@@ -138,8 +138,4 @@ class ActiveRMapPlanner(UncertaintyGuidedPlanner):
         field: RadianceFieldConfig | dict[str, Any] | None = None,
         **kwargs: Any,
     ):
-        # The travel weight is in nats of the field at ACTIVERMAP_INITIAL_DENSITY_PER_M, the field's former
-        # default: at the uncertainty-guided planner's 100/m the entropies are of another scale, so ActiveRMap
-        # keeps the field it was set on until the two are chosen together on val.
-        field = field if field is not None else {"initial_density_per_m": ACTIVERMAP_INITIAL_DENSITY_PER_M}
         super().__init__(move_cost_per_m=travel_weight_per_m, field=field, **kwargs)

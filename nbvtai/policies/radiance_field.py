@@ -45,7 +45,10 @@ class RadianceFieldConfig:
     """Size and fitting schedule of the per-scene radiance field (the defaults keep a view near a second on 2 cores).
 
     Attributes:
-        kind: 'grid' (dense voxel grids) or 'vm' (TensoRF's vector-matrix factorisation; the module docstring).
+        kind: 'vm' (TensoRF's vector-matrix factorisation; the module docstring) or 'grid' (dense voxel grids).
+            'vm' is the default, chosen on the first 8 val houses: uncertainty-nerf scored 87.09 % AUC with it
+            and 85.97 % with the grid, both at 100/m, at about 2.6 times the grid's wall time
+            (results/radiance/val/).
         vm_rank: components of each of the three plane-line pairs of a 'vm' field, for the density and for the
             colour alike (TensoRF's 16 and 48 on a GPU; fewer keep a CPU's fit near a second per view).
         vm_learning_rate: Adam's step on a 'vm' field's planes and lines (TensoRF's 0.02; its colour basis
@@ -90,7 +93,7 @@ class RadianceFieldConfig:
             only in part.
     """
 
-    kind: str = "grid"
+    kind: str = "vm"
     resolution: int = 48
     channels: int = 1
     samples_per_ray: int = 48
