@@ -154,7 +154,6 @@ def variant_status(experiment: Experiment, out: Path) -> list[dict[str, Any]]:
     (None where there is none), and ``current``, per split, whether that report is of the evaluation a run
     would make now (a report of another checkpoint, evaluation or nbvtai source is made again)."""
     from nbvtai.reporting.reports import read_report
-    from nbvtai.workflows.evaluate import is_current, plan_evaluation
 
     rows = []
     for variant in experiment.variants:
@@ -167,10 +166,7 @@ def variant_status(experiment: Experiment, out: Path) -> list[dict[str, Any]]:
                 report = None
             ours = report is not None and report.get("policy") == variant.name
             auc[split] = _mean(report, "auc") if ours else None
-            # The report read above, against the evaluation a run would make now (current_report would read it again).
-            current[split] = ours and _checkpoint(run, experiment.eval).is_file() and is_current(
-                report, plan_evaluation(eval_spec(variant, run, experiment.eval, split))
-            )
+            current[split] = ours and _is_current(report, variant, run, experiment.eval, split)
         completed = trained_steps(run)
         rows.append({
             "variant": variant.name,
@@ -227,22 +223,28 @@ def eval_spec(variant: Variant, run: Path, settings: EvalSettings, split: str) -
     )  # fmt: skip
 
 
-def current_report(variant: Variant, run: Path, settings: EvalSettings, split: str) -> dict[str, Any] | None:
-    """The variant's report on ``split`` if one exists and records the key of the evaluation the settings give
-    now (its checkpoint's content among it: :attr:`nbvtai.workflows.evaluate.EvaluationPlan.key`)."""
-    from nbvtai.reporting.reports import read_report
+def _is_current(report: dict[str, Any], variant: Variant, run: Path, settings: EvalSettings, split: str) -> bool:
+    """Whether ``report``, read from the variant's run, is the variant's own and records the key of the evaluation
+    the settings give now (its checkpoint's content among it: :attr:`nbvtai.workflows.evaluate.EvaluationPlan.key`)."""
     from nbvtai.workflows.evaluate import is_current, plan_evaluation
 
+    if report.get("policy") != variant.name or not _checkpoint(run, settings).is_file():
+        return False
+    return is_current(report, plan_evaluation(eval_spec(variant, run, settings, split)))
+
+
+def current_report(variant: Variant, run: Path, settings: EvalSettings, split: str) -> dict[str, Any] | None:
+    """The variant's report on ``split`` if one exists and is current (:func:`_is_current`), else None."""
+    from nbvtai.reporting.reports import read_report
+
     path = report_path(run, split)
-    if not _checkpoint(run, settings).is_file() or not path.is_file():
+    if not path.is_file():
         return None
     try:
         report = read_report(path)
     except ValueError:
         return None  # unreadable: redo it
-    if report.get("policy") != variant.name:
-        return None
-    return report if is_current(report, plan_evaluation(eval_spec(variant, run, settings, split))) else None
+    return report if _is_current(report, variant, run, settings, split) else None
 
 
 def evaluate_variant(variant: Variant, run: Path, settings: EvalSettings, split: str) -> tuple[dict[str, Any], bool]:
