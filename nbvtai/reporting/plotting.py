@@ -260,20 +260,21 @@ def experiment_series(table: dict[str, Any], metric: str = "auc") -> dict[str, A
     """What :func:`plot_experiment` draws from an experiment's table.json: the variants in the file's order and,
     per split, each variant's mean ``metric`` in percent (None where it has no report yet), and the paper's
     figure of each variant (``paper``; None where the paper has none). ``metric``: ``auc`` or ``final_coverage``."""
+    from nbvtai.reporting.tables import is_table_data
+
     if metric not in ("auc", "final_coverage"):
         raise ValueError(f"metric must be auc or final_coverage, got {metric!r}")
-    rows = table.get("rows")
-    if not isinstance(rows, list) or not rows:
+    if not is_table_data(table) or not table["rows"]:
         raise ValueError("not an experiment table with rows (table.json of nbv experiment)")
+    rows = table["rows"]
     paper_key = "auc" if metric == "auc" else "fcr"
 
     def percent(value: Any) -> float | None:
         return None if value is None else 100.0 * float(value)
 
-    splits = list(table.get("splits") or rows[0][metric].keys())
     return {
         "variants": [row["variant"] for row in rows],
-        "splits": {split: [percent(row[metric].get(split)) for row in rows] for split in splits},
+        "splits": {split: [percent(row[metric].get(split)) for row in rows] for split in table["splits"]},
         "paper": [percent((row.get("paper") or {}).get(paper_key)) for row in rows],
     }
 
@@ -298,12 +299,11 @@ def plot_experiment(table_path: str | Path, out: str | Path, metric: str = "auc"
         raise ValueError(f"{table_path}: {error}") from error
     x = np.arange(len(series["variants"]))
     figure, axis = plt.subplots(figsize=(max(6.0, 0.75 * len(x) + 2.0), 4.5))
+    # float arrays: a missing figure (None) becomes NaN, a gap in its line.
     for split, values in series["splits"].items():
-        y = np.array([np.nan if v is None else v for v in values])
-        axis.plot(x, y, "o-", label=f"nbvtai, {split}")
+        axis.plot(x, np.array(values, dtype=float), "o-", label=f"nbvtai, {split}")
     if any(v is not None for v in series["paper"]):
-        y = np.array([np.nan if v is None else v for v in series["paper"]])
-        axis.plot(x, y, "kx--", label="paper")
+        axis.plot(x, np.array(series["paper"], dtype=float), "kx--", label="paper")
     axis.set_xticks(x, series["variants"], rotation=30, ha="right")
     axis.set_ylabel(("AUC" if metric == "auc" else "FCR") + " (%)")
     axis.grid(True, alpha=0.3)
