@@ -356,6 +356,15 @@ def page_functions(records: Records) -> dict[str, Callable[..., Any]]:
         except (OSError, ValueError) as error:
             raise ValueError(f"{path}: not an experiment's table.json ({error})") from error
 
+    def training_minutes(*folders: str) -> list[int]:
+        """Whole minutes of training of every variant of the experiment folders (``nbv experiment``'s --out, as
+        recorded under results/), each variant's run read from ``FOLDER/variants/NAME``, in table order."""
+        return [
+            minutes(read_training(records.path(f"{folder}/variants/{row['variant']}")).wall_s)
+            for folder in folders
+            for row in experiment(f"{folder}/table.json")["rows"]
+        ]
+
     def experiment_mean(path: str, variant: str, metric: str, split: str) -> float:
         """A variant's mean ``metric`` on ``split`` from an experiment's table.json, in percent."""
         for row in experiment(path)["rows"]:
@@ -411,6 +420,7 @@ def page_functions(records: Records) -> dict[str, Callable[..., Any]]:
         "experiment_table": experiment_table,
         "experiment": experiment,
         "experiment_mean": experiment_mean,
+        "training_minutes": training_minutes,
         "record": record,
         "report_count": report_count,
         "best_policy": best_policy,
