@@ -10,6 +10,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 from rich.table import Table
 
 from nbvtai.policies.registry import planner_help
+from nbvtai.workflows.progress import LogProgress
 from nbvtai.workflows.scale_out import ADDRESS_HELP
 
 from .app import app, console, error_console, fail
@@ -189,8 +190,11 @@ def eval_command(
                         connect(ray)
                         runner = RayBatches(ray_workers, journal=journal)
 
+                    lines = LogProgress(console, f"eval {plan.name}", len(plan.scenes) * len(plan.seeds), "episodes")
+
                     def on_batch(count: float) -> None:
                         bar.update(task, completed=round(bar.tasks[0].completed + count, 6))
+                        lines.update(bar.tasks[0].completed)
 
                     report = run_plan(plan, on_batch, runner)
             except (DatasetError, ValueError, FileNotFoundError) as error:

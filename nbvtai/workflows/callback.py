@@ -20,6 +20,7 @@ from nbvtai.metrics import summarize
 from nbvtai.policies.learned import POLICY_SUFFIX, LearnedPolicy
 from nbvtai.workflows.evaluate import EvalSpec, plan_env, plan_evaluation, run_plan_batches
 from nbvtai.workflows.journal import interrupts_deferred
+from nbvtai.workflows.progress import LogProgress
 from nbvtai.workflows.run_state import (
     BEST_CHECKPOINT,
     EVAL_LOG,
@@ -85,6 +86,8 @@ class NBVTrainCallback(BaseCallback):
                 "train", total=self.config.total_timesteps, completed=self.num_timesteps, rate="-", cr="-", ret="-"
             )
             self.bar.start()
+            # Off a terminal (a background run's log) the bar shows only at the end: a line every few minutes.
+            self.lines = LogProgress(self.bar.console, "train", self.config.total_timesteps, "env steps")
         if self.config.imitation.teacher is not None and self.num_timesteps == 0 and self.config.eval_every:
             # The learning curve starts at the cloned teacher, so that PPO's gain over it can be read off.
             self.evaluate()
@@ -103,6 +106,7 @@ class NBVTrainCallback(BaseCallback):
                 cr=f"{np.mean(self.coverage[-100:]):.3f}" if self.coverage else "-",
                 ret=f"{np.mean(self.returns[-100:]):.2f}" if self.returns else "-",
             )
+            self.lines.update(self.num_timesteps)
         return True
 
     def _on_rollout_start(self) -> None:
