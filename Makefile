@@ -15,7 +15,7 @@ record: setup
 # Two workers: most of the suite's time is single-threaded kernel compilation (Taichi compiles each kernel
 # for each simulator object it is bound to), so a second process nearly halves it on two cores.
 test: setup
-	@.venv/bin/python -m pytest -q -n 2 --dist worksteal --durations=15
+	@.venv/bin/python -m pytest -q -n 3 --dist worksteal --durations=15
 
 lint: setup
 	@.venv/bin/ruff check nbvtai cli tests benchmarks
