@@ -65,8 +65,9 @@ def nbv_dataset(tmp_path_factory, worker_id) -> Path:
 def snode_tree_budget(taichi_cpu):
     """Fail loudly if the suite comes near Taichi's limit of 512 SNode trees per process (it crashes there).
 
-    An env holds 6 trees (scene bank, renderer, grid, coverage, collision, interior); a worker of the suite
-    builds about 70 of them, and the bound leaves room for ten more before the crash."""
+    An env holds 6 trees (scene bank, renderer, grid, coverage, collision, interior), and Taichi frees none
+    of them while the process lives. Two workers ended the suite with up to 459; `make test` runs three, and
+    the bound leaves room below the crash."""
     yield
     import taichi as ti
 
