@@ -12,8 +12,9 @@ demo: setup
 record: setup
 	@./scripts/demo.sh --record
 
-# Two workers: most of the suite's time is single-threaded kernel compilation (Taichi compiles each kernel
-# for each simulator object it is bound to), so a second process nearly halves it on two cores.
+# Worker processes: most of the suite's time is single-threaded kernel compilation (Taichi compiles each kernel
+# for each simulator object it is bound to), so a second process nearly halves it on two cores; a third costs
+# nothing more there and keeps each worker far from Taichi's 512 SNode trees per process (docs/guide/install.md).
 test: setup
 	@.venv/bin/python -m pytest -q -n 3 --dist worksteal --durations=15
 
